@@ -1,0 +1,35 @@
+# Every target uses the virtual environment in .venv, made by `make install`.
+VENV   := .venv
+PY     := $(VENV)/bin/python
+ENV    ?= pointmass
+ARGS   ?=
+# Compiled XLA programs are cached outside the clone, so a second run skips the compiles.
+export JAX_COMPILATION_CACHE_DIR ?= $(HOME)/.cache/composer/jax
+
+.PHONY: install train skills test bench reproduce clean
+
+install: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml
+	python3 -m venv $(VENV)
+	$(VENV)/bin/pip install -q --upgrade pip
+	$(VENV)/bin/pip install -q -e '.[test]'
+	touch $@
+
+train: install  ## make train ENV=pointmass ARGS="train.seeds=5"
+	$(PY) -m composer train --env $(ENV) $(ARGS)
+
+skills: install  ## retrain and save a scene's skills
+	$(PY) -m composer skills --env $(ENV) $(ARGS)
+
+test: install
+	$(PY) -m pytest tests $(ARGS)
+
+bench: install  ## training throughput, JSON under results/
+	$(PY) -m experiments.bench $(ARGS)
+
+reproduce: install  ## the paper experiment for ENV, JSON and table under results/
+	$(PY) -m experiments.reproduce --env $(ENV) $(ARGS)
+
+clean:
+	rm -rf runs .pytest_cache

@@ -1,0 +1,80 @@
+"""Command line: ``composer train|skills|scenes``; overrides are ``section.field=value`` words.
+
+    composer train --env pointmass train.seeds=5 sac.learning_rate=1e-3
+    composer train --resume runs/pointmass-composite-20261212-101500
+    composer skills --env pointmass
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+
+from composer import config as C
+from composer.skills import SkillError
+from envs_mjx.registry import UnknownSceneError, known_scenes
+
+
+def _experiment(env: str, table: dict) -> C.Config:
+    if env not in table:
+        raise UnknownSceneError(f"unknown ENV {env!r}; known: {', '.join(sorted(table))}")
+    return table[env]
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="composer", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    train = sub.add_parser("train", help="train a policy on a scene (composite SAC by default)")
+    train.add_argument("--env", default="pointmass")
+    train.add_argument("--resume", help="a run folder to continue from its last checkpoint")
+    train.add_argument("--overwrite", action="store_true", help="replace an existing run folder of the same name")
+    train.add_argument("--no-progress", action="store_true")
+    train.add_argument("--results", help="also write the summary (without the state) to this JSON file")
+    train.add_argument("overrides", nargs="*", help="section.field=value")
+    skills = sub.add_parser("skills", help="train and save a scene's skills")
+    skills.add_argument("--env", default="pointmass")
+    skills.add_argument("--out", help="root folder for skill files (default: the shipped ones)")
+    skills.add_argument("--only", nargs="*", help="train only these skills")
+    skills.add_argument("overrides", nargs="*")
+    sub.add_parser("scenes", help="list the scenes")
+    args = parser.parse_args(argv)
+
+    try:
+        if args.command == "scenes":
+            print("\n".join(known_scenes()))
+            return 0
+        from experiments import configs  # the paper's experiments; imported late, it is data
+
+        if args.command == "train":
+            base = _experiment(args.env, configs.EXPERIMENTS) if not args.resume else C.Config()
+            config = C.validate(C.apply_overrides(base, args.overrides))
+            from composer import runner
+
+            summary = runner.run(config, resume=args.resume, overwrite=args.overwrite, progress=not args.no_progress)
+            summary.pop("final_state")
+            print(json.dumps({k: v for k, v in summary.items() if k != "versions"}, indent=2))
+            if args.results:
+                with open(args.results, "w") as f:
+                    json.dump(summary, f, indent=2)
+            return 0
+        if args.command == "skills":
+            base = _experiment(args.env, configs.SKILLS)
+            config = C.validate(C.apply_overrides(base, args.overrides))
+            from composer.skill_training import train_skills
+
+            train_skills(args.env, dataclasses.replace(config, env=args.env), names=args.only, out_dir=args.out)
+            return 0
+    except (C.ConfigError, UnknownSceneError, SkillError, FileExistsError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except RuntimeError as err:  # non-finite losses
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

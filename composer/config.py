@@ -1,0 +1,211 @@
+"""Typed configs with the paper's defaults, and their command-line overrides.
+
+Overrides are ``section.field=value`` words (``sac.learning_rate=1e-3``,
+``train.seeds=5``, ``composite.architecture=no_brnn``); a bare ``field=value`` addresses
+the top level. Every value is checked before anything is compiled.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import typing
+from dataclasses import dataclass, field
+from typing import Optional
+
+ARCHITECTURES = ("attention", "no_attention", "no_brnn", "no_attention_no_brnn")
+# Architectures whose output is a set of mixture weights over the skills.
+WEIGHTED_ARCHITECTURES = ("attention", "no_brnn")
+VARIANTS = ("paper", "released")
+POLICIES = ("composite", "flat")
+
+
+class ConfigError(ValueError):
+    """A config value or override that cannot be used; the message names the accepted values."""
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    """SAC (Haarnoja et al.) with the paper's Table 3 values."""
+
+    learning_rate: float = 3e-4
+    discount: float = 0.99
+    tau: float = 0.005
+    batch_size: int = 256
+    reward_scale: float = 1.0
+    hidden: tuple[int, ...] = (256, 256)
+    learn_alpha: bool = True
+    init_alpha: float = 1.0
+    target_entropy: Optional[float] = None  # None: minus the action size
+    # The paper's Appendix A.1 variant: a separate V network with a target, Q bootstraps from V'.
+    value_network: bool = False
+
+
+@dataclass(frozen=True)
+class CompositeConfig:
+    """The composition model (paper Table 4: BiLSTM 128, decoder 128, attention 128, T = 0.5)."""
+
+    architecture: str = "attention"
+    # "paper": gumbel-softmax weights, action tanh(sum_i w_i u_i) with an exact density given w.
+    # "released": plain softmax, action sum_i w_i a_i, mixture log-density (authors' code).
+    variant: str = "paper"
+    temperature: float = 0.5
+    lstm_units: int = 128
+    decoder_layers: tuple[int, ...] = (128,)
+    attention_units: int = 128
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    num_envs: int = 16
+    epochs: int = 20
+    steps_per_epoch: int = 1000  # env steps per epoch, summed over the parallel envs
+    updates_per_step: int = 1  # gradient updates per vectorised env step
+    buffer_size: int = 1_000_000
+    warmup_steps: int = 10_000  # uniform random actions before learning, summed over envs
+    eval_episodes: int = 100
+    seeds: int = 3  # trials trained side by side in one vmapped program
+    seed: int = 0
+    episode_length: Optional[int] = None  # None: the scene's own
+
+
+@dataclass(frozen=True)
+class Config:
+    env: str = "pointmass"
+    policy: str = "composite"
+    skills: Optional[tuple[str, ...]] = None  # None: all of the scene's skills, in its order
+    skill_dir: Optional[str] = None  # None: the skills shipped with the package
+    sac: SACConfig = field(default_factory=SACConfig)
+    composite: CompositeConfig = field(default_factory=CompositeConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    runs_dir: str = "runs"
+    run_name: Optional[str] = None
+
+
+def validate(config: Config) -> Config:
+    """Refuses values that cannot train; returns the config unchanged when all is well."""
+    t, s, c = config.train, config.sac, config.composite
+    positive = {
+        "sac.batch_size": s.batch_size,
+        "sac.learning_rate": s.learning_rate,
+        "sac.init_alpha": s.init_alpha,
+        "sac.reward_scale": s.reward_scale,
+        "composite.temperature": c.temperature,
+        "composite.lstm_units": c.lstm_units,
+        "composite.attention_units": c.attention_units,
+        "train.num_envs": t.num_envs,
+        "train.epochs": t.epochs,
+        "train.steps_per_epoch": t.steps_per_epoch,
+        "train.updates_per_step": t.updates_per_step,
+        "train.buffer_size": t.buffer_size,
+        "train.eval_episodes": t.eval_episodes,
+        "train.seeds": t.seeds,
+    }
+    for name, value in positive.items():
+        if not value > 0:
+            raise ConfigError(f"{name} must be > 0, got {value}")
+    if not 0.0 <= s.discount <= 1.0:
+        raise ConfigError(f"sac.discount must be in [0, 1], got {s.discount}")
+    if not 0.0 < s.tau <= 1.0:
+        raise ConfigError(f"sac.tau must be in (0, 1], got {s.tau}")
+    if t.buffer_size < s.batch_size:
+        raise ConfigError(f"train.buffer_size ({t.buffer_size}) is smaller than one batch (sac.batch_size={s.batch_size})")
+    if t.warmup_steps < 0:
+        raise ConfigError(f"train.warmup_steps must be >= 0, got {t.warmup_steps}")
+    if t.episode_length is not None and t.episode_length <= 0:
+        raise ConfigError(f"train.episode_length must be > 0, got {t.episode_length}")
+    if t.steps_per_epoch < t.num_envs:
+        raise ConfigError(f"train.steps_per_epoch ({t.steps_per_epoch}) must be at least train.num_envs ({t.num_envs})")
+    if max(t.warmup_steps, t.num_envs) > t.buffer_size:
+        raise ConfigError(f"train.buffer_size ({t.buffer_size}) must hold the warm-up ({t.warmup_steps} steps)")
+    if c.architecture not in ARCHITECTURES:
+        raise ConfigError(f"composite.architecture {c.architecture!r} is not one of: {', '.join(ARCHITECTURES)}")
+    if c.variant not in VARIANTS:
+        raise ConfigError(f"composite.variant {c.variant!r} is not one of: {', '.join(VARIANTS)}")
+    if config.policy not in POLICIES:
+        raise ConfigError(f"policy {config.policy!r} is not one of: {', '.join(POLICIES)}")
+    if any(w <= 0 for w in s.hidden + c.decoder_layers):
+        raise ConfigError("layer widths must be positive")
+    return config
+
+
+# ---- overrides ------------------------------------------------------------------------
+
+
+def _convert(text: str, annotation, name: str):
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin is typing.Union and type(None) in args:  # Optional[X]
+        if text.lower() in ("none", "null", ""):
+            return None
+        return _convert(text, next(a for a in args if a is not type(None)), name)
+    if origin is tuple:
+        item = args[0]
+        parts = [p for p in text.replace("(", "").replace(")", "").split(",") if p.strip()]
+        return tuple(_convert(p.strip(), item, name) for p in parts)
+    try:
+        if annotation is bool:
+            if text.lower() in ("true", "1", "yes"):
+                return True
+            if text.lower() in ("false", "0", "no"):
+                return False
+            raise ValueError(text)
+        if annotation is int:
+            return int(float(text)) if float(text).is_integer() else int(text)
+        if annotation is float:
+            return float(text)
+        if annotation is str:
+            return text
+    except ValueError:
+        raise ConfigError(f"{name}={text!r}: expected a value of type {annotation.__name__}") from None
+    raise ConfigError(f"{name}: cannot set a field of type {annotation}")
+
+
+def apply_overrides(config: Config, overrides: list[str]) -> Config:
+    for word in overrides:
+        if "=" not in word:
+            raise ConfigError(f"override {word!r} is not of the form section.field=value")
+        path, text = word.split("=", 1)
+        parts = path.strip().split(".")
+        config = _set(config, parts, text, path)
+    return config
+
+
+def _set(obj, parts, text, full):
+    hints = typing.get_type_hints(type(obj))
+    names = [f.name for f in dataclasses.fields(obj)]
+    if parts[0] not in names:
+        raise ConfigError(f"unknown config field {full!r}; fields here: {', '.join(names)}")
+    current = getattr(obj, parts[0])
+    if len(parts) == 1:
+        if dataclasses.is_dataclass(current):
+            raise ConfigError(f"{full!r} is a section; set one of its fields, e.g. {full}.{dataclasses.fields(current)[0].name}=...")
+        return dataclasses.replace(obj, **{parts[0]: _convert(text, hints[parts[0]], full)})
+    if not dataclasses.is_dataclass(current):
+        raise ConfigError(f"{'.'.join(parts[:1])!r} in {full!r} has no sub-fields")
+    return dataclasses.replace(obj, **{parts[0]: _set(current, parts[1:], text, full)})
+
+
+def to_dict(config) -> dict:
+    return dataclasses.asdict(config)
+
+
+def from_dict(data: dict, cls=Config):
+    hints = typing.get_type_hints(cls)
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in data:
+            continue
+        value = data[f.name]
+        hint = hints[f.name]
+        if dataclasses.is_dataclass(hint):
+            value = from_dict(value, hint)
+        elif value is not None and (typing.get_origin(hint) is tuple or tuple in typing.get_args(hint)
+                                    or any(typing.get_origin(a) is tuple for a in typing.get_args(hint))):
+            value = tuple(value)
+        kwargs[f.name] = value
+    return cls(**kwargs)
+
+
+def dumps(config: Config) -> str:
+    return json.dumps(to_dict(config), indent=2)

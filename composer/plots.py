@@ -1,0 +1,74 @@
+"""Pictures of a run: the learning curve and the paper's attention-weight depiction."""
+
+from __future__ import annotations
+
+import pathlib
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def learning_curve(history: list[dict], path: pathlib.Path, keys=("eval_success", "eval_return")) -> pathlib.Path:
+    """``history``: one dict per epoch with ``env_steps`` and per-seed lists of metrics."""
+    keys = [k for k in keys if history and k in history[0]]
+    fig, axes = plt.subplots(1, max(len(keys), 1), figsize=(5 * max(len(keys), 1), 3.5), squeeze=False)
+    steps = np.array([h["env_steps"] for h in history])
+    for ax, key in zip(axes[0], keys):
+        values = np.array([h[key] for h in history])  # (epochs, seeds)
+        mean, std = values.mean(axis=1), values.std(axis=1)
+        ax.plot(steps, mean, color="C0")
+        ax.fill_between(steps, mean - std, mean + std, color="C0", alpha=0.25)
+        ax.set_xlabel("env steps (per seed)")
+        ax.set_ylabel(key)
+        ax.set_title(f"{key}: mean ± std over {values.shape[1]} seeds")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def attention_paths(paths: list[dict], skill_names: list[str], path: pathlib.Path, goals=None,
+                    position_cost=None) -> pathlib.Path:
+    """Each path: ``xy`` (T, 2) and ``weights`` (T, N) up to the end of its episode.
+
+    Left: the paths over the position-cost contours with the goals; right: one weight map
+    per path, a row per skill and a column per step (as the paper's Fig. 6).
+    """
+    n = len(paths)
+    fig = plt.figure(figsize=(12, 2.2 * max(n, 2)))
+    grid = fig.add_gridspec(n, 2, width_ratios=[1.0, 1.6])
+    ax = fig.add_subplot(grid[:, 0])
+    lim = 1.2 * max(np.abs(np.concatenate([p["xy"] for p in paths])).max(), 1.0)
+    if position_cost is not None:
+        xs = np.linspace(-lim, lim, 120)
+        X, Y = np.meshgrid(xs, xs)
+        ax.contourf(X, Y, position_cost(X, Y), levels=20, cmap="Greys", alpha=0.5)
+    for i, p in enumerate(paths):
+        ax.plot(p["xy"][:, 0], p["xy"][:, 1], color=f"C{i}", lw=2, label=f"path {i + 1}")
+        ax.plot(*p["xy"][0], "o", color=f"C{i}")
+    if goals is not None:
+        goals = np.asarray(goals)
+        ax.plot(goals[:, 0], goals[:, 1], "o", color="red", ms=9, label="goals")
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_aspect("equal")
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title("paths from the origin")
+    for i, p in enumerate(paths):
+        wax = fig.add_subplot(grid[i, 1])
+        im = wax.imshow(p["weights"].T, aspect="auto", cmap="viridis", vmin=0.0, vmax=1.0, interpolation="nearest")
+        wax.set_yticks(range(len(skill_names)))
+        wax.set_yticklabels([s[0].upper() if s else s for s in skill_names])
+        wax.set_ylabel(f"path {i + 1}", color=f"C{i}")
+        if i == n - 1:
+            wax.set_xlabel("step")
+        fig.colorbar(im, ax=wax, fraction=0.03)
+    fig.suptitle("attention weights per step")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

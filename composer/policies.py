@@ -1,0 +1,127 @@
+"""Policies as three pure functions: ``init``, ``sample`` (acting and learning) and ``mode``.
+
+``sample(params, obs, key) -> (action, log_prob, info)`` draws a reparameterised action
+and the log-density a learner uses; ``mode(params, obs) -> (action, info)`` is the
+deterministic action for evaluation. ``info`` carries the composite's weights.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from composer import distributions as D
+from composer.config import WEIGHTED_ARCHITECTURES, CompositeConfig
+from composer.networks import CompositeNetwork, GaussianHead, flatten_batch
+from composer.skills import SkillSet
+
+
+class Policy(NamedTuple):
+    init: Callable
+    sample: Callable
+    mode: Callable
+
+
+def flat_policy(action_size: int, hidden=(256, 256)) -> Policy:
+    """A plain tanh-Gaussian MLP: the skills themselves and the flat SAC baseline."""
+    net = GaussianHead(action_size=action_size, hidden=tuple(hidden))
+
+    def init(key, obs):
+        return net.init(key, obs)
+
+    def sample(params, obs, key):
+        mean, log_std = net.apply(params, obs)
+        action, log_prob = D.tanh_gaussian_sample(key, mean, log_std)
+        return action, log_prob, {}
+
+    def mode(params, obs):
+        mean, _ = net.apply(params, obs)
+        return jnp.tanh(mean), {}
+
+    return Policy(init, sample, mode)
+
+
+def composite_policy(skills: SkillSet, skill_obs_size: int, config: CompositeConfig) -> Policy:
+    """The composition of frozen ``skills`` (see ``CompositeNetwork`` for the architectures).
+
+    Paper variant, weighting architectures: w = gumbel-softmax(q / T) while sampling and
+    softmax(q / T) in ``mode``; the executed action is a = tanh(sum_i w_i u_i) with
+    u_i ~ N(mu_i, sigma_i) the skills' pre-squash Gaussians, which is tanh-N(sum w mu,
+    sqrt(sum w^2 sigma^2)). Its log-density is exact given the sampled weights; the
+    marginal over the gumbel noise has no closed form, and the density given w is a
+    lower bound on its entropy (H(a|w) <= H(a)), so SAC's entropy term stays a valid,
+    slightly conservative bonus. The encoder reads each skill's (mu_i, log sigma_i).
+
+    Released variant: w = softmax(q / T) with no noise, the encoder reads sampled skill
+    actions a_i, the action is sum_i w_i a_i, and log-prob is the mixture density
+    log sum_i w_i p_i(a) (the authors' formula, an approximation).
+
+    Direct architectures (no_attention, no_attention_no_brnn) output a tanh-Gaussian
+    themselves, with its exact density.
+    """
+    action_size = skills.action_size
+    net = CompositeNetwork(
+        action_size=action_size,
+        architecture=config.architecture,
+        lstm_units=config.lstm_units,
+        decoder_layers=tuple(config.decoder_layers),
+        attention_units=config.attention_units,
+    )
+    weighted = config.architecture in WEIGHTED_ARCHITECTURES
+    released = config.variant == "released"
+    temperature = config.temperature
+
+    def skill_dists(obs):
+        return skills.distributions(obs[..., :skill_obs_size])
+
+    def apply(params, obs, encodings):
+        flat_obs, restore = flatten_batch(obs, 1)
+        flat_enc, _ = flatten_batch(encodings, 2)
+        return jax.tree.map(restore, net.apply(params, flat_obs, flat_enc))
+
+    def encode(means, log_stds, key):
+        if released:
+            if key is None:
+                return jnp.tanh(means)
+            return D.tanh_gaussian_sample(key, means, log_stds)[0]
+        return jnp.concatenate([means, log_stds], axis=-1)
+
+    def init(key, obs):
+        means, log_stds = skill_dists(obs)
+        flat_obs, _ = flatten_batch(obs, 1)
+        flat_enc, _ = flatten_batch(encode(means, log_stds, None), 2)
+        return net.init(key, flat_obs, flat_enc)
+
+    def sample(params, obs, key):
+        skill_key, weight_key, action_key = jax.random.split(key, 3)
+        means, log_stds = skill_dists(obs)
+        encodings = encode(means, log_stds, skill_key)
+        out = apply(params, obs, encodings)
+        if not weighted:
+            action, log_prob = D.tanh_gaussian_sample(action_key, out["mean"], out["log_std"])
+            return action, log_prob, {}
+        if released:
+            weights = D.gumbel_softmax(None, out["logits"], temperature)
+            action = jnp.sum(weights[..., None] * encodings, axis=-2)
+            log_prob = D.tanh_mixture_log_prob(action, weights, means, log_stds)
+            return action, log_prob, {"weights": weights}
+        weights = D.gumbel_softmax(weight_key, out["logits"], temperature)
+        mean, log_std = D.weighted_gaussian_sum(weights, means, log_stds)
+        action, log_prob = D.tanh_gaussian_sample(action_key, mean, log_std)
+        return action, log_prob, {"weights": weights}
+
+    def mode(params, obs):
+        means, log_stds = skill_dists(obs)
+        encodings = encode(means, log_stds, None)
+        out = apply(params, obs, encodings)
+        if not weighted:
+            return jnp.tanh(out["mean"]), {}
+        weights = D.gumbel_softmax(None, out["logits"], temperature)
+        if released:
+            return jnp.sum(weights[..., None] * encodings, axis=-2), {"weights": weights}
+        mean, _ = D.weighted_gaussian_sum(weights, means, log_stds)
+        return jnp.tanh(mean), {"weights": weights}
+
+    return Policy(init, sample, mode)

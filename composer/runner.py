@@ -1,0 +1,216 @@
+"""Runs a training job into its own folder: config, log, checkpoints, summary and pictures.
+
+Python only runs between epochs here: the epoch itself is one jitted program, vmapped
+over the trials (seeds). Layout of a run folder::
+
+    runs/<name>/config.json   the full config
+               log.jsonl      one line per epoch, every metric per seed
+               checkpoints/   orbax checkpoints of the whole training state
+               summary.json   final evaluation, mean and spread over seeds
+               learning_curve.png, attention.png
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import pathlib
+import shutil
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from composer import plots, replay
+from composer import config as C
+from composer import skills as skill_files
+from composer.checkpoint import Checkpointer
+from composer.policies import composite_policy, flat_policy
+from composer.sac import make_learner
+from composer.training import make_train
+from envs_mjx import registry
+
+
+class NonFiniteLossError(RuntimeError):
+    pass
+
+
+class RunExistsError(FileExistsError):
+    pass
+
+
+def build(config: C.Config, scene=None):
+    """Scene, skills, policy, learner and trainer for ``config``; refuses bad input first."""
+    C.validate(config)
+    env = scene if scene is not None else registry.make(config.env)
+    skill_set = None
+    if config.policy == "composite":
+        names = config.skills or tuple(registry.skill_names(config.env))
+        skill_set = skill_files.load_set(config.env, names, config.skill_dir)
+        skill_set.check_scene(config.env, env.split.skill, env.action_size)
+        policy = composite_policy(skill_set, env.split.skill, config.composite)
+    else:
+        policy = flat_policy(env.action_size, config.sac.hidden)
+    learner = make_learner(policy, env.observation_size, env.action_size, config.sac)
+    trainer = make_train(env, learner, config.train, config.sac.batch_size)
+    return env, skill_set, learner, trainer
+
+
+def _host(tree):
+    return jax.tree.map(lambda x: np.asarray(x).tolist(), jax.device_get(tree))
+
+
+def _prepare_dir(config: C.Config, resume: str | None, overwrite: bool) -> pathlib.Path:
+    if resume is not None:
+        run_dir = pathlib.Path(resume)
+        if not (run_dir / "config.json").exists():
+            raise FileNotFoundError(f"cannot resume {run_dir}: it has no config.json")
+        return run_dir
+    name = config.run_name or f"{config.env}-{config.policy}-{time.strftime('%Y%m%d-%H%M%S')}"
+    run_dir = pathlib.Path(config.runs_dir) / name
+    if run_dir.exists():
+        if not overwrite:
+            raise RunExistsError(f"run folder {run_dir} exists; resume it with --resume {run_dir}, "
+                                 f"pick another run_name=..., or pass --overwrite to replace it")
+        shutil.rmtree(run_dir)
+    run_dir.mkdir(parents=True)
+    (run_dir / "config.json").write_text(C.dumps(config) + "\n")
+    return run_dir
+
+
+def run(config: C.Config, resume: str | None = None, overwrite: bool = False, scene=None, progress: bool = True,
+        log=print) -> dict:
+    """Trains ``config.train.seeds`` trials side by side; returns the summary."""
+    if resume is not None:
+        config = C.from_dict(json.loads((pathlib.Path(resume) / "config.json").read_text()))
+    env, skill_set, learner, trainer = build(config, scene)
+    run_dir = _prepare_dir(config, resume, overwrite)
+    t = config.train
+    keys = jax.random.split(jax.random.key(t.seed), t.seeds)
+    eval_keys = jax.random.split(jax.random.key(t.seed + 1_000_003), t.seeds)
+    init = jax.jit(jax.vmap(trainer.init))
+    epoch_fn = jax.jit(jax.vmap(trainer.epoch))
+    eval_fn = jax.jit(jax.vmap(trainer.evaluate))
+
+    log(f"run folder: {run_dir}  (device: {jax.devices()[0].device_kind}, jax {jax.__version__})")
+    ts = init(keys)
+    log(f"replay: {t.buffer_size:,} transitions per seed x {t.seeds} seeds = "
+        f"{replay.nbytes(ts.buffer) / 2**20:.1f} MiB on {jax.devices()[0].platform}")
+    checkpointer = Checkpointer(run_dir / "checkpoints")
+    history, start = [], 0
+    if resume is not None and checkpointer.latest_step() is not None:
+        ts, meta = checkpointer.restore(ts)
+        start = int(meta["epoch"])
+        history = [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()][:start]
+        log(f"resumed from epoch {start}")
+    if not history:
+        (run_dir / "log.jsonl").write_text("")
+
+    bar = _progress(range(start, t.epochs), progress)
+    started = time.time()
+    for e in bar:
+        tic = time.time()
+        new_ts, metrics = epoch_fn(ts)
+        metrics = jax.device_get(metrics)
+        bad = np.asarray(metrics["first_nonfinite_step"])
+        if np.any(bad >= 0):
+            seed = int(np.argmax(bad >= 0))
+            last = checkpointer.latest_step()
+            where = checkpointer.path(last) if last is not None else "none (no epoch finished yet)"
+            raise NonFiniteLossError(f"non-finite loss at env step {int(bad[seed])} (seed {seed}) in epoch {e + 1}; "
+                                     f"training stopped. Last good checkpoint: {where}")
+        ts = new_ts
+        evaluation = jax.device_get(eval_fn(ts.learner, jax.vmap(jax.random.fold_in, (0, None))(eval_keys, e)))
+        seconds = time.time() - tic
+        record = {"epoch": e + 1, "env_steps": int(np.asarray(ts.env_steps)[0]), "seconds": seconds,
+                  "env_steps_per_s": t.seeds * trainer.vec_steps_per_epoch * t.num_envs / seconds}
+        record.update(_host(metrics))
+        record.update(_host(evaluation))
+        history.append(record)
+        with open(run_dir / "log.jsonl", "a") as f:
+            f.write(json.dumps(record) + "\n")
+        checkpointer.save(e + 1, ts, {"epoch": e + 1})
+        _postfix(bar, record)
+    checkpointer.close()
+
+    summary = summarize(config, history, time.time() - started)
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if history:
+        plots.learning_curve(history, run_dir / "learning_curve.png",
+                             keys=[k for k in ("eval_success", "eval_normalized_distance", "eval_return")
+                                   if k in history[-1]])
+    if skill_set is not None and hasattr(env, "goals"):
+        depict_attention(env, trainer, ts, skill_set.names, run_dir / "attention.png")
+    summary["run_dir"] = str(run_dir)
+    summary["final_state"] = ts
+    return summary
+
+
+def summarize(config: C.Config, history: list[dict], wall_s: float) -> dict:
+    last = history[-1] if history else {}
+    figures = {}
+    for key, value in last.items():
+        if key.startswith("eval_"):
+            v = np.asarray(value, dtype=float)
+            figures[key] = {"mean": float(v.mean()), "std": float(v.std()), "min": float(v.min()),
+                            "max": float(v.max()), "per_seed": v.tolist()}
+    steady = [h["env_steps_per_s"] for h in history[1:]] or [h["env_steps_per_s"] for h in history]
+    return {
+        "env": config.env,
+        "policy": config.policy,
+        "seeds": config.train.seeds,
+        "eval_episodes_per_seed": config.train.eval_episodes,
+        "env_steps_per_seed": last.get("env_steps"),
+        "epochs": len(history),
+        "wall_clock_s": wall_s,
+        "env_steps_per_s_steady": float(np.median(steady)) if steady else None,
+        "device": jax.devices()[0].device_kind,
+        "versions": _versions(),
+        "final": figures,
+    }
+
+
+def _versions() -> dict:
+    import flax
+    import mujoco
+
+    return {"jax": jax.__version__, "mujoco": mujoco.__version__, "flax": flax.__version__,
+            "python": sys.version.split()[0]}
+
+
+def depict_attention(env, trainer, ts, skill_names, path, episodes: int = 32):
+    """One deterministic path per goal from the first seed's policy, with its weights."""
+    learner_state = jax.tree.map(lambda x: x[0], ts.learner)
+    final, traj = jax.jit(trainer.rollout, static_argnums=2)(learner_state, jax.random.key(7), episodes)
+    final, traj = jax.device_get((final, traj))
+    goals = np.asarray(final.info["goal"])
+    paths, seen = [], []
+    for ep in range(episodes):
+        if any(np.allclose(goals[ep], g) for g in seen):
+            continue
+        seen.append(goals[ep])
+        steps = int(np.asarray(traj["alive"])[:, ep].sum())
+        xy = np.asarray(traj["obs"])[: steps + 1, ep, :2]
+        paths.append({"xy": xy, "weights": np.asarray(traj["policy"]["weights"])[:steps, ep]})
+    cost = lambda X, Y: np.min([np.hypot(X - g[0], Y - g[1]) for g in np.asarray(env.goals)], axis=0)  # noqa: E731
+    return plots.attention_paths(paths, skill_names, path, goals=np.asarray(env.goals), position_cost=cost)
+
+
+def _progress(iterable, enabled: bool):
+    if not enabled:
+        return iterable
+    from tqdm import tqdm
+
+    return tqdm(iterable, desc="epochs", unit="epoch", dynamic_ncols=True)
+
+
+def _postfix(bar, record):
+    if not hasattr(bar, "set_postfix"):
+        return
+    shown = {"steps/s": f"{record['env_steps_per_s']:.0f}"}
+    for key in ("eval_success", "eval_return", "eval_velocity_along"):
+        if key in record:
+            shown[key.replace("eval_", "")] = f"{np.mean(record[key]):.2f}"
+    bar.set_postfix(shown)

@@ -1,0 +1,164 @@
+"""The training loop every learner shares, as pure functions (purejaxrl style).
+
+``make_train(env, learner, config, batch_size)`` returns a ``Trainer`` whose pieces are
+pure and jittable: ``init(key)`` (networks, envs, replay and the random warm-up),
+``epoch(state)`` (a ``lax.scan`` of env steps, replay inserts and gradient updates),
+``evaluate(learner_state, key)`` (deterministic episodes in parallel) and ``train(key)``,
+the whole run. Each can be vmapped over seeds, so several trials train in one program.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from composer import replay
+from composer.config import TrainConfig
+from composer.types import Learner, Transition
+from envs_mjx.wrappers import EpisodeAutoReset
+
+
+class TrainState(NamedTuple):
+    learner: Any
+    buffer: replay.ReplayBuffer
+    env_state: Any
+    key: jax.Array
+    env_steps: jax.Array  # summed over parallel envs
+    epoch: jax.Array
+
+
+class Trainer(NamedTuple):
+    init: Callable
+    epoch: Callable
+    evaluate: Callable
+    rollout: Callable
+    train: Callable
+    vec_steps_per_epoch: int
+    episode_length: int
+
+
+def _mean_tree(tree):
+    return jax.tree.map(lambda x: jnp.mean(x, axis=0), tree)
+
+
+def make_train(env, learner: Learner, config: TrainConfig, batch_size: int) -> Trainer:
+    episode_length = config.episode_length or getattr(env, "episode_length", 1000)
+    wrapped = EpisodeAutoReset(env, episode_length)
+    reset_all = jax.vmap(wrapped.reset)
+    step_all = jax.vmap(wrapped.step)
+    n = config.num_envs
+    vec_steps = config.steps_per_epoch // n
+    warmup_vec_steps = math.ceil(config.warmup_steps / n)
+    obs_size, action_size = env.observation_size, env.action_size
+
+    def transition(state, action, next_state) -> Transition:
+        terminal = next_state.done * (1.0 - next_state.info["truncation"])
+        return Transition(state.obs, action, next_state.reward, 1.0 - terminal, next_state.info["next_obs"])
+
+    def init(key) -> TrainState:
+        k_learner, k_env, k_warm, key = jax.random.split(key, 4)
+        learner_state = learner.init(k_learner)
+        env_state = reset_all(jax.random.split(k_env, n))
+        example = Transition(
+            jnp.zeros(obs_size), jnp.zeros(action_size), jnp.zeros(()), jnp.zeros(()), jnp.zeros(obs_size)
+        )
+        buffer = replay.init(example, config.buffer_size)
+
+        def random_step(carry, k):
+            env_state, buffer = carry
+            action = jax.random.uniform(k, (n, action_size), minval=-1.0, maxval=1.0)
+            next_state = step_all(env_state, action)
+            return (next_state, replay.insert(buffer, transition(env_state, action, next_state))), None
+
+        (env_state, buffer), _ = jax.lax.scan(
+            random_step, (env_state, buffer), jax.random.split(k_warm, warmup_vec_steps)
+        )
+        steps = jnp.asarray(warmup_vec_steps * n, jnp.int32)
+        return TrainState(learner_state, buffer, env_state, key, steps, jnp.zeros((), jnp.int32))
+
+    def epoch(ts: TrainState):
+        def vec_step(ts: TrainState, _):
+            key, k_act, k_update = jax.random.split(ts.key, 3)
+            action = learner.act(ts.learner, ts.env_state.obs, k_act)
+            next_state = step_all(ts.env_state, action)
+            buffer = replay.insert(ts.buffer, transition(ts.env_state, action, next_state))
+
+            def one_update(learner_state, k):
+                k_sample, k_loss = jax.random.split(k)
+                batch = replay.sample(buffer, k_sample, batch_size)
+                learner_state, metrics = learner.update(learner_state, batch, k_loss)
+                finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(v)) for v in jax.tree.leaves(metrics)]))
+                return learner_state, (metrics, finite)
+
+            learner_state, (metrics, finite) = jax.lax.scan(
+                one_update, ts.learner, jax.random.split(k_update, config.updates_per_step)
+            )
+            done = next_state.done
+            step_stats = {
+                "metrics": _mean_tree(metrics),
+                "all_finite": jnp.all(finite),
+                "reward": jnp.mean(next_state.reward),
+                "episodes": jnp.sum(done),
+                "return_sum": jnp.sum(done * next_state.info["episode_return"]),
+            }
+            new_ts = TrainState(learner_state, buffer, next_state, key, ts.env_steps + n, ts.epoch)
+            return new_ts, step_stats
+
+        ts, stats = jax.lax.scan(vec_step, ts, None, length=vec_steps)
+        bad = jnp.nonzero(~stats["all_finite"], size=1, fill_value=-1)[0][0]
+        episodes = jnp.sum(stats["episodes"])
+        out = dict(_mean_tree(stats["metrics"]))
+        out.update(
+            reward=jnp.mean(stats["reward"]),
+            episodes=episodes,
+            train_return=jnp.sum(stats["return_sum"]) / jnp.maximum(episodes, 1.0),
+            # env step (summed over envs) at the first non-finite loss of this epoch, -1 if none
+            first_nonfinite_step=jnp.where(bad >= 0, ts.env_steps - (vec_steps - bad) * n, -1),
+        )
+        return ts._replace(epoch=ts.epoch + 1), out
+
+    def rollout(learner_state, key, episodes: int):
+        """Deterministic episodes in parallel; a finished episode's state is frozen."""
+        state = jax.vmap(env.reset)(jax.random.split(key, episodes))
+
+        def step(carry, _):
+            state, alive = carry
+            action, info = learner.act_deterministic(learner_state, state.obs)
+            nxt = jax.vmap(env.step)(state, action)
+            keep = lambda new, old: jnp.where(  # noqa: E731
+                alive.reshape(alive.shape + (1,) * (new.ndim - 1)) > 0, new, old
+            )
+            nxt = jax.tree.map(keep, nxt, state)
+            record = {"obs": state.obs, "action": action, "reward": nxt.reward * alive, "alive": alive,
+                      "policy": info, "metrics": nxt.metrics}
+            return (nxt, alive * (1.0 - nxt.done)), record
+
+        (final, _), traj = jax.lax.scan(step, (state, jnp.ones(episodes)), None, length=episode_length)
+        return final, traj
+
+    def evaluate(learner_state, key):
+        final, traj = rollout(learner_state, key, config.eval_episodes)
+        out = {"eval_return": jnp.mean(jnp.sum(traj["reward"], axis=0))}
+        steps = jnp.maximum(jnp.sum(traj["alive"], axis=0), 1.0)
+        for name, value in final.metrics.items():
+            out[f"eval_{name}"] = jnp.mean(value)  # at the episode's end
+            per_step = jnp.sum(traj["metrics"][name] * traj["alive"], axis=0) / steps
+            out[f"eval_mean_{name}"] = jnp.mean(per_step)  # averaged over the episode
+        if "distance" in final.metrics and "initial_distance" in final.info:
+            out["eval_normalized_distance"] = jnp.mean(final.metrics["distance"] / final.info["initial_distance"])
+        return out
+
+    def train(key):
+        ts = init(key)
+
+        def one_epoch(ts, _):
+            ts, metrics = epoch(ts)
+            metrics.update(evaluate(ts.learner, jax.random.fold_in(ts.key, ts.epoch)))
+            return ts, metrics
+
+        return jax.lax.scan(one_epoch, ts, None, length=config.epochs)
+
+    return Trainer(init, epoch, evaluate, rollout, train, vec_steps, episode_length)

@@ -1,0 +1,39 @@
+"""Shared types: the transition stored in replay and the parameter pytrees."""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+
+Params = Any
+PRNGKey = jax.Array
+
+
+class Transition(NamedTuple):
+    """One environment step as replay stores it.
+
+    ``discount`` is 0 where the episode terminated (no bootstrap) and 1 where it went on
+    or was only cut by the time limit, so the learners never need the done flags.
+    """
+
+    obs: jax.Array
+    action: jax.Array
+    reward: jax.Array
+    discount: jax.Array
+    next_obs: jax.Array
+
+
+class Learner(NamedTuple):
+    """What the shared training loop needs of a learner (SAC now, TD3 and HIRO beside it).
+
+    - ``init(key) -> state``
+    - ``act(state, obs, key) -> action``: exploratory action while collecting
+    - ``act_deterministic(state, obs) -> (action, info)``: evaluation action
+    - ``update(state, batch, key) -> (state, metrics)``: one gradient step on a Transition batch
+    """
+
+    init: Any
+    act: Any
+    act_deterministic: Any
+    update: Any

@@ -1,0 +1,109 @@
+"""The scene base: a brax ``Env`` driven by ``mujoco.mjx``.
+
+Every scene here follows brax's environment interface (``reset(key) -> State``,
+``step(state, action) -> State``, ``observation_size``, ``action_size``), so brax's
+wrappers and trainers run on our scenes and our trainer runs on brax's. A scene also
+declares how its observation splits into the part its skills see and the task's goal
+part, ``s = [s_hat, g]``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+ASSETS = pathlib.Path(__file__).parent / "assets"
+
+
+@dataclasses.dataclass(frozen=True)
+class ObservationSplit:
+    """Sizes of the two parts of an observation ``[skill state, goal]``."""
+
+    skill: int
+    goal: int
+
+    @property
+    def total(self) -> int:
+        return self.skill + self.goal
+
+    def skill_part(self, obs: jax.Array) -> jax.Array:
+        return obs[..., : self.skill]
+
+    def goal_part(self, obs: jax.Array) -> jax.Array:
+        return obs[..., self.skill :]
+
+
+def load_model(xml_name: str) -> mujoco.MjModel:
+    return mujoco.MjModel.from_xml_path(str(ASSETS / xml_name))
+
+
+class MjxScene(Env):
+    """Base of every scene: owns the MJX model and the physics step.
+
+    Subclasses build observations, rewards and resets; ``physics_step`` applies one
+    control for ``n_frames`` physics steps.
+    """
+
+    name: str = "scene"
+
+    def __init__(self, mj_model: mujoco.MjModel, n_frames: int, split: ObservationSplit):
+        self.mj_model = mj_model
+        self.mjx_model = mjx.put_model(mj_model)
+        self.n_frames = n_frames
+        self.split = split
+
+    # ---- brax Env interface -------------------------------------------------------
+    @property
+    def observation_size(self) -> int:
+        return self.split.total
+
+    @property
+    def action_size(self) -> int:
+        return int(self.mj_model.nu)
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def dt(self) -> float:
+        return float(self.mj_model.opt.timestep) * self.n_frames
+
+    # ---- physics --------------------------------------------------------------------
+    def physics_init(self, qpos: jax.Array, qvel: jax.Array) -> mjx.Data:
+        data = mjx.make_data(self.mjx_model)
+        data = data.replace(qpos=qpos, qvel=qvel, ctrl=jnp.zeros(self.mj_model.nu))
+        return mjx.forward(self.mjx_model, data)
+
+    def physics_step(self, data: mjx.Data, ctrl: jax.Array) -> mjx.Data:
+        data = data.replace(ctrl=ctrl)
+
+        def frame(d, _):
+            return mjx.step(self.mjx_model, d), None
+
+        data, _ = jax.lax.scan(frame, data, None, length=self.n_frames)
+        return data
+
+    def check_action(self, action: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """Refuses a wrongly shaped action at trace time; turns non-finite entries into a flag.
+
+        Returns the action with non-finite entries zeroed and a float flag that is 1 where
+        the action was invalid, so a scene can end the episode instead of letting NaNs into
+        the physics state.
+        """
+        if action.shape[-1:] != (self.action_size,):
+            raise ValueError(
+                f"{self.name}: action has shape {tuple(action.shape)}, expected (..., {self.action_size})"
+            )
+        finite = jnp.all(jnp.isfinite(action), axis=-1)
+        safe = jnp.where(finite[..., None], action, 0.0)
+        return safe, 1.0 - finite.astype(jnp.float32)
+
+
+__all__ = ["MjxScene", "ObservationSplit", "State", "load_model", "ASSETS"]
