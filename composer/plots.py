@@ -42,7 +42,8 @@ def attention_paths(paths: list[dict], skill_names: list[str], path: pathlib.Pat
     fig = plt.figure(figsize=(12, 2.2 * max(n, 2)))
     grid = fig.add_gridspec(n, 2, width_ratios=[1.0, 1.6])
     ax = fig.add_subplot(grid[:, 0])
-    lim = 1.2 * max(np.abs(np.concatenate([p["xy"] for p in paths])).max(), 1.0)
+    extent = [np.abs(p["xy"]).max() for p in paths] + ([np.abs(np.asarray(goals)).max()] if goals is not None else [])
+    lim = 1.15 * max(max(extent), 1.0)
     if position_cost is not None:
         xs = np.linspace(-lim, lim, 120)
         X, Y = np.meshgrid(xs, xs)

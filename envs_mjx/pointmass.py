@@ -66,7 +66,8 @@ class PointMassMove(_PointMass):
         along = jnp.dot(velocity, self.direction)
         across = jnp.abs(velocity[0] * self.direction[1] - velocity[1] * self.direction[0])
         reward = along - self.actuation_cost * jnp.sum(action**2)
-        metrics = {"velocity_along": along, "velocity_across": across, "invalid_action": invalid}
+        # Update in place: brax's wrappers may have added their own entries.
+        metrics = {**state.metrics, "velocity_along": along, "velocity_across": across, "invalid_action": invalid}
         return state.replace(
             pipeline_state=data, obs=self.skill_state(data), reward=reward, done=invalid, metrics=metrics
         )
@@ -109,7 +110,7 @@ class PointMassMultiGoal(_PointMass):
             + self.success_bonus * success
         )
         done = jnp.maximum(success, invalid)
-        metrics = {"distance": distance, "success": success, "invalid_action": invalid}
+        metrics = {**state.metrics, "distance": distance, "success": success, "invalid_action": invalid}
         return state.replace(
             pipeline_state=data, obs=self._obs(data, goal), reward=reward, done=done, metrics=metrics
         )

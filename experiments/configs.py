@@ -16,7 +16,7 @@ POINTMASS = Config(
     policy="composite",
     sac=SACConfig(batch_size=256, init_alpha=0.1),
     composite=CompositeConfig(),
-    train=TrainConfig(num_envs=16, epochs=10, steps_per_epoch=1600, updates_per_step=2,
+    train=TrainConfig(num_envs=16, epochs=20, steps_per_epoch=1600, updates_per_step=2,
                       buffer_size=100_000, warmup_steps=1000, eval_episodes=100, seeds=3),
 )
 

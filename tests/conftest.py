@@ -1,0 +1,127 @@
+"""Shared, session-scoped fixtures: every compiled program the suite needs more than once.
+
+The machine this runs on has two CPU cores, so the suite keeps everything tiny and builds
+each scene, policy and trainer once. XLA programs also go to jax's persistent compilation
+cache (outside the repository), so a second run of the suite skips most compiles.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+import pathlib
+
+import jax
+
+if not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+    jax.config.update("jax_compilation_cache_dir", str(pathlib.Path.home() / ".cache" / "composer" / "jax"))
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+
+import jax.numpy as jnp  # noqa: E402
+import pytest  # noqa: E402
+
+from composer import config as C  # noqa: E402
+from composer import skills as skill_files  # noqa: E402
+from composer.policies import composite_policy  # noqa: E402
+from envs_mjx import registry  # noqa: E402
+
+SKILL_NAMES = ("up", "down", "left", "right")
+
+# Small composite networks: the shapes of the paper's model at a fraction of its cost.
+TINY_COMPOSITE = C.CompositeConfig(lstm_units=8, attention_units=8, decoder_layers=(16,))
+
+# The smallest trainer that still exercises everything: 2 seeds, 4 envs, 4 vector steps
+# per epoch, 10-step episodes. Shared by the checkpoint and runner tests so their
+# programs compile once (the persistent cache serves the second build).
+TINY_FLAT = C.Config(
+    env="pointmass",
+    policy="flat",
+    sac=C.SACConfig(batch_size=16, hidden=(16, 16)),
+    train=C.TrainConfig(num_envs=4, epochs=2, steps_per_epoch=16, updates_per_step=1, buffer_size=256,
+                        warmup_steps=16, eval_episodes=4, seeds=2, episode_length=10),
+)
+
+
+@pytest.fixture(scope="session")
+def pointmass():
+    return registry.make("pointmass")
+
+
+@pytest.fixture(scope="session")
+def pm_reset(pointmass):
+    return jax.jit(pointmass.reset)
+
+
+@pytest.fixture(scope="session")
+def pm_step(pointmass):
+    return jax.jit(pointmass.step)
+
+
+@pytest.fixture(scope="session")
+def pm_physics_init(pointmass):
+    return jax.jit(pointmass.physics_init)
+
+
+@pytest.fixture(scope="session")
+def skill_set():
+    return skill_files.load_set("pointmass", SKILL_NAMES)
+
+
+class SkillTask:
+    """A skill task with a jitted deterministic rollout of one skill (tanh of its mean)."""
+
+    def __init__(self, name: str, steps: int = 10):
+        self.name = name
+        self.env = registry.make_skill_task("pointmass", name)
+        self.steps = steps
+        env = self.env
+
+        def rollout(skill_params, key):
+            module = skill_files.load("pointmass", name).module  # same module for every shipped skill
+            state = env.reset(key)
+
+            def step(state, _):
+                mean, _ = module.apply(skill_params, state.obs)
+                action = jnp.tanh(mean)
+                nxt = env.step(state, action)
+                return nxt, {"obs": state.obs, "action": action, "next_obs": nxt.obs, "reward": nxt.reward,
+                             "qvel": nxt.pipeline_state.qvel, "metrics": nxt.metrics}
+
+            return jax.lax.scan(step, state, None, length=steps)
+
+        self.rollout = jax.jit(rollout)
+
+
+@pytest.fixture(scope="session")
+def skill_tasks():
+    return functools.lru_cache(maxsize=None)(SkillTask)
+
+
+@pytest.fixture(scope="session")
+def tiny_flat_config():
+    return TINY_FLAT
+
+
+def tiny_config(**sections) -> C.Config:
+    """TINY_FLAT with some sections' fields replaced: ``tiny_config(train={"seeds": 1})``."""
+    config = TINY_FLAT
+    for section, values in sections.items():
+        if isinstance(values, dict):
+            config = dataclasses.replace(config, **{section: dataclasses.replace(getattr(config, section), **values)})
+        else:
+            config = dataclasses.replace(config, **{section: values})
+    return config
+
+
+@pytest.fixture(scope="session")
+def composite_factory(skill_set):
+    """``factory(architecture, variant, skills=None) -> Policy`` over the shipped skills, tiny networks."""
+
+    @functools.lru_cache(maxsize=None)
+    def make(architecture: str, variant: str, names: tuple = SKILL_NAMES):
+        skills = skill_set if names == SKILL_NAMES else skill_files.load_set("pointmass", names)
+        cfg = dataclasses.replace(TINY_COMPOSITE, architecture=architecture, variant=variant)
+        return composite_policy(skills, 4, cfg), skills
+
+    return make
