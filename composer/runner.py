@@ -94,7 +94,7 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     epoch_fn = jax.jit(jax.vmap(trainer.epoch))
     eval_fn = jax.jit(jax.vmap(trainer.evaluate))
 
-    log(f"run folder: {run_dir}  (device: {jax.devices()[0].device_kind}, jax {jax.__version__})")
+    log(f"run folder: {run_dir}  (device: {device_name()}, jax {jax.__version__})")
     ts = init(keys)
     log(f"replay: {t.buffer_size:,} transitions per seed x {t.seeds} seeds = "
         f"{replay.nbytes(ts.buffer) / 2**20:.1f} MiB on {jax.devices()[0].platform}")
@@ -166,10 +166,28 @@ def summarize(config: C.Config, history: list[dict], wall_s: float) -> dict:
         "epochs": len(history),
         "wall_clock_s": wall_s,
         "env_steps_per_s_steady": float(np.median(steady)) if steady else None,
-        "device": jax.devices()[0].device_kind,
+        "device": device_name(),
         "versions": _versions(),
         "final": figures,
     }
+
+
+def device_name() -> str:
+    """The card's name, or the CPU's model and core count when jax runs on the CPU."""
+    device = jax.devices()[0]
+    if device.platform != "cpu":
+        return device.device_kind
+    import os
+
+    model = "cpu"
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"CPU: {model}, {os.cpu_count()} cores"
 
 
 def _versions() -> dict:

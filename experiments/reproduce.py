@@ -62,7 +62,7 @@ def main(argv=None) -> int:
 
 def table(env: str, summary: dict) -> str:
     lines = [
-        f"# {env}: composite {summary['policy']} SAC, {summary['seeds']} seeds in one vmapped program",
+        f"# {env}: {summary['policy']} SAC, {summary['seeds']} seeds in one vmapped program",
         "",
         f"Card: {summary['device']}; jax {summary['versions']['jax']}, mujoco {summary['versions']['mujoco']}; "
         f"{summary['env_steps_per_seed']:,} env steps per seed; wall-clock {summary['wall_clock_s']:.0f} s "
