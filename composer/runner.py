@@ -105,8 +105,8 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
         start = int(meta["epoch"])
         history = [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()][:start]
         log(f"resumed from epoch {start}")
-    if not history:
-        (run_dir / "log.jsonl").write_text("")
+    # Lines past the checkpoint (a kill between logging and saving) are dropped, not repeated.
+    (run_dir / "log.jsonl").write_text("".join(json.dumps(h) + "\n" for h in history))
 
     bar = _progress(range(start, t.epochs), progress)
     started = time.time()
