@@ -88,8 +88,11 @@ class BiLSTMEncoder(nn.Module):
         cell = lambda name: nn.OptimizedLSTMCell(  # noqa: E731
             self.units, recurrent_kernel_init=nn.initializers.lecun_normal(), name=name
         )
-        forward = nn.RNN(cell("forward_cell"), name="forward")(x)
-        backward = nn.RNN(cell("backward_cell"), reverse=True, keep_order=True, name="backward")(x)
+        # The scan over skills is unrolled (the count is small and static): a GPU runs a
+        # rolled loop one short iteration at a time, each with its own kernel launches.
+        n = x.shape[-2]
+        forward = nn.RNN(cell("forward_cell"), unroll=n, name="forward")(x)
+        backward = nn.RNN(cell("backward_cell"), reverse=True, keep_order=True, unroll=n, name="backward")(x)
         return forward, backward, forward[:, -1], backward[:, 0]
 
 

@@ -110,18 +110,10 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
 
         # Without a value network the critics bootstrap from their own targets.
         target_q = polyak(state.target_q_params, q_params, config.tau) if nets.value is None else q_params
-        new_state = SACState(
-            policy_params=policy_params,
-            q_params=q_params,
-            target_q_params=target_q,
-            v_params=v_params,
-            target_v_params=target_v,
-            log_alpha=log_alpha,
-            policy_opt=policy_opt,
-            q_opt=q_opt,
-            v_opt=v_opt,
-            alpha_opt=alpha_opt,
-            steps=state.steps + 1,
+        new_state = state._replace(
+            policy_params=policy_params, q_params=q_params, target_q_params=target_q, v_params=v_params,
+            target_v_params=target_v, log_alpha=log_alpha, policy_opt=policy_opt, q_opt=q_opt, v_opt=v_opt,
+            alpha_opt=alpha_opt, steps=state.steps + 1,
         )
         return new_state, metrics
 
