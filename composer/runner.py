@@ -141,7 +141,7 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
         plots.learning_curve(history, run_dir / "learning_curve.png",
                              keys=[k for k in ("eval_success", "eval_normalized_distance", "eval_return")
                                    if k in history[-1]])
-    if skill_set is not None and hasattr(env, "goals"):
+    if skill_set is not None and hasattr(env, "goals") and config.composite.architecture in C.WEIGHTED_ARCHITECTURES:
         depict_attention(env, trainer, ts, skill_set.names, run_dir / "attention.png")
     summary["run_dir"] = str(run_dir)
     summary["final_state"] = ts
