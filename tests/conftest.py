@@ -69,16 +69,16 @@ def skill_set():
 
 
 class SkillTask:
-    """A skill task with a jitted deterministic rollout of one skill (tanh of its mean)."""
+    """A skill task with its shipped skill and a jitted deterministic rollout (tanh of the mean)."""
 
     def __init__(self, name: str, steps: int = 10):
         self.name = name
         self.env = registry.make_skill_task("pointmass", name)
+        self.skill = skill_files.load("pointmass", name)
         self.steps = steps
-        env = self.env
+        env, module = self.env, self.skill.module
 
         def rollout(skill_params, key):
-            module = skill_files.load("pointmass", name).module  # same module for every shipped skill
             state = env.reset(key)
 
             def step(state, _):
@@ -86,32 +86,21 @@ class SkillTask:
                 action = jnp.tanh(mean)
                 nxt = env.step(state, action)
                 return nxt, {"obs": state.obs, "action": action, "next_obs": nxt.obs, "reward": nxt.reward,
-                             "qvel": nxt.pipeline_state.qvel, "metrics": nxt.metrics}
+                             "done": nxt.done, "qvel": nxt.pipeline_state.qvel, "metrics": nxt.metrics}
 
             return jax.lax.scan(step, state, None, length=steps)
 
-        self.rollout = jax.jit(rollout)
+        self._rollout = jax.jit(rollout)
+
+    @functools.cache
+    def rollout(self, seed: int = 0):
+        """(final state, trajectory) of the shipped skill from the reset of ``seed``, on the host."""
+        return jax.device_get(self._rollout(self.skill.params, jax.random.key(seed)))
 
 
 @pytest.fixture(scope="session")
 def skill_tasks():
     return functools.lru_cache(maxsize=None)(SkillTask)
-
-
-@pytest.fixture(scope="session")
-def tiny_flat_config():
-    return TINY_FLAT
-
-
-def tiny_config(**sections) -> C.Config:
-    """TINY_FLAT with some sections' fields replaced: ``tiny_config(train={"seeds": 1})``."""
-    config = TINY_FLAT
-    for section, values in sections.items():
-        if isinstance(values, dict):
-            config = dataclasses.replace(config, **{section: dataclasses.replace(getattr(config, section), **values)})
-        else:
-            config = dataclasses.replace(config, **{section: values})
-    return config
 
 
 @pytest.fixture(scope="session")
@@ -125,3 +114,21 @@ def composite_factory(skill_set):
         return composite_policy(skills, 4, cfg), skills
 
     return make
+
+
+class TinyTrainer:
+    """runner.build of TINY_FLAT with the same jitted, seed-vmapped programs runner.run uses."""
+
+    def __init__(self, config: C.Config):
+        from composer import runner
+
+        self.config = config
+        self.env, _, self.learner, self.trainer = runner.build(config)
+        self.init = jax.jit(jax.vmap(self.trainer.init))
+        self.epoch = jax.jit(jax.vmap(self.trainer.epoch))
+        self.keys = jax.random.split(jax.random.key(config.train.seed), config.train.seeds)
+
+
+@pytest.fixture(scope="session")
+def tiny_trainer():
+    return TinyTrainer(TINY_FLAT)

@@ -21,7 +21,7 @@ def _obs(key=0, scale=1.0):
 def test_gaussian_head_shapes_and_clipping():
     net = GaussianHead(action_size=ACT, hidden=(16, 16))
     params = net.init(jax.random.key(0), _obs())
-    mean, log_std = jax.jit(net.apply)(params, _obs())
+    mean, log_std = net.apply(params, _obs())
     assert mean.shape == (BATCH, ACT) and log_std.shape == (BATCH, ACT)
     assert mean.dtype == jnp.float32 and log_std.dtype == jnp.float32
     # huge inputs drive the raw log-std far outside the range: it is clipped to [-20, 2]
@@ -35,7 +35,7 @@ def test_critic_two_heads_stacked_on_axis_0():
     net = Critic(hidden=(16, 16), n=2)
     action = jnp.ones((BATCH, ACT))
     params = net.init(jax.random.key(0), _obs(), action)
-    q = jax.jit(net.apply)(params, _obs(), action)
+    q = net.apply(params, _obs(), action)
     assert q.shape == (2, BATCH) and q.dtype == jnp.float32
     assert not np.allclose(q[0], q[1]), "the two heads must be initialised independently"
     # a leading batch of any rank
@@ -67,8 +67,7 @@ def test_composite_network_shapes(architecture, n_skills):
                            attention_units=8)
     enc = jax.random.normal(jax.random.key(2), (BATCH, n_skills, 2 * ACT))
 
-    @jax.jit
-    def run(key, obs, enc):
+    def run(key, obs, enc):  # eager: cheaper on CPU than a jit per combination
         params = net.init(key, obs, enc)
         return params, net.apply(params, obs, enc)
 

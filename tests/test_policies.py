@@ -29,10 +29,14 @@ def observations(key=0, batch=B):
 
 @functools.lru_cache(maxsize=None)
 def _probe(composite_factory, architecture, variant, names=None):
-    """One compiled program per (architecture, variant): init, two samples, modes, other goals."""
+    """Init, samples and modes of one (architecture, variant), computed once per session.
+
+    Eager on purpose: op-by-op dispatch reuses tiny compiled kernels across the eight
+    combinations and is several times cheaper on CPU than one jit per combination (jit and
+    vmap have their own test below).
+    """
     policy, skills = composite_factory(architecture, variant, *(() if names is None else (names,)))
 
-    @jax.jit
     def probe(key, obs):
         k_init, k1, k2 = jax.random.split(key, 3)
         params = policy.init(k_init, obs)
@@ -200,11 +204,15 @@ def test_skill_set_distributions_match_each_skill(skill_set):
 
 def test_flat_policy():
     policy = flat_policy(2, hidden=(16,))
-    obs = observations(3)
+    obs = 0.2 * observations(3)
     params = policy.init(jax.random.key(0), obs)
     action, log_prob, info = jax.jit(policy.sample)(params, obs, jax.random.key(1))
     assert action.shape == (B, 2) and log_prob.shape == (B,) and info == {}
     mode, _ = policy.mode(params, obs)
-    mean, log_std = policy_head = GaussianHead(2, (16,)).apply(params, obs)
+    mean, log_std = GaussianHead(2, (16,)).apply(params, obs)
     np.testing.assert_allclose(mode, np.tanh(mean), rtol=1e-6)
-    np.testing.assert_allclose(log_prob, D.tanh_gaussian_log_prob(action, mean, log_std), rtol=1e-4, atol=1e-4)
+    # atanh loses precision at the saturated edge: compare where the action is inside it
+    inside = np.all(np.abs(action) < 0.99, axis=-1)
+    assert inside.sum() >= B // 2
+    np.testing.assert_allclose(log_prob[inside], D.tanh_gaussian_log_prob(action, mean, log_std)[inside],
+                               rtol=1e-4, atol=1e-4)

@@ -1,0 +1,169 @@
+"""Config overrides, validation, serialisation, and the command line's refusals."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pytest
+
+from composer import cli
+from composer import config as C
+
+
+def test_overrides_convert_types_on_nested_fields():
+    cfg = C.apply_overrides(C.Config(), [
+        "sac.batch_size=64",  # int
+        "train.buffer_size=1e4",  # int written as a float
+        "sac.learning_rate=1e-3",  # float
+        "sac.value_network=true",  # bool
+        "sac.learn_alpha=no",
+        "sac.hidden=32,16",  # tuple
+        "composite.decoder_layers=(8, 4)",
+        "sac.target_entropy=-1.5",  # Optional[float]
+        "train.episode_length=none",  # Optional[int] back to None
+        "skills=up,left",  # Optional[tuple[str, ...]]
+        "composite.architecture=no_brnn",  # str
+        "run_name=abc",
+    ])
+    assert cfg.sac.batch_size == 64 and isinstance(cfg.sac.batch_size, int)
+    assert cfg.train.buffer_size == 10_000 and isinstance(cfg.train.buffer_size, int)
+    assert cfg.sac.learning_rate == 1e-3 and isinstance(cfg.sac.learning_rate, float)
+    assert cfg.sac.value_network is True and cfg.sac.learn_alpha is False
+    assert cfg.sac.hidden == (32, 16) and cfg.composite.decoder_layers == (8, 4)
+    assert cfg.sac.target_entropy == -1.5
+    assert cfg.train.episode_length is None
+    assert cfg.skills == ("up", "left")
+    assert cfg.composite.architecture == "no_brnn" and cfg.run_name == "abc"
+    # untouched fields keep their defaults, and the input config is unchanged (frozen dataclasses)
+    assert cfg.sac.tau == C.SACConfig().tau and C.Config().sac.batch_size == 256
+    assert C.apply_overrides(C.Config(), ["train.episode_length=7"]).train.episode_length == 7
+
+
+@pytest.mark.parametrize("word,pattern", [
+    ("sac.batch_size=abc", "expected a value of type int"),
+    ("sac.batch_size=2.5", "expected a value of type int"),
+    ("sac.learning_rate=fast", "expected a value of type float"),
+    ("sac.value_network=maybe", "expected a value of type bool"),
+    ("sac.hidden=32,x", "expected a value of type int"),
+    ("sac.batch_size", "not of the form"),
+    ("sac=1", "is a section"),
+    ("env.name=x", "has no sub-fields"),
+])
+def test_bad_override_values(word, pattern):
+    with pytest.raises(C.ConfigError, match=pattern):
+        C.apply_overrides(C.Config(), [word])
+
+
+def test_unknown_fields_name_the_available_ones():
+    with pytest.raises(C.ConfigError) as err:
+        C.apply_overrides(C.Config(), ["sac.learnig_rate=1e-3"])
+    msg = str(err.value)
+    assert "sac.learnig_rate" in msg
+    for name in ("learning_rate", "discount", "tau", "batch_size", "value_network"):
+        assert name in msg
+    with pytest.raises(C.ConfigError) as err:
+        C.apply_overrides(C.Config(), ["trian.seeds=2"])
+    for name in ("env", "policy", "sac", "composite", "train", "run_name"):
+        assert name in str(err.value)
+
+
+def _with(**changes):
+    cfg = C.Config()
+    for path, value in changes.items():
+        section, name = path.split("__")
+        cfg = dataclasses.replace(cfg, **{section: dataclasses.replace(getattr(cfg, section), **{name: value})})
+    return cfg
+
+
+@pytest.mark.parametrize("changes,pattern", [
+    ({"sac__batch_size": 0}, r"sac.batch_size must be > 0"),
+    ({"sac__batch_size": -4}, r"sac.batch_size must be > 0"),
+    ({"composite__temperature": 0.0}, r"composite.temperature must be > 0"),
+    ({"composite__temperature": -0.5}, r"composite.temperature must be > 0"),
+    ({"sac__learning_rate": 0.0}, r"sac.learning_rate must be > 0"),
+    ({"train__buffer_size": 100}, r"train.buffer_size \(100\) is smaller than one batch \(sac.batch_size=256\)"),
+    ({"sac__discount": 1.5}, r"sac.discount must be in \[0, 1\]"),
+    ({"sac__tau": 0.0}, r"sac.tau"),
+    ({"train__steps_per_epoch": 8}, r"at least train.num_envs"),
+    ({"train__episode_length": 0}, r"episode_length"),
+    ({"sac__hidden": (64, 0)}, r"positive"),
+])
+def test_validate_refuses(changes, pattern):
+    with pytest.raises(C.ConfigError, match=pattern):
+        C.validate(_with(**changes))
+
+
+def test_validate_names_accepted_values():
+    with pytest.raises(C.ConfigError) as err:
+        C.validate(_with(composite__architecture="transformer"))
+    assert "'transformer'" in str(err.value)
+    assert all(a in str(err.value) for a in C.ARCHITECTURES)
+    with pytest.raises(C.ConfigError) as err:
+        C.validate(_with(composite__variant="mine"))
+    assert all(v in str(err.value) for v in C.VARIANTS)
+    with pytest.raises(C.ConfigError, match="composite, flat"):
+        C.validate(dataclasses.replace(C.Config(), policy="hiro"))
+
+
+def test_validate_accepts_defaults_and_experiments():
+    from experiments import configs
+
+    for cfg in (C.Config(), *configs.EXPERIMENTS.values(), *configs.SKILLS.values()):
+        assert C.validate(cfg) is cfg
+
+
+def test_dict_round_trip():
+    cfg = C.apply_overrides(C.Config(), ["skills=up,down", "sac.hidden=8,8", "sac.target_entropy=-2",
+                                         "composite.variant=released", "train.episode_length=30"])
+    assert C.from_dict(C.to_dict(cfg)) == cfg
+    # through JSON, where tuples become lists
+    back = C.from_dict(json.loads(C.dumps(cfg)))
+    assert back == cfg
+    assert isinstance(back.sac.hidden, tuple) and isinstance(back.skills, tuple)
+    assert isinstance(back.composite.decoder_layers, tuple)
+    assert C.from_dict(json.loads(C.dumps(C.Config()))) == C.Config()
+
+
+def test_from_dict_keeps_defaults_for_missing_fields():
+    cfg = C.from_dict({"env": "pointmass", "sac": {"batch_size": 32}})
+    assert cfg.sac.batch_size == 32 and cfg.sac.tau == C.SACConfig().tau and cfg.train == C.TrainConfig()
+
+
+# ---- the command line -----------------------------------------------------------------
+
+
+@pytest.fixture
+def no_training(monkeypatch):
+    """Fails the test if the CLI gets as far as building or running anything."""
+    from composer import runner
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the CLI should have refused before building anything")
+
+    monkeypatch.setattr(runner, "run", refuse)
+    monkeypatch.setattr(runner, "build", refuse)
+
+
+def test_cli_unknown_env(capsys, no_training):
+    assert cli.main(["train", "--env", "nope", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "nope" in err and "pointmass" in err
+
+
+@pytest.mark.parametrize("argv,pattern", [
+    (["train", "sac.batch_size=abc"], "expected a value of type int"),
+    (["train", "sac.bach_size=64"], "unknown config field"),
+    (["train", "composite.architecture=transformer"], "attention"),
+    (["train", "train.seeds=0"], "train.seeds must be > 0"),
+    (["skills", "sac.learning_rate=-1"], "sac.learning_rate must be > 0"),
+])
+def test_cli_bad_override_exits_2_before_compiling(capsys, no_training, argv, pattern):
+    assert cli.main(argv + ["--no-progress"] if argv[0] == "train" else argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and pattern in err
+
+
+def test_cli_scenes(capsys):
+    assert cli.main(["scenes"]) == 0
+    assert capsys.readouterr().out.split() == ["pointmass"]

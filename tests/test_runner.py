@@ -1,0 +1,169 @@
+"""runner.run end to end on a tiny flat-SAC job: the run folder, refusals, resume, NaN guard."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+import shutil
+
+import numpy as np
+import pytest
+
+from composer import config as C
+from composer import runner
+from conftest import TINY_FLAT
+
+EXPECTED_EVAL = {"eval_return", "eval_success", "eval_distance", "eval_normalized_distance", "eval_invalid_action",
+                 "eval_mean_success", "eval_mean_distance", "eval_mean_invalid_action"}
+
+
+def _run(config, **kwargs):
+    logged = []
+    summary = runner.run(config, progress=False, log=logged.append, **kwargs)
+    return summary, logged
+
+
+def _snapshot(run_dir):
+    return {str(p.relative_to(run_dir)): (p.stat().st_mtime_ns, p.read_bytes())
+            for p in sorted(run_dir.rglob("*")) if p.is_file()}
+
+
+def _log(run_dir):
+    return [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()]
+
+
+@pytest.fixture(scope="module")
+def first_run(tmp_path_factory):
+    runs = tmp_path_factory.mktemp("runs")
+    config = dataclasses.replace(TINY_FLAT, runs_dir=str(runs), run_name="tiny")
+    summary, logged = _run(config)
+    return config, runs / "tiny", summary, logged
+
+
+def test_run_folder_layout(first_run):
+    config, run_dir, summary, logged = first_run
+    assert summary["run_dir"] == str(run_dir)
+    assert C.from_dict(json.loads((run_dir / "config.json").read_text())) == config
+    log = _log(run_dir)
+    assert [r["epoch"] for r in log] == [1, 2]
+    t = config.train
+    warmup = -(-t.warmup_steps // t.num_envs) * t.num_envs
+    assert [r["env_steps"] for r in log] == [warmup + t.steps_per_epoch, warmup + 2 * t.steps_per_epoch]
+    for record in log:
+        assert len(record["eval_success"]) == t.seeds and len(record["q_loss"]) == t.seeds
+        assert set(record) >= EXPECTED_EVAL | {"q_loss", "policy_loss", "alpha", "first_nonfinite_step"}
+        assert record["first_nonfinite_step"] == [-1, -1]
+    assert sorted(p.name for p in (run_dir / "checkpoints").iterdir() if p.name.isdigit()) == ["1", "2"]
+    assert (run_dir / "learning_curve.png").stat().st_size > 1000
+    assert not (run_dir / "attention.png").exists()  # a flat policy has no attention to draw
+    assert any("run folder" in line for line in logged)
+
+
+def test_summary(first_run):
+    config, run_dir, summary, _ = first_run
+    on_disk = json.loads((run_dir / "summary.json").read_text())
+    assert on_disk["epochs"] == 2 and on_disk["seeds"] == 2 and on_disk["policy"] == "flat"
+    assert on_disk["env_steps_per_seed"] == _log(run_dir)[-1]["env_steps"]
+    assert set(on_disk["final"]) == EXPECTED_EVAL
+    last = _log(run_dir)[-1]
+    for key, fig in on_disk["final"].items():
+        per_seed = np.asarray(last[key], dtype=float)
+        assert fig["per_seed"] == pytest.approx(per_seed.tolist())
+        assert fig["mean"] == pytest.approx(per_seed.mean()) and fig["std"] == pytest.approx(per_seed.std())
+        assert fig["min"] <= fig["mean"] <= fig["max"]
+    assert set(on_disk["versions"]) >= {"jax", "mujoco", "flax", "python"}
+    assert "final_state" not in on_disk
+    assert summary["final_state"].env_steps.shape == (2,)
+
+
+def test_same_run_name_refused_and_files_untouched(first_run):
+    config, run_dir, _, _ = first_run
+    before = _snapshot(run_dir)
+    with pytest.raises(runner.RunExistsError, match="--resume"):
+        _run(config)
+    assert _snapshot(run_dir) == before
+
+
+def test_resume_continues_where_it_stopped(first_run, tmp_path):
+    _, original, _, _ = first_run
+    run_dir = tmp_path / "resumed"
+    shutil.copytree(original, run_dir)
+    data = json.loads((run_dir / "config.json").read_text())
+    data["train"]["epochs"] = 3
+    (run_dir / "config.json").write_text(json.dumps(data))
+    summary, logged = _run(C.Config(), resume=str(run_dir))  # the config comes from the run folder
+    assert any("resumed from epoch 2" in line for line in logged)
+    log = _log(run_dir)
+    assert [r["epoch"] for r in log] == [1, 2, 3]
+    assert log[:2] == _log(original)  # the earlier epochs are kept as they were
+    assert log[2]["env_steps"] - log[1]["env_steps"] == TINY_FLAT.train.steps_per_epoch
+    assert summary["epochs"] == 3
+    assert "3" in [p.name for p in (run_dir / "checkpoints").iterdir()]
+
+
+def test_resume_needs_a_run_folder(tmp_path):
+    with pytest.raises(FileNotFoundError, match="config.json"):
+        _run(C.Config(), resume=str(tmp_path))
+
+
+NAN_OVERRIDE = ["sac.reward_scale=1e38"]  # rewards of about -0.5 give squared TD errors past float32's max
+
+
+def test_non_finite_loss_before_any_checkpoint(tmp_path):
+    config = C.apply_overrides(dataclasses.replace(TINY_FLAT, runs_dir=str(tmp_path), run_name="nan"), NAN_OVERRIDE)
+    with pytest.raises(runner.NonFiniteLossError) as err:
+        _run(config)
+    msg = str(err.value)
+    step = int(re.search(r"env step (\d+)", msg).group(1))
+    t = config.train
+    assert t.warmup_steps <= step <= t.warmup_steps + t.steps_per_epoch
+    assert "epoch 1" in msg and "Last good checkpoint: none" in msg
+    assert _log(tmp_path / "nan") == []  # nothing was logged for the broken epoch
+
+
+def test_non_finite_loss_names_last_good_checkpoint(first_run, tmp_path):
+    _, original, _, _ = first_run
+    run_dir = tmp_path / "goes_bad"
+    shutil.copytree(original, run_dir)
+    data = json.loads((run_dir / "config.json").read_text())
+    data["train"]["epochs"] = 3
+    data["sac"]["reward_scale"] = 1e38
+    (run_dir / "config.json").write_text(json.dumps(data))
+    with pytest.raises(runner.NonFiniteLossError) as err:
+        _run(C.Config(), resume=str(run_dir))
+    msg = str(err.value)
+    assert "epoch 3" in msg
+    assert f"Last good checkpoint: {(run_dir / 'checkpoints' / '2').absolute()}" in msg
+    assert len(_log(run_dir)) == 2
+
+
+def test_resume_after_kill_between_log_and_checkpoint(first_run, tmp_path):
+    """A kill after epoch 2's log line but before its checkpoint landed: resume redoes epoch 2
+    and the log keeps one line per epoch."""
+    _, original, _, _ = first_run
+    run_dir = tmp_path / "killed"
+    shutil.copytree(original, run_dir)
+    shutil.rmtree(run_dir / "checkpoints" / "2")
+    summary, logged = _run(C.Config(), resume=str(run_dir))
+    assert any("resumed from epoch 1" in line for line in logged)
+    log = _log(run_dir)
+    assert [r["epoch"] for r in log] == [1, 2]
+    assert summary["epochs"] == 2
+    # the redone epoch is the same epoch: the run is deterministic given its checkpoint
+    assert log[1]["eval_return"] == _log(original)[1]["eval_return"]
+
+
+def test_direct_architecture_composite_run(tmp_path):
+    """A composite that acts directly (no weights) trains through the runner; there are no
+    attention weights to draw, so no attention.png."""
+    config = C.apply_overrides(
+        dataclasses.replace(TINY_FLAT, runs_dir=str(tmp_path), run_name="direct"),
+        ["policy=composite", "composite.architecture=no_attention", "composite.lstm_units=8",
+         "composite.attention_units=8", "composite.decoder_layers=16", "train.seeds=1", "train.epochs=1"],
+    )
+    summary, _ = _run(config)
+    assert summary["policy"] == "composite" and summary["epochs"] == 1
+    assert set(summary["final"]) == EXPECTED_EVAL
+    assert (tmp_path / "direct" / "summary.json").exists() and (tmp_path / "direct" / "learning_curve.png").exists()
+    assert not (tmp_path / "direct" / "attention.png").exists()
