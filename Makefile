@@ -23,7 +23,7 @@ skills: install  ## retrain and save a scene's skills
 	$(PY) -m composer skills --env $(ENV) $(ARGS)
 
 test: install
-	$(PY) -m pytest tests $(ARGS)
+	$(PY) -m pytest tests -q $(ARGS)
 
 bench: install  ## training throughput, JSON under results/
 	$(PY) -m experiments.bench $(ARGS)

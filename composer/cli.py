@@ -49,11 +49,14 @@ def main(argv=None) -> int:
         from experiments import configs  # the paper's experiments; imported late, it is data
 
         if args.command == "train":
-            base = _experiment(args.env, configs.EXPERIMENTS) if not args.resume else C.Config()
-            config = C.validate(C.apply_overrides(base, args.overrides))
             from composer import runner
 
-            summary = runner.run(config, resume=args.resume, overwrite=args.overwrite, progress=not args.no_progress)
+            if args.resume:  # the run folder's own config, with the overrides applied
+                summary = runner.run(None, resume=args.resume, overrides=tuple(args.overrides),
+                                     progress=not args.no_progress)
+            else:
+                config = C.validate(C.apply_overrides(_experiment(args.env, configs.EXPERIMENTS), args.overrides))
+                summary = runner.run(config, overwrite=args.overwrite, progress=not args.no_progress)
             summary.pop("final_state")
             print(json.dumps({k: v for k, v in summary.items() if k != "versions"}, indent=2))
             if args.results:

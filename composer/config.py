@@ -191,7 +191,12 @@ def to_dict(config) -> dict:
 
 
 def from_dict(data: dict, cls=Config):
+    """The config saved by ``to_dict``; a key it does not know is an error, not a default."""
     hints = typing.get_type_hints(cls)
+    unknown = sorted(set(data) - {f.name for f in dataclasses.fields(cls)})
+    if unknown:
+        raise ConfigError(f"unknown {cls.__name__} field(s) {', '.join(unknown)}; "
+                          f"fields: {', '.join(f.name for f in dataclasses.fields(cls))}")
     kwargs = {}
     for f in dataclasses.fields(cls):
         if f.name not in data:

@@ -81,10 +81,22 @@ def _prepare_dir(config: C.Config, resume: str | None, overwrite: bool) -> pathl
 
 
 def run(config: C.Config, resume: str | None = None, overwrite: bool = False, scene=None, progress: bool = True,
-        log=print) -> dict:
-    """Trains ``config.train.seeds`` trials side by side; returns the summary."""
+        log=print, overrides: tuple[str, ...] = ()) -> dict:
+    """Trains ``config.train.seeds`` trials side by side; returns the summary.
+
+    With ``resume``, the config is the run folder's own, with ``overrides``
+    (``section.field=value`` words, e.g. ``train.epochs=40`` to train on) applied and
+    recorded in its config.json; ``config`` is then not used.
+    """
     if resume is not None:
-        config = C.from_dict(json.loads((pathlib.Path(resume) / "config.json").read_text()))
+        config_path = pathlib.Path(resume) / "config.json"
+        if not config_path.exists():
+            raise FileNotFoundError(f"cannot resume {resume}: it has no config.json")
+        saved = C.from_dict(json.loads(config_path.read_text()))
+        config = C.validate(C.apply_overrides(saved, list(overrides)))
+        if config != saved:
+            config_path.write_text(C.dumps(config) + "\n")
+            log(f"resuming with changed config: {' '.join(overrides)}")
     env, skill_set, learner, trainer = build(config, scene)
     run_dir = _prepare_dir(config, resume, overwrite)
     t = config.train

@@ -2,7 +2,9 @@
 
 Every scene here follows brax's environment interface (``reset(key) -> State``,
 ``step(state, action) -> State``, ``observation_size``, ``action_size``), so brax's
-wrappers and trainers run on our scenes and our trainer runs on brax's. A scene also
+wrappers and trainers run on our scenes and our trainer runs on brax's. (brax's
+``EpisodeWrapper`` sizes its counters from the key's shape, so under brax's wrappers reset
+with raw ``jax.random.PRNGKey`` keys, not typed ``jax.random.key`` ones.) A scene also
 declares how its observation splits into the part its skills see and the task's goal
 part, ``s = [s_hat, g]``.
 """

@@ -130,6 +130,13 @@ def test_from_dict_keeps_defaults_for_missing_fields():
     assert cfg.sac.batch_size == 32 and cfg.sac.tau == C.SACConfig().tau and cfg.train == C.TrainConfig()
 
 
+def test_from_dict_refuses_unknown_keys():
+    with pytest.raises(C.ConfigError, match="batchsize.*fields: .*batch_size"):
+        C.from_dict({"sac": {"batchsize": 32}})
+    with pytest.raises(C.ConfigError, match="trian"):
+        C.from_dict({"trian": {}})
+
+
 # ---- the command line -----------------------------------------------------------------
 
 

@@ -102,6 +102,27 @@ def test_resume_continues_where_it_stopped(first_run, tmp_path):
     assert "3" in [p.name for p in (run_dir / "checkpoints").iterdir()]
 
 
+def test_resume_with_overrides_trains_on_and_records_them(first_run, tmp_path):
+    _, original, _, _ = first_run
+    run_dir = tmp_path / "extended"
+    shutil.copytree(original, run_dir)
+    summary, logged = _run(None, resume=str(run_dir), overrides=("train.epochs=3",))
+    assert [r["epoch"] for r in _log(run_dir)] == [1, 2, 3]
+    assert summary["epochs"] == 3
+    assert C.from_dict(json.loads((run_dir / "config.json").read_text())).train.epochs == 3
+    assert any("changed config" in line for line in logged)
+
+
+def test_resume_refuses_bad_overrides_before_touching_the_run(first_run, tmp_path):
+    _, original, _, _ = first_run
+    run_dir = tmp_path / "refused"
+    shutil.copytree(original, run_dir)
+    before = _snapshot(run_dir)
+    with pytest.raises(C.ConfigError, match="batch_size"):
+        _run(None, resume=str(run_dir), overrides=("sac.batch_size=0",))
+    assert _snapshot(run_dir) == before
+
+
 def test_resume_needs_a_run_folder(tmp_path):
     with pytest.raises(FileNotFoundError, match="config.json"):
         _run(C.Config(), resume=str(tmp_path))
