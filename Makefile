@@ -6,7 +6,7 @@ ARGS   ?=
 # Compiled XLA programs are cached outside the clone, so a second run skips the compiles.
 export JAX_COMPILATION_CACHE_DIR ?= $(HOME)/.cache/composer/jax
 
-.PHONY: install train skills test bench reproduce clean
+.PHONY: install train skills test bench reproduce ablations clean
 
 install: $(VENV)/.installed
 
@@ -30,6 +30,9 @@ bench: install  ## training throughput, JSON under results/
 
 reproduce: install  ## the paper experiment for ENV, JSON and table under results/
 	$(PY) -m experiments.reproduce --env $(ENV) $(ARGS)
+
+ablations: install  ## the paper's ablation study on ENV, to results/<ENV>_ablations.{json,md}
+	$(PY) -m experiments.ablations --env $(ENV) $(ARGS)
 
 clean:
 	rm -rf runs .pytest_cache

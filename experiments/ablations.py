@@ -8,7 +8,6 @@ Writes results/<env>_ablations.json and a markdown table.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import pathlib
@@ -17,9 +16,7 @@ import time
 
 from composer import config as C
 from composer import runner
-from experiments.configs import EXPERIMENTS
-
-RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
+from experiments.reproduce import experiment_args
 VARIANTS = {
     "composite (attention, paper)": {},
     "no attention": {"composite.architecture": "no_attention"},
@@ -32,12 +29,7 @@ SHOWN = ("eval_success", "eval_normalized_distance", "eval_return")
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--env", default="pointmass")
-    parser.add_argument("--out", default=str(RESULTS))
-    parser.add_argument("overrides", nargs="*")
-    args = parser.parse_args(argv)
-    base = C.validate(C.apply_overrides(EXPERIMENTS[args.env], args.overrides))
+    args, base = experiment_args(argv, __doc__)
     rows = []
     for label, changes in VARIANTS.items():
         config = C.apply_overrides(base, [f"{k}={v}" for k, v in changes.items()])

@@ -22,20 +22,23 @@ RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
 CRITERIA = {"pointmass": [("eval_success", ">=", 0.9)]}
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser()
+def experiment_args(argv, description: str):
+    """``--env``, ``--out`` and overrides of an experiment script, checked: exits with 2 on bad input."""
+    parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--env", default="pointmass")
     parser.add_argument("--out", default=str(RESULTS))
-    parser.add_argument("overrides", nargs="*")
+    parser.add_argument("overrides", nargs="*", help="section.field=value")
     args = parser.parse_args(argv)
     if args.env not in EXPERIMENTS:
-        print(f"error: unknown ENV {args.env!r}; known: {', '.join(sorted(EXPERIMENTS))}", file=sys.stderr)
-        return 2
+        parser.exit(2, f"error: unknown ENV {args.env!r}; known: {', '.join(sorted(EXPERIMENTS))}\n")
     try:
-        config = C.validate(C.apply_overrides(EXPERIMENTS[args.env], args.overrides))
+        return args, C.validate(C.apply_overrides(EXPERIMENTS[args.env], args.overrides))
     except C.ConfigError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        parser.exit(2, f"error: {err}\n")
+
+
+def main(argv=None) -> int:
+    args, config = experiment_args(argv, __doc__)
     config = C.Config(**{**config.__dict__, "run_name": f"reproduce-{args.env}-{time.strftime('%Y%m%d-%H%M%S')}"})
     summary = runner.run(config)
     summary.pop("final_state")
