@@ -13,14 +13,12 @@ over the trials (seeds). Layout of a run folder::
 from __future__ import annotations
 
 import json
-import math
 import pathlib
 import shutil
 import sys
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from composer import plots, replay
@@ -94,10 +92,10 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
             raise FileNotFoundError(f"cannot resume {resume}: it has no config.json")
         saved = C.from_dict(json.loads(config_path.read_text()))
         config = C.validate(C.apply_overrides(saved, list(overrides)))
-        if config != saved:
-            config_path.write_text(C.dumps(config) + "\n")
-            log(f"resuming with changed config: {' '.join(overrides)}")
-    env, skill_set, learner, trainer = build(config, scene)
+    env, skill_set, _, trainer = build(config, scene)
+    if resume is not None and config != saved:  # recorded only once the new config has built
+        config_path.write_text(C.dumps(config) + "\n")
+        log(f"resuming with changed config: {' '.join(overrides)}")
     run_dir = _prepare_dir(config, resume, overwrite)
     t = config.train
     keys = jax.random.split(jax.random.key(t.seed), t.seeds)

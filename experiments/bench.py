@@ -11,7 +11,6 @@ are steady state: each trainer runs once to compile and warm up before it is tim
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import pathlib
 import statistics
