@@ -3,6 +3,8 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 ENV    ?= pointmass
 ARGS   ?=
+# Optional dependency groups: EXTRAS=test,cuda13 installs jax with CUDA for an NVIDIA GPU.
+EXTRAS ?= test
 # Compiled XLA programs are cached outside the clone, so a second run skips the compiles.
 export JAX_COMPILATION_CACHE_DIR ?= $(HOME)/.cache/composer/jax
 
@@ -13,7 +15,7 @@ install: $(VENV)/.installed
 $(VENV)/.installed: pyproject.toml
 	python3 -m venv $(VENV)
 	$(VENV)/bin/pip install -q --upgrade pip
-	$(VENV)/bin/pip install -q -e '.[test]'
+	$(VENV)/bin/pip install -q -e '.[$(EXTRAS)]'
 	touch $@
 
 train: install  ## make train ENV=pointmass ARGS="train.seeds=5"
