@@ -61,11 +61,8 @@ def _host(tree):
 
 
 def _prepare_dir(config: C.Config, resume: str | None, overwrite: bool) -> pathlib.Path:
-    if resume is not None:
-        run_dir = pathlib.Path(resume)
-        if not (run_dir / "config.json").exists():
-            raise FileNotFoundError(f"cannot resume {run_dir}: it has no config.json")
-        return run_dir
+    if resume is not None:  # run() has already read its config.json
+        return pathlib.Path(resume)
     name = config.run_name or f"{config.env}-{config.policy}-{time.strftime('%Y%m%d-%H%M%S')}"
     run_dir = pathlib.Path(config.runs_dir) / name
     if run_dir.exists():

@@ -33,6 +33,16 @@ def _log(run_dir):
     return [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()]
 
 
+def _copy_run(original, run_dir, **edits):
+    """A copy of a finished run whose config.json has ``edits`` ({section: {field: value}})."""
+    shutil.copytree(original, run_dir)
+    data = json.loads((run_dir / "config.json").read_text())
+    for section, fields in edits.items():
+        data[section].update(fields)
+    (run_dir / "config.json").write_text(json.dumps(data))
+    return run_dir
+
+
 @pytest.fixture(scope="module")
 def first_run(tmp_path_factory):
     runs = tmp_path_factory.mktemp("runs")
@@ -87,11 +97,7 @@ def test_same_run_name_refused_and_files_untouched(first_run):
 
 def test_resume_continues_where_it_stopped(first_run, tmp_path):
     _, original, _, _ = first_run
-    run_dir = tmp_path / "resumed"
-    shutil.copytree(original, run_dir)
-    data = json.loads((run_dir / "config.json").read_text())
-    data["train"]["epochs"] = 3
-    (run_dir / "config.json").write_text(json.dumps(data))
+    run_dir = _copy_run(original, tmp_path / "resumed", train={"epochs": 3})
     summary, logged = _run(C.Config(), resume=str(run_dir))  # the config comes from the run folder
     assert any("resumed from epoch 2" in line for line in logged)
     log = _log(run_dir)
@@ -104,8 +110,7 @@ def test_resume_continues_where_it_stopped(first_run, tmp_path):
 
 def test_resume_with_overrides_trains_on_and_records_them(first_run, tmp_path):
     _, original, _, _ = first_run
-    run_dir = tmp_path / "extended"
-    shutil.copytree(original, run_dir)
+    run_dir = _copy_run(original, tmp_path / "extended")
     summary, logged = _run(None, resume=str(run_dir), overrides=("train.epochs=3",))
     assert [r["epoch"] for r in _log(run_dir)] == [1, 2, 3]
     assert summary["epochs"] == 3
@@ -115,8 +120,7 @@ def test_resume_with_overrides_trains_on_and_records_them(first_run, tmp_path):
 
 def test_resume_refuses_bad_overrides_before_touching_the_run(first_run, tmp_path):
     _, original, _, _ = first_run
-    run_dir = tmp_path / "refused"
-    shutil.copytree(original, run_dir)
+    run_dir = _copy_run(original, tmp_path / "refused")
     before = _snapshot(run_dir)
     with pytest.raises(C.ConfigError, match="batch_size"):
         _run(None, resume=str(run_dir), overrides=("sac.batch_size=0",))
@@ -145,12 +149,7 @@ def test_non_finite_loss_before_any_checkpoint(tmp_path):
 
 def test_non_finite_loss_names_last_good_checkpoint(first_run, tmp_path):
     _, original, _, _ = first_run
-    run_dir = tmp_path / "goes_bad"
-    shutil.copytree(original, run_dir)
-    data = json.loads((run_dir / "config.json").read_text())
-    data["train"]["epochs"] = 3
-    data["sac"]["reward_scale"] = 1e38
-    (run_dir / "config.json").write_text(json.dumps(data))
+    run_dir = _copy_run(original, tmp_path / "goes_bad", train={"epochs": 3}, sac={"reward_scale": 1e38})
     with pytest.raises(runner.NonFiniteLossError) as err:
         _run(C.Config(), resume=str(run_dir))
     msg = str(err.value)
@@ -163,8 +162,7 @@ def test_resume_after_kill_between_log_and_checkpoint(first_run, tmp_path):
     """A kill after epoch 2's log line but before its checkpoint landed: resume redoes epoch 2
     and the log keeps one line per epoch."""
     _, original, _, _ = first_run
-    run_dir = tmp_path / "killed"
-    shutil.copytree(original, run_dir)
+    run_dir = _copy_run(original, tmp_path / "killed")
     shutil.rmtree(run_dir / "checkpoints" / "2")
     summary, logged = _run(C.Config(), resume=str(run_dir))
     assert any("resumed from epoch 1" in line for line in logged)
