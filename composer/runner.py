@@ -45,8 +45,9 @@ def build(config: C.Config, scene=None):
     env = scene if scene is not None else registry.make(config.env)
     skill_set = None
     if config.policy == "composite":
-        names = config.skills or tuple(registry.skill_names(config.env))
-        skill_set = skill_files.load_set(config.env, names, config.skill_dir)
+        family = registry.skill_family(config.env)
+        names = config.skills or tuple(registry.skill_names(family))
+        skill_set = skill_files.load_set(family, names, config.skill_dir)
         skill_set.check_scene(config.env, env.split.skill, env.action_size)
         policy = composite_policy(skill_set, env.split.skill, config.composite)
     else:

@@ -219,9 +219,9 @@ def test_auto_reset_redraws_goals(auto_reset_run):
 
 
 def test_registry():
-    assert registry.known_scenes() == ["pointmass"]
+    assert "pointmass" in registry.known_scenes()
     assert registry.skill_names("pointmass") == ["up", "down", "left", "right"]
-    with pytest.raises(registry.UnknownSceneError, match="known scenes: pointmass"):
+    with pytest.raises(registry.UnknownSceneError, match="known scenes: ant_cross_maze, .*pointmass"):
         registry.make("nope")
     with pytest.raises(registry.UnknownSceneError, match="pointmass"):
         registry.make_skill_task("nope", "up")

@@ -1,0 +1,173 @@
+"""Scene throughput: jitted random-action rollouts of every ant scene beside brax's ``ant``.
+
+    python -m composer.bench                      # 1,024 / 4,096 / 16,384 envs, results/bench_envs.*
+    python -m composer.bench --envs 64 --steps 20 --out /tmp/bench   # a quick look on a CPU
+
+Each measurement is one program: ``lax.scan`` over ``--steps`` vectorised steps with
+uniform random actions in [-1, 1], through the episode-limit and auto-reset wrappers
+(ours for our scenes, brax's ``training.wrap`` for brax's ant, backend mjx). The first
+call compiles, the second warms up, and the median of ``--repeats`` further calls is
+reported. The jitted function's cache size after all calls shows whether any call
+recompiled (a weak-typed field in a state does that).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import statistics
+import time
+
+import jax
+import jax.numpy as jnp
+
+from envs_mjx import registry
+from envs_mjx.wrappers import EpisodeAutoReset
+
+OUR_SCENES = {
+    # label: (family or task, skill or None)
+    "ant_up (skill, free space)": ("ant", "up"),
+    "ant_random_goal": ("ant_random_goal", None),
+    "ant_cross_maze": ("ant_cross_maze", None),
+    "ant_maze": ("ant_maze", None),
+    "ant_push": ("ant_push", None),
+    "ant_fall": ("ant_fall", None),
+}
+BRAX_ANT = "brax ant (mjx)"
+
+
+def _our_env(name: str, skill: str | None):
+    scene = registry.make_skill_task(name, skill) if skill else registry.make(name)
+    wrapped = EpisodeAutoReset(scene, scene.episode_length)
+    return scene, jax.vmap(wrapped.reset), jax.vmap(wrapped.step), "raw"
+
+
+def _brax_env():
+    from brax import envs as brax_envs
+    from brax.envs.wrappers import training as brax_training
+
+    scene = brax_envs.get_environment("ant", backend="mjx")
+    wrapped = brax_training.wrap(scene, episode_length=1000)  # vmaps itself
+    return scene, wrapped.reset, wrapped.step, "raw"
+
+
+def measure(make_env, num_envs: int, steps: int, repeats: int) -> dict:
+    scene, reset, step, _ = make_env()
+    action_size = scene.action_size
+
+    def rollout(state, key):
+        def body(state, k):
+            action = jax.random.uniform(k, (num_envs, action_size), minval=-1.0, maxval=1.0)
+            state = step(state, action)
+            return state, state.reward.mean()
+
+        state, rewards = jax.lax.scan(body, state, jax.random.split(key, steps))
+        return state, rewards.mean()
+
+    run = jax.jit(rollout, donate_argnums=0)
+    state = jax.jit(reset)(jax.random.split(jax.random.PRNGKey(0), num_envs))
+    key = jax.random.PRNGKey(1)
+    times = []
+    for i in range(repeats + 2):
+        key, sub = jax.random.split(key)
+        tic = time.perf_counter()
+        state, reward = run(state, sub)
+        jax.block_until_ready(reward)
+        times.append(time.perf_counter() - tic)
+    steady = statistics.median(times[2:])
+    finite = bool(jnp.isfinite(reward)) and bool(jnp.all(jnp.isfinite(state.obs)))
+    return {
+        "num_envs": num_envs, "steps": steps, "first_call_s": times[0], "warmup_call_s": times[1],
+        "steady_call_s": times[2:], "median_s": steady, "env_steps_per_s": num_envs * steps / steady,
+        "compiles": int(run._cache_size()), "finite": finite,
+        "control_dt_s": float(scene.dt), "physics_steps_per_env_step": int(getattr(scene, "n_frames", 0)),
+    }
+
+
+def _scene_facts(name: str, skill: str | None) -> dict:
+    scene = registry.make_skill_task(name, skill) if skill else registry.make(name)
+    m = scene.mj_model
+    return {"observation_size": scene.observation_size, "action_size": scene.action_size, "geoms": int(m.ngeom),
+            "contact_pairs": int(m.npair), "episode_length": scene.episode_length, "torque": scene.torque}
+
+
+def write_table(result: dict, path: pathlib.Path) -> None:
+    sizes = result["num_envs"]
+    lines = [f"# Scene throughput (env steps/s, steady state) on {result['device']}", "",
+             f"jax {result['versions']['jax']}, mujoco {result['versions']['mujoco']}, "
+             f"brax {result['versions']['brax']}; {result['steps']} steps per call, median of "
+             f"{result['repeats']} calls after a warm-up call. Ratio: against brax's ant at the same batch.", "",
+             "| scene | " + " | ".join(f"{n:,} envs" for n in sizes) + " | compile (first call) |",
+             "|---|" + "---|" * (len(sizes) + 1)]
+    brax = {r["num_envs"]: r["env_steps_per_s"] for r in result["scenes"].get(BRAX_ANT, {}).get("runs", [])}
+    for label, entry in result["scenes"].items():
+        by_n = {r["num_envs"]: r for r in entry["runs"]}
+        cells = []
+        for n in sizes:
+            if n not in by_n:
+                cells.append("—")
+                continue
+            rate = by_n[n]["env_steps_per_s"]
+            ratio = f" ({rate / brax[n]:.2f}×)" if n in brax and label != BRAX_ANT else ""
+            cells.append(f"{rate / 1e6:.3f}M{ratio}")
+        first = max((r["first_call_s"] for r in entry["runs"]), default=float("nan"))
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {first:.1f} s |")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--envs", default="1024,4096,16384", help="comma-separated batch sizes")
+    parser.add_argument("--steps", type=int, default=100, help="vectorised steps per timed call")
+    parser.add_argument("--repeats", type=int, default=3, help="timed calls after the warm-up (median reported)")
+    parser.add_argument("--scenes", nargs="*", help=f"labels to run (default: all): {list(OUR_SCENES)}")
+    parser.add_argument("--no-brax", action="store_true", help="skip brax's ant")
+    parser.add_argument("--out", default="results/bench_envs", help="output path without suffix")
+    parser.add_argument("--time-limit", type=float, default=float("inf"), help="stop starting runs after this many s")
+    args = parser.parse_args(argv)
+    try:
+        sizes = [int(s) for s in args.envs.split(",")]
+    except ValueError:
+        parser.error(f"--envs must be comma-separated integers, got {args.envs!r}")
+    if any(n < 1 for n in sizes) or args.steps < 1 or args.repeats < 3:
+        parser.error("--envs must be positive, --steps at least 1 and --repeats at least 3")
+    unknown = set(args.scenes or ()) - set(OUR_SCENES)
+    if unknown:
+        parser.error(f"unknown scenes {sorted(unknown)}; known: {list(OUR_SCENES)}")
+
+    import brax
+    import mujoco
+
+    from composer.runner import device_name
+
+    out = pathlib.Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    makers = {} if args.no_brax else {BRAX_ANT: (_brax_env, {"scene": "brax.envs ant, backend mjx, episode 1000"})}
+    for label, (name, skill) in OUR_SCENES.items():
+        if not args.scenes or label in args.scenes:
+            makers[label] = ((lambda n=name, s=skill: _our_env(n, s)), _scene_facts(name, skill))
+    result = {"device": device_name(), "backend": jax.default_backend(), "num_envs": sizes, "steps": args.steps,
+              "repeats": args.repeats,
+              "versions": {"jax": jax.__version__, "mujoco": mujoco.__version__, "brax": brax.__version__},
+              "scenes": {label: {"facts": facts, "runs": []} for label, (_, facts) in makers.items()}}
+    start = time.time()
+    # Largest batch first, so the figures the targets are about come first if time runs out.
+    for n in sorted(sizes, reverse=True):
+        for label, (make_env, _) in makers.items():
+            if time.time() - start > args.time_limit:
+                print(f"time limit reached; skipped {label} at {n} envs", flush=True)
+                continue
+            run = measure(make_env, n, args.steps, args.repeats)
+            result["scenes"][label]["runs"].append(run)
+            print(f"{label:28s} {n:6d} envs  {run['env_steps_per_s'] / 1e6:7.3f}M env steps/s  "
+                  f"first call {run['first_call_s']:.1f}s  compiles {run['compiles']}", flush=True)
+            tmp = out.with_suffix(".json.tmp")
+            tmp.write_text(json.dumps(result, indent=1) + "\n")
+            tmp.replace(out.with_suffix(".json"))
+            write_table(result, out.with_suffix(".md"))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

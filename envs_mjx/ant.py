@@ -1,0 +1,371 @@
+"""The ant scenes: four free-space skill tasks and the five ant tasks of the paper.
+
+All scenes share one ant (``assets/ant.xml``: MuJoCo's standard 8-joint ant, 0.02 s physics
+steps, 5 per control step) with a torque limit of 150 (the paper's) or 30 (HIRO's
+low-torque ant). Actions are in [-1, 1] and scaled by the torque limit.
+
+Observation ``[skill state, task part]``. The skill state (27 values) is the torso's height
+above the scene's ground, its orientation quaternion, the 8 joint angles and the 14 joint
+velocities: no xy position, so skills trained in free space see the same kind of input
+anywhere in a maze. The task part is the torso position and the goal (and each block's
+position in Push and Fall).
+
+Rewards are unscaled; the paper's reward scale of 5 is SAC's ``reward_scale``. The
+control term uses the normalised action (the released code's Σ(a/150)²), and the
+contact term the external contact forces on the ant's bodies, clipped to [-1, 1].
+
+* ``AntMove(direction)``: up +y, down -y, left -x, right +x. Pays the torso's velocity
+  along the direction (not its speed in any direction) minus half its speed across it,
+  plus the paper's survive, control and contact terms; the episode ends when the torso
+  leaves the healthy height range.
+* ``AntRandomGoal``, ``AntCrossMaze``: the paper's SAC tasks, reward
+  -0.3 d² + 0.05 alive - 0.01 ‖a‖² - 0.001 contact; the episode ends at the goal.
+* ``AntMaze``, ``AntPush``, ``AntFall``: HIRO's layouts (cells of 8 m, the ant starting at
+  the origin), reward -d (xy; xyz for Fall), success when d < 5, 500-step episodes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mujoco import mjx
+
+from envs_mjx import ant_model
+from envs_mjx.ant_model import Block, Box, Layout
+from envs_mjx.base import MjxScene, ObservationSplit, State
+
+TORQUES = {"standard": 150.0, "low_torque": 30.0}
+DIRECTIONS = {"up": (0.0, 1.0), "down": (0.0, -1.0), "left": (-1.0, 0.0), "right": (1.0, 0.0)}
+SKILL_STATE_SIZE = 27
+HEALTHY_HEIGHT = (0.2, 1.0)  # torso height above the ground
+START_HEIGHT = 0.75
+# Hips straight, ankles mid-range (the joint ranges are 30..70 and -70..-30 degrees).
+JOINT_START = np.deg2rad([0.0, 50.0, 0.0, -50.0, 0.0, -50.0, 0.0, 50.0])
+RESET_NOISE = 0.1
+N_ANT_Q, N_ANT_V = 15, 14
+
+
+class _Ant(MjxScene):
+    """Shared ant physics, observation and reward terms; subclasses add the task."""
+
+    episode_length = 500
+    survive_reward = 0.05
+    control_cost = 0.01
+    contact_cost = 0.001
+
+    def __init__(self, layout: Layout, torque: float, task_size: int, start=(0.0, 0.0), ground: float = 0.0,
+                 plane: bool = True):
+        if torque <= 0:
+            raise ValueError(f"torque limit must be positive, got {torque}")
+        self.torque = float(torque)
+        self.layout = layout
+        super().__init__(ant_model.build_model(layout, torque, plane), n_frames=5,
+                         split=ObservationSplit(skill=SKILL_STATE_SIZE, goal=task_size))
+        self.ground = float(ground)
+        self.start = (float(start[0]), float(start[1]))
+        qpos0 = np.array(self.mj_model.qpos0, dtype=np.float32)
+        qpos0[:3] = (*self.start, self.ground + START_HEIGHT)
+        qpos0[3:7] = (1.0, 0.0, 0.0, 0.0)
+        qpos0[7:N_ANT_Q] = JOINT_START
+        self._qpos0 = jnp.asarray(qpos0)
+        # A block's position is its start plus its slide joints' displacements, read from
+        # qpos like the ant's own position (geom/body positions lag one physics step).
+        self._block_start = np.array([b.box.center for b in layout.blocks], np.float32).reshape(-1, 3)
+        self._block_slides = np.zeros((len(layout.blocks), 3, self.mj_model.nq), np.float32)
+        for i, b in enumerate(layout.blocks):
+            for axis in b.axes:
+                adr = self.mj_model.jnt_qposadr[self.mj_model.joint(f"{b.name}_{axis}").id]
+                self._block_slides[i, "xyz".index(axis), adr] = 1.0
+        # Bodies of the ant: the world is body 0, the ant's 13 bodies come next.
+        self._ant_bodies = slice(1, 14)
+
+    # ---- state ----------------------------------------------------------------------
+    def _start(self, key: jax.Array) -> mjx.Data:
+        kq, kv = jax.random.split(key)
+        noise = jax.random.uniform(kq, (N_ANT_Q - 7,), minval=-RESET_NOISE, maxval=RESET_NOISE)
+        qpos = self._qpos0.at[7:N_ANT_Q].add(noise)
+        qvel = jnp.zeros(self.mj_model.nv).at[:N_ANT_V].set(RESET_NOISE * jax.random.normal(kv, (N_ANT_V,)))
+        return self.physics_init(qpos, qvel)
+
+    def skill_state(self, data: mjx.Data) -> jax.Array:
+        height = data.qpos[2:3] - self.ground
+        return jnp.concatenate([height, data.qpos[3:N_ANT_Q], data.qvel[:N_ANT_V]])
+
+    def block_positions(self, data: mjx.Data) -> jax.Array:
+        return (self._block_start + self._block_slides @ data.qpos).reshape(-1)
+
+    # ---- reward terms -----------------------------------------------------------------
+    def alive(self, data: mjx.Data) -> jax.Array:
+        height = data.qpos[2] - self.ground
+        return ((height > HEALTHY_HEIGHT[0]) & (height < HEALTHY_HEIGHT[1])).astype(jnp.float32)
+
+    def contact_forces(self, data: mjx.Data) -> jax.Array:
+        """Σ of squared external contact wrenches on the ant's bodies, each clipped to [-1, 1]."""
+        data = mjx.rne_postconstraint(self.mjx_model, data)
+        return jnp.sum(jnp.clip(data._impl.cfrc_ext[self._ant_bodies], -1.0, 1.0) ** 2)
+
+    def advance(self, state: State, action: jax.Array):
+        """Checks the action and steps the physics; returns (data, action, invalid, unstable).
+
+        ``unstable`` flags a physics state that went non-finite; the scene then ends the
+        episode so no NaN reaches an observation or a reward.
+        """
+        action, invalid = self.check_action(action)
+        data = self.physics_step(state.pipeline_state, action)
+        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
+        return data, action, invalid, 1.0 - finite.astype(jnp.float32)
+
+    @staticmethod
+    def _finite(x: jax.Array, unstable: jax.Array) -> jax.Array:
+        return jnp.where(unstable > 0, jnp.zeros_like(x), x)
+
+
+# ---- free-space skill tasks ---------------------------------------------------------------
+class AntMove(_Ant):
+    """Free space: move along one direction as fast as possible, with no goal in sight."""
+
+    episode_length = 200
+    velocity_reward = 1.0
+    drift_cost = 0.5
+
+    def __init__(self, direction: str, torque: float = TORQUES["standard"]):
+        if direction not in DIRECTIONS:
+            raise ValueError(f"unknown direction {direction!r}; known: {sorted(DIRECTIONS)}")
+        super().__init__(Layout(), torque, task_size=0)
+        self.direction_name = direction
+        self.direction = jnp.array(DIRECTIONS[direction])
+        self.name = f"ant_{direction}"
+
+    def reset(self, rng: jax.Array) -> State:
+        data = self._start(rng)
+        zero = jnp.zeros(())
+        metrics = {k: zero for k in ("velocity_along", "velocity_across", "reward_velocity", "reward_drift",
+                                     "reward_survive", "reward_control", "reward_contact", "invalid_action",
+                                     "unstable")}
+        return State(data, self.skill_state(data), zero, zero, metrics, {})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        before = state.pipeline_state.qpos[:2]
+        data, action, invalid, unstable = self.advance(state, action)
+        velocity = (data.qpos[:2] - before) / self.dt
+        along = jnp.dot(velocity, self.direction)
+        across = jnp.abs(velocity[0] * self.direction[1] - velocity[1] * self.direction[0])
+        alive = self.alive(data)
+        terms = {
+            "reward_velocity": self.velocity_reward * along,
+            "reward_drift": -self.drift_cost * across,
+            "reward_survive": self.survive_reward * alive,
+            "reward_control": -self.control_cost * jnp.sum(action**2),
+            "reward_contact": -self.contact_cost * self.contact_forces(data),
+        }
+        reward = self._finite(sum(terms.values()), unstable)
+        done = jnp.maximum(jnp.maximum(invalid, unstable), 1.0 - alive)
+        metrics = {**state.metrics, **{k: self._finite(v, unstable) for k, v in terms.items()},
+                   "velocity_along": self._finite(along, unstable),
+                   "velocity_across": self._finite(across, unstable),
+                   "invalid_action": invalid, "unstable": unstable}
+        obs = self._finite(self.skill_state(data), unstable)
+        return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics)
+
+
+# ---- goal tasks -------------------------------------------------------------------------------
+class _GoalTask(_Ant):
+    """Reach a goal; subclasses choose the layout, the goal distribution and the reward."""
+
+    success_radius = 1.0
+    goal_dims = 2  # xy, or xyz for Fall
+    ends_at_goal = False
+
+    def __init__(self, layout: Layout, torque: float, **kwargs):
+        task_size = 2 * self.goal_dims + 3 * len(layout.blocks)
+        super().__init__(layout, torque, task_size=task_size, **kwargs)
+
+    def sample_goal(self, key: jax.Array) -> jax.Array:
+        raise NotImplementedError
+
+    def task_reward(self, data: mjx.Data, action: jax.Array, distance: jax.Array) -> dict:
+        raise NotImplementedError
+
+    def _position(self, data):
+        return data.qpos[: self.goal_dims]
+
+    def _obs(self, data, goal):
+        return jnp.concatenate([self.skill_state(data), self._position(data), goal, self.block_positions(data)])
+
+    def reset(self, rng: jax.Array) -> State:
+        start_key, goal_key = jax.random.split(rng)
+        data = self._start(start_key)
+        goal = self.sample_goal(goal_key).astype(jnp.float32)
+        distance = jnp.linalg.norm(self._position(data) - goal)
+        zero = jnp.zeros(())
+        terms = self.task_reward(data, jnp.zeros(self.action_size), distance)
+        metrics = {**{k: zero for k in terms}, "distance": distance, "success": zero, "invalid_action": zero,
+                   "unstable": zero}
+        info = {"goal": goal, "initial_distance": distance}
+        return State(data, self._obs(data, goal), zero, zero, metrics, info)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        goal = state.info["goal"]
+        data, action, invalid, unstable = self.advance(state, action)
+        distance = jnp.linalg.norm(self._position(data) - goal)
+        success = (distance < self.success_radius).astype(jnp.float32)
+        terms = {k: self._finite(v, unstable) for k, v in self.task_reward(data, action, distance).items()}
+        reward = sum(terms.values())
+        done = jnp.maximum(invalid, unstable)
+        if self.ends_at_goal:
+            done = jnp.maximum(done, success)
+        metrics = {**state.metrics, **terms, "distance": self._finite(distance, unstable), "success": success,
+                   "invalid_action": invalid, "unstable": unstable}
+        obs = self._finite(self._obs(data, goal), unstable)
+        return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics)
+
+
+class _PaperGoalTask(_GoalTask):
+    """The paper's SAC ant tasks: squared distance, survive, control and contact terms."""
+
+    episode_length = 200  # 20 s, as the released code's 1000 steps of 0.02 s
+    distance_cost = 0.3
+    ends_at_goal = True
+
+    def task_reward(self, data, action, distance):
+        return {
+            "reward_distance": -self.distance_cost * distance**2,
+            "reward_survive": self.survive_reward * self.alive(data),
+            "reward_control": -self.control_cost * jnp.sum(action**2),
+            "reward_contact": -self.contact_cost * self.contact_forces(data),
+        }
+
+
+class AntRandomGoal(_PaperGoalTask):
+    """Goal uniform on the circle of radius 5 around the start; success within 0.25."""
+
+    name = "ant_random_goal"
+    goal_radius = 5.0
+    success_radius = 0.25
+
+    def __init__(self, torque: float = TORQUES["standard"]):
+        super().__init__(Layout(), torque)
+
+    def sample_goal(self, key):
+        angle = jax.random.uniform(key, (), minval=0.0, maxval=2 * math.pi)
+        return self.goal_radius * jnp.stack([jnp.cos(angle), jnp.sin(angle)])
+
+
+# The released cross maze: walls of 6 x 1 x 2 m, the west arm starting at the origin.
+_H, _V = (3.0, 0.5, 1.0), (0.5, 3.0, 1.0)
+CROSS_MAZE_WALLS = tuple(
+    Box((x, y, 1.0), half)
+    for (x, y), half in [((1, 2.5), _H), ((1, -2.5), _H), ((-2, 0), _V), ((3.5, 5), _V), ((3.5, -5), _V),
+                         ((6, 7.5), _H), ((6, -7.5), _H), ((8.5, 5), _V), ((8.5, -5), _V), ((11, 2.5), _H),
+                         ((11, -2.5), _H), ((13.5, 0), _V)]
+)
+CROSS_MAZE_GOALS = ((6.0, -6.0), (6.0, 6.0), (12.0, 0.0))
+
+
+class AntCrossMaze(_PaperGoalTask):
+    """Plus-shaped corridor centred at (6, 0); one of three goals at the arms' ends."""
+
+    name = "ant_cross_maze"
+    success_radius = 1.0
+
+    def __init__(self, torque: float = TORQUES["standard"]):
+        # Twelve equal walls: nearest-bounding-sphere pruning is sound here, and 15 pairs
+        # (three walls per collider) cover every wall the ant can touch at once.
+        super().__init__(Layout(walls=CROSS_MAZE_WALLS, max_geom_pairs=15), torque)
+        self.goals = jnp.array(CROSS_MAZE_GOALS, dtype=jnp.float32)
+
+    def sample_goal(self, key):
+        return self.goals[jax.random.randint(key, (), 0, self.goals.shape[0])]
+
+
+# ---- HIRO's scenes ------------------------------------------------------------------------------
+CELL = 8.0
+WALL_HEIGHT = 4.0
+MAZE_ROWS = ["11111", "1r001", "11101", "10001", "11111"]
+PUSH_ROWS = ["11111", "10r11", "10B01", "11011", "11111"]
+FALL_ROWS = ["1111", "1r01", "10B1", "1CC1", "1001", "1111"]
+# Blocks are a little smaller than a cell so they slide between walls.
+BLOCK_HALF = 0.49 * CELL
+
+
+def _cell_center(rows, char):
+    (i, j), (oi, oj) = ant_model.find_cell(rows, char), ant_model.find_cell(rows, "r")
+    return CELL * (j - oj), CELL * (i - oi)
+
+
+class _HiroTask(_GoalTask):
+    """HIRO's reward, -distance to the goal; success when it is under 5; no early end."""
+
+    episode_length = 500
+    success_radius = 5.0
+
+    def task_reward(self, data, action, distance):
+        return {"reward_distance": -distance}
+
+
+class AntMaze(_HiroTask):
+    """The ⊃-shaped maze. ``goals='train'`` draws goals uniformly in [-4, 20]² (HIRO's
+    training distribution); ``goals='test'`` always uses (0, 16), the far end."""
+
+    name = "ant_maze"
+    test_goal = (0.0, 16.0)
+    train_goal_box = ((-4.0, -4.0), (20.0, 20.0))
+
+    def __init__(self, torque: float = TORQUES["standard"], goals: str = "train"):
+        if goals not in ("train", "test"):
+            raise ValueError(f"goals must be 'train' or 'test', got {goals!r}")
+        self.goals_mode = goals
+        walls = ant_model.grid_boxes(MAZE_ROWS, CELL, ant_model.find_cell(MAZE_ROWS, "r"), (0.0, WALL_HEIGHT))
+        super().__init__(Layout(walls=walls), torque)
+
+    def sample_goal(self, key):
+        if self.goals_mode == "test":
+            return jnp.array(self.test_goal)
+        lo, hi = self.train_goal_box
+        return jax.random.uniform(key, (2,), minval=jnp.array(lo), maxval=jnp.array(hi))
+
+
+class AntPush(_HiroTask):
+    """A light block at (0, 8) blocks the way; the ant must push it aside to reach (0, 19)."""
+
+    name = "ant_push"
+    goal = (0.0, 19.0)
+    block_mass = 0.0002  # HIRO's
+
+    def __init__(self, torque: float = TORQUES["standard"]):
+        origin = ant_model.find_cell(PUSH_ROWS, "r")
+        walls = ant_model.grid_boxes(PUSH_ROWS, CELL, origin, (0.0, WALL_HEIGHT))
+        bx, by = _cell_center(PUSH_ROWS, "B")
+        block = Block("block", Box((bx, by, WALL_HEIGHT / 2), (BLOCK_HALF, BLOCK_HALF, WALL_HEIGHT / 2)),
+                      axes=("x", "y"), ranges=(None, None), mass=self.block_mass, damping=5 * self.block_mass)
+        super().__init__(Layout(walls=walls, blocks=(block,)), torque)
+
+    def sample_goal(self, key):
+        return jnp.array(self.goal)
+
+
+class AntFall(_HiroTask):
+    """The floor is raised 4 m with a chasm across [-4, 12] x [12, 20]; the block at (8, 8)
+    must be pushed into the chasm (it slides in y and drops) to bridge it to (0, 27, 4.5)."""
+
+    name = "ant_fall"
+    goal = (0.0, 27.0, 4.5)
+    goal_dims = 3
+    block_mass = 0.001  # HIRO's
+
+    def __init__(self, torque: float = TORQUES["standard"]):
+        origin = ant_model.find_cell(FALL_ROWS, "r")
+        # Walls stand from the chasm's bottom up to 4 m above the raised floor.
+        walls = ant_model.grid_boxes(FALL_ROWS, CELL, origin, (0.0, 2 * WALL_HEIGHT))
+        floors = ant_model.grid_boxes(FALL_ROWS, CELL, origin, (0.0, WALL_HEIGHT), keep="0rB")
+        bx, by = _cell_center(FALL_ROWS, "B")
+        block = Block("block", Box((bx, by, 1.5 * WALL_HEIGHT), (BLOCK_HALF, BLOCK_HALF, WALL_HEIGHT / 2)),
+                      axes=("y", "z"), ranges=((0.0, CELL), (-WALL_HEIGHT, 0.0)),
+                      mass=self.block_mass, damping=5 * self.block_mass)
+        super().__init__(Layout(walls=walls, floors=floors, blocks=(block,)), torque, ground=WALL_HEIGHT)
+
+    def sample_goal(self, key):
+        return jnp.array(self.goal)

@@ -1,0 +1,355 @@
+"""The ant scenes: shapes, reward terms by hand, goals, success, walls, blocks, the chasm,
+long random rollouts, bad actions, auto-reset and the registry's ant entries.
+
+Each scene's reset and step compile once (``ant`` fixture); physics states are set by
+editing ``qpos``/``qvel``/``xfrc_applied`` of a reset state, since ``mjx.step`` recomputes
+everything else from them.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs_mjx import ant as A
+from envs_mjx import ant_model, registry
+from envs_mjx.wrappers import EpisodeAutoReset
+
+TASK_NAMES = ("ant_random_goal", "ant_cross_maze", "ant_maze", "ant_push", "ant_fall")
+
+
+class Scene:
+    def __init__(self, env):
+        self.env = env
+        self.reset = jax.jit(env.reset)
+        self.step = jax.jit(env.step)
+
+    def set(self, state, qpos=None, qvel=None, **fields):
+        data = state.pipeline_state
+        if qpos is not None:
+            data = data.replace(qpos=jnp.asarray(qpos, jnp.float32))
+        if qvel is not None:
+            data = data.replace(qvel=jnp.asarray(qvel, jnp.float32))
+        return state.replace(pipeline_state=data.replace(**fields))
+
+    def push(self, state, body: str, force, steps: int, action=None):
+        """Applies a constant world-frame force to ``body`` for ``steps`` control steps."""
+        xfrc = np.zeros((self.env.mj_model.nbody, 6), np.float32)
+        xfrc[self.env.mj_model.body(body).id, :3] = force
+        state = self.set(state, xfrc_applied=jnp.asarray(xfrc))
+        action = jnp.zeros(8) if action is None else action
+        for _ in range(steps):
+            state = self.step(state, action)
+        return state
+
+
+@pytest.fixture(scope="session")
+def ant():
+    @functools.lru_cache(maxsize=None)
+    def make(name: str, skill: str | None = None) -> Scene:
+        return Scene(registry.make_skill_task(name, skill) if skill else registry.make(name))
+
+    return make
+
+
+def _avals(tree):
+    return jax.tree.map(lambda x: (x.shape, x.dtype, getattr(x, "weak_type", False)), tree)
+
+
+# ---- shapes and types ------------------------------------------------------------------------
+@pytest.mark.parametrize("name,size,task", [
+    ("ant_random_goal", 31, 4), ("ant_cross_maze", 31, 4), ("ant_maze", 31, 4), ("ant_push", 34, 7),
+    ("ant_fall", 36, 9), ("ant_maze_low_torque", 31, 4),
+])
+def test_task_shapes_and_no_recompile(name, size, task):
+    env = registry.make(name)
+    assert env.observation_size == size and env.action_size == 8 and env.backend == "mjx"
+    assert (env.split.skill, env.split.goal) == (A.SKILL_STATE_SIZE, task)
+    assert math.isclose(env.dt, 0.1)
+    state = jax.eval_shape(env.reset, jax.random.key(0))
+    assert state.obs.shape == (size,) and state.obs.dtype == jnp.float32
+    nxt = jax.eval_shape(env.step, state, jax.ShapeDtypeStruct((8,), jnp.float32))
+    # The step returns exactly the types it takes (no weak types): a jitted loop never recompiles.
+    assert _avals(nxt) == _avals(state)
+
+
+def test_skill_task_shapes_and_no_recompile():
+    for family in ("ant", "ant_low_torque"):
+        assert registry.skill_names(family) == ["up", "down", "left", "right"]
+        env = registry.make_skill_task(family, "left")
+        assert env.observation_size == A.SKILL_STATE_SIZE and env.split.goal == 0
+        state = jax.eval_shape(env.reset, jax.random.key(0))
+        nxt = jax.eval_shape(env.step, state, jax.ShapeDtypeStruct((8,), jnp.float32))
+        assert _avals(nxt) == _avals(state)
+
+
+def test_torque_variants_and_skill_families():
+    gears = {n: registry.make(n).mj_model.actuator_gear[:, 0] for n in ("ant_push", "ant_push_low_torque")}
+    np.testing.assert_array_equal(gears["ant_push"], 150.0)
+    np.testing.assert_array_equal(gears["ant_push_low_torque"], 30.0)
+    for name in TASK_NAMES:
+        assert registry.skill_family(name) == "ant"
+        assert registry.skill_family(f"{name}_low_torque") == "ant_low_torque"
+    assert registry.make_skill_task("ant_maze_low_torque", "up").torque == 30.0
+    with pytest.raises(registry.UnknownSceneError, match="known scenes: .*ant_cross_maze"):
+        registry.make("ant_labyrinth")
+    with pytest.raises(registry.UnknownSceneError, match="up, down, left, right"):
+        registry.make_skill_task("ant", "jump")
+    with pytest.raises(ValueError, match="known"):
+        A.AntMove("north")
+    with pytest.raises(ValueError, match="'train' or 'test'"):
+        A.AntMaze(goals="eval")
+
+
+def test_observation_parts(ant):
+    scene = ant("ant_fall")
+    state = scene.reset(jax.random.key(3))
+    data, obs = state.pipeline_state, np.asarray(state.obs)
+    # skill state: height above the raised floor, orientation, joints, velocities
+    np.testing.assert_allclose(obs[0], data.qpos[2] - 4.0, atol=1e-6)
+    np.testing.assert_allclose(obs[1:13], data.qpos[3:15], atol=1e-6)
+    np.testing.assert_allclose(obs[13:27], data.qvel[:14], atol=1e-6)
+    # task part: torso xyz, goal xyz, block xyz
+    np.testing.assert_allclose(obs[27:30], data.qpos[:3], atol=1e-6)
+    np.testing.assert_allclose(obs[30:33], (0.0, 27.0, 4.5))
+    np.testing.assert_allclose(obs[33:36], (8.0, 8.0, 6.0), atol=1e-5)
+    assert abs(obs[0] - A.START_HEIGHT) < 1e-6 and np.allclose(obs[27:29], 0.0)
+
+
+# ---- goals and success -------------------------------------------------------------------------
+def test_goal_sampling_ranges():
+    keys = jax.random.split(jax.random.key(0), 2000)
+    goals = np.asarray(jax.vmap(A.AntRandomGoal().sample_goal)(keys))
+    np.testing.assert_allclose(np.linalg.norm(goals, axis=1), 5.0, rtol=1e-5)
+    angles = np.arctan2(goals[:, 1], goals[:, 0])
+    assert np.histogram(angles, bins=8, range=(-np.pi, np.pi))[0].min() > 150  # uniform on the circle
+    cross = np.asarray(jax.vmap(A.AntCrossMaze().sample_goal)(keys[:300]))
+    seen = {tuple(g) for g in np.round(cross, 4)}
+    assert seen == set(A.CROSS_MAZE_GOALS)
+    maze = np.asarray(jax.vmap(A.AntMaze().sample_goal)(keys))
+    assert maze.min() >= -4.0 and maze.max() <= 20.0 and maze.min() < -3.9 and maze.max() > 19.9
+    np.testing.assert_array_equal(A.AntMaze(goals="test").sample_goal(keys[0]), (0.0, 16.0))
+    np.testing.assert_array_equal(A.AntPush().sample_goal(keys[0]), (0.0, 19.0))
+    np.testing.assert_array_equal(A.AntFall().sample_goal(keys[0]), (0.0, 27.0, 4.5))
+
+
+def test_random_goal_success_ends_the_episode(ant):
+    scene = ant("ant_random_goal")
+    state = scene.reset(jax.random.key(1))
+    goal = np.asarray(state.info["goal"])
+    qpos = np.asarray(state.pipeline_state.qpos).copy()
+    qpos[:2] = goal - (0.1, 0.0)
+    nxt = scene.step(scene.set(state, qpos=qpos, qvel=np.zeros(14)), jnp.zeros(8))
+    assert float(nxt.metrics["distance"]) < 0.25
+    assert float(nxt.metrics["success"]) == 1.0 and float(nxt.done) == 1.0
+    qpos[:2] = goal - (0.5, 0.0)
+    nxt = scene.step(scene.set(state, qpos=qpos, qvel=np.zeros(14)), jnp.zeros(8))
+    assert float(nxt.metrics["success"]) == 0.0 and float(nxt.done) == 0.0
+
+
+def test_paper_goal_reward_by_hand(ant):
+    scene = ant("ant_random_goal")
+    state = scene.reset(jax.random.key(2))
+    for _ in range(10):  # land on the feet first, so there are contact forces
+        state = scene.step(state, jnp.zeros(8))
+    action = jnp.linspace(-0.1, 0.1, 8)  # gentle, so the feet stay on the floor
+    nxt = scene.step(state, action)
+    xy, goal = np.asarray(nxt.pipeline_state.qpos[:2]), np.asarray(state.info["goal"])
+    distance = np.linalg.norm(xy - goal)
+    alive = float(0.2 < nxt.pipeline_state.qpos[2] < 1.0)
+    m = nxt.metrics
+    np.testing.assert_allclose(m["distance"], distance, rtol=1e-5)
+    np.testing.assert_allclose(m["reward_distance"], -0.3 * distance**2, rtol=1e-5)
+    np.testing.assert_allclose(m["reward_survive"], 0.05 * alive)
+    np.testing.assert_allclose(m["reward_control"], -0.01 * float(jnp.sum(action**2)), rtol=1e-5)
+    # contact: clipped wrenches, at most 1 per component on 13 bodies x 6
+    assert -0.001 * 13 * 6 <= float(m["reward_contact"]) < 0.0
+    total = sum(float(m[k]) for k in ("reward_distance", "reward_survive", "reward_control", "reward_contact"))
+    np.testing.assert_allclose(nxt.reward, total, rtol=1e-5)
+
+
+def test_hiro_reward_and_success_do_not_end_the_episode(ant):
+    scene = ant("ant_maze")
+    state = scene.reset(jax.random.key(4))
+    goal = np.asarray(state.info["goal"])
+    nxt = scene.step(state, jnp.zeros(8))
+    distance = np.linalg.norm(np.asarray(nxt.pipeline_state.qpos[:2]) - goal)
+    np.testing.assert_allclose(nxt.reward, -distance, rtol=1e-5)
+    np.testing.assert_allclose(nxt.metrics["success"], float(distance < 5.0))
+    # at the goal: success, but HIRO's episodes run their full 500 steps
+    qpos = np.asarray(state.pipeline_state.qpos).copy()
+    qpos[:2] = (0.0, 16.0)
+    state = scene.set(state, qpos=qpos, qvel=np.zeros(14), )
+    state = state.replace(info={**state.info, "goal": jnp.array([1.0, 17.0])})
+    nxt = scene.step(state, jnp.zeros(8))
+    assert float(nxt.metrics["success"]) == 1.0 and float(nxt.done) == 0.0
+    assert scene.env.episode_length == 500
+
+
+# ---- skill tasks ---------------------------------------------------------------------------------
+def test_move_reward_by_hand(ant):
+    scene = ant("ant", "left")
+    state = scene.reset(jax.random.key(5))
+    qvel = np.zeros(14, np.float32)
+    qvel[:2] = (-2.0, 0.6)  # moving left, drifting up
+    state = scene.set(state, qvel=qvel)
+    action = jnp.full(8, 0.5)
+    nxt = scene.step(state, action)
+    before, after = np.asarray(state.pipeline_state.qpos[:2]), np.asarray(nxt.pipeline_state.qpos[:2])
+    vx, vy = (after - before) / 0.1
+    m = nxt.metrics
+    assert vx < -0.5  # it did move left
+    np.testing.assert_allclose(m["velocity_along"], -vx, rtol=1e-4)
+    np.testing.assert_allclose(m["velocity_across"], abs(vy), rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(m["reward_velocity"], -vx, rtol=1e-4)
+    np.testing.assert_allclose(m["reward_drift"], -0.5 * abs(vy), rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(m["reward_control"], -0.01 * 8 * 0.25, rtol=1e-5)
+    np.testing.assert_allclose(m["reward_survive"], 0.05)
+    terms = ("reward_velocity", "reward_drift", "reward_survive", "reward_control", "reward_contact")
+    np.testing.assert_allclose(nxt.reward, sum(float(m[k]) for k in terms), rtol=1e-5)
+    assert float(nxt.done) == 0.0
+
+
+def test_move_ends_when_unhealthy(ant):
+    scene = ant("ant", "up")
+    state = scene.reset(jax.random.key(6))
+    qpos = np.asarray(state.pipeline_state.qpos).copy()
+    qpos[2] = 3.0  # far above the healthy range
+    nxt = scene.step(scene.set(state, qpos=qpos), jnp.zeros(8))
+    assert float(nxt.done) == 1.0 and float(nxt.metrics["reward_survive"]) == 0.0
+
+
+# ---- bad input --------------------------------------------------------------------------------
+def test_bad_actions(ant):
+    scene = ant("ant_cross_maze")
+    state = scene.reset(jax.random.key(7))
+    with pytest.raises(ValueError, match=r"expected \(\.\.\., 8\)"):
+        scene.step(state, jnp.zeros(3))
+    nxt = scene.step(state, jnp.full(8, jnp.nan))
+    assert float(nxt.done) == 1.0 and float(nxt.metrics["invalid_action"]) == 1.0
+    leaves = jax.tree.leaves((nxt.obs, nxt.reward, nxt.pipeline_state.qpos, nxt.pipeline_state.qvel))
+    assert all(np.all(np.isfinite(x)) for x in leaves)
+
+
+# ---- walls, blocks and the chasm -------------------------------------------------------------------
+def _inside(points, box: ant_model.Box, margin: float) -> np.ndarray:
+    lo, hi = box.lower() + margin, box.upper() - margin
+    return np.all((points > lo) & (points < hi), axis=-1)
+
+
+def _collider_positions(env, data):
+    ids = [env.mj_model.geom(g).id for g in ant_model.COLLIDERS]
+    return np.asarray(data.geom_xpos)[ids]
+
+
+@pytest.mark.parametrize("name,start,force", [
+    ("ant_cross_maze", (11.0, 0.0), (30.0, 0.0, 0.0)),  # the east arm's end wall, x = 13..14
+    ("ant_cross_maze", (1.0, 0.0), (0.0, 30.0, 0.0)),   # the west arm's side wall, y = 2..3
+    ("ant_maze", (4.0, 0.0), (0.0, 30.0, 0.0)),         # the maze's merged inner wall, y = 4..12
+])
+def test_ant_cannot_pass_through_walls(ant, name, start, force):
+    scene = ant(name)
+    env = scene.env
+    state = scene.reset(jax.random.key(8))
+    qpos = np.asarray(state.pipeline_state.qpos).copy()
+    qpos[:2] = start
+    state = scene.set(state, qpos=qpos, qvel=np.zeros(14))
+    # 30 N is 3x the ant's weight: far more than its legs push with
+    state = scene.push(state, "torso", force, steps=40)
+    data = state.pipeline_state
+    colliders = _collider_positions(env, data)
+    axis = int(np.argmax(np.abs(force)))
+    assert abs(float(data.qpos[axis]) - start[axis]) > 0.5  # it did reach the wall
+    for box in env.layout.walls:
+        # no torso or foot centre inside a wall (less the sphere radius, some penetration allowed)
+        assert not _inside(colliders, box, margin=0.05).any(), (name, box, colliders)
+    assert np.all(np.isfinite(np.asarray(data.qpos)))
+
+
+def test_block_moves_when_pushed_and_only_then(ant):
+    scene = ant("ant_push")
+    env = scene.env
+    state = scene.reset(jax.random.key(9))
+    qpos = np.asarray(state.pipeline_state.qpos).copy()
+    qpos[:2] = (-5.5, 8.0)  # west of the block, which spans x = -3.92..3.92 around (0, 8)
+    state = scene.set(state, qpos=qpos, qvel=np.zeros(env.mj_model.nv))
+    idle = scene.push(state, "torso", (0.0, 0.0, 0.0), steps=10)
+    np.testing.assert_allclose(idle.pipeline_state.qpos[15:17], 0.0, atol=1e-4)  # untouched: it stays
+    pushed = scene.push(state, "torso", (20.0, 0.0, 0.0), steps=40)
+    block_x = float(pushed.pipeline_state.qpos[15])
+    assert block_x > 0.5, block_x
+    np.testing.assert_allclose(pushed.obs[31:34], (block_x, 8.0 + float(pushed.pipeline_state.qpos[16]), 2.0),
+                               atol=1e-4)
+    # the block stops at the east wall (x = 12): its centre at 12 - 3.92, give or take the
+    # soft contact's give under the ant's pushing with twice its weight
+    far = scene.push(pushed, "torso", (20.0, 0.0, 0.0), steps=120)
+    assert float(far.pipeline_state.qpos[15]) < 12.0 - A.BLOCK_HALF + 0.15
+    assert np.all(np.isfinite(np.asarray(far.pipeline_state.qpos)))
+
+
+def test_block_falls_into_the_chasm_and_not_before(ant):
+    scene = ant("ant_fall")
+    state = scene.reset(jax.random.key(10))
+    nv = scene.env.mj_model.nv
+    on_floor = scene.push(scene.set(state, qvel=np.zeros(nv)), "torso", (0, 0, 0), steps=20)
+    np.testing.assert_allclose(on_floor.pipeline_state.qpos[16], 0.0, atol=0.02)  # rests on the raised floor
+    # pushed in +y to the chasm (its joint's end, centre y = 16): it drops 4 m, level with the floor
+    qpos = np.asarray(state.pipeline_state.qpos).copy()
+    qpos[15] = 6.0
+    moved = scene.set(state, qpos=qpos, qvel=np.zeros(nv))
+    fallen = scene.push(moved, "block", (0.0, 0.05, 0.0), steps=40)
+    y, z = (float(v) for v in fallen.pipeline_state.qpos[15:17])
+    assert y > 7.9 and z < -3.9, (y, z)
+    np.testing.assert_allclose(fallen.obs[33:36], (8.0, 8.0 + y, 6.0 + z), atol=1e-3)
+
+
+def test_grid_boxes_cover_exactly_the_wall_cells():
+    for rows in (A.MAZE_ROWS, A.PUSH_ROWS, A.FALL_ROWS):
+        origin = ant_model.find_cell(rows, "r")
+        boxes = ant_model.grid_boxes(rows, 8.0, origin, (0.0, 4.0))
+        assert len(boxes) < sum(r.count("1") for r in rows)  # merged
+        for i, row in enumerate(rows):
+            for j, c in enumerate(row):
+                centre = np.array([8.0 * (j - origin[1]), 8.0 * (i - origin[0]), 2.0])
+                covered = sum(bool(_inside(centre[None], b, 0.0)[0]) for b in boxes)
+                assert covered == (1 if c == "1" else 0), (rows, i, j)
+
+
+# ---- long rollouts and auto-reset ---------------------------------------------------------------
+@pytest.mark.parametrize("name,skill", [("ant", "right"), *[(n, None) for n in TASK_NAMES]])
+def test_random_rollout_of_1000_steps_stays_finite(ant, name, skill):
+    scene = ant(name, skill)
+    key = jax.random.key(11)
+    state = scene.reset(key)
+    actions = np.asarray(jax.random.uniform(key, (1000, 8), minval=-1.0, maxval=1.0))
+    for t in range(1000):
+        state = scene.step(state, actions[t])
+        if t % 100 == 99 or float(state.done):
+            finite = [np.all(np.isfinite(np.asarray(x))) for x in
+                      (state.obs, state.reward, state.pipeline_state.qpos, state.pipeline_state.qvel)]
+            assert all(finite), (name, t)
+            assert float(state.metrics["unstable"]) == 0.0
+        if float(state.done):
+            # the 150-torque ant hops wildly at random: it may fall over or stumble on a goal
+            why = "success" if name != "ant" else "reward_survive"
+            assert float(state.metrics[why]) == (1.0 if name != "ant" else 0.0), (name, t)
+            state = scene.reset(jax.random.fold_in(key, t))
+
+
+def test_auto_reset_on_an_ant_scene(ant):
+    env = ant("ant", "up").env
+    wrapped = EpisodeAutoReset(env, 3)
+    step = jax.jit(wrapped.step)
+    state = jax.jit(wrapped.reset)(jax.random.key(12))
+    first = np.asarray(state.obs)
+    for t in range(3):
+        state = step(state, jnp.zeros(8))
+    assert float(state.done) == 1.0 and float(state.info["truncation"]) == 1.0
+    assert float(state.info["steps"]) == 0.0
+    assert not np.allclose(np.asarray(state.obs), first)  # a fresh start, not the first one replayed
+    np.testing.assert_allclose(state.obs[0], A.START_HEIGHT, atol=1e-6)
