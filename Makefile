@@ -27,7 +27,8 @@ skills: install  ## retrain and save a scene's skills
 test: install
 	$(PY) -m pytest tests -q $(ARGS)
 
-bench: install  ## training throughput, JSON under results/
+bench: install  ## scene and training throughput, JSON and tables under results/ (GPU sizes; ARGS=--quick on a CPU)
+	$(PY) -m composer.bench $(ARGS)
 	$(PY) -m experiments.bench $(ARGS)
 
 reproduce: install  ## the paper experiment for ENV, JSON and table under results/

@@ -1,7 +1,7 @@
 """Scene throughput: jitted random-action rollouts of every ant scene beside brax's ``ant``.
 
     python -m composer.bench                      # 1,024 / 4,096 / 16,384 envs, results/bench_envs.*
-    python -m composer.bench --envs 64 --steps 20 --out /tmp/bench   # a quick look on a CPU
+    python -m composer.bench --quick              # 16 envs, 10 steps: a CPU smoke run, results/bench_envs_quick.*
 
 Each measurement is one program: ``lax.scan`` over ``--steps`` vectorised steps with
 uniform random actions in [-1, 1], through the episode-limit and auto-reset wrappers
@@ -113,7 +113,9 @@ def write_table(result: dict, path: pathlib.Path) -> None:
             cells.append(f"{rate / 1e6:.3f}M{ratio}")
         first = max((r["first_call_s"] for r in entry["runs"]), default=float("nan"))
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {first:.1f} s |")
-    path.write_text("\n".join(lines) + "\n")
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(path)
 
 
 def main(argv=None) -> int:
@@ -123,9 +125,12 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="timed calls after the warm-up (median reported)")
     parser.add_argument("--scenes", nargs="*", help=f"labels to run (default: all): {list(OUR_SCENES)}")
     parser.add_argument("--no-brax", action="store_true", help="skip brax's ant")
-    parser.add_argument("--out", default="results/bench_envs", help="output path without suffix")
+    parser.add_argument("--quick", action="store_true", help="16 envs, 10 steps: a CPU smoke run")
+    parser.add_argument("--out", default="results", help="folder for bench_envs.json and .md")
     parser.add_argument("--time-limit", type=float, default=float("inf"), help="stop starting runs after this many s")
     args = parser.parse_args(argv)
+    if args.quick:
+        args.envs, args.steps = "16", 10
     try:
         sizes = [int(s) for s in args.envs.split(",")]
     except ValueError:
@@ -141,7 +146,7 @@ def main(argv=None) -> int:
 
     from composer.runner import device_name
 
-    out = pathlib.Path(args.out)
+    out = pathlib.Path(args.out) / ("bench_envs_quick" if args.quick else "bench_envs")
     out.parent.mkdir(parents=True, exist_ok=True)
     makers = {} if args.no_brax else {BRAX_ANT: (_brax_env, {"scene": "brax.envs ant, backend mjx, episode 1000"})}
     for label, (name, skill) in OUR_SCENES.items():

@@ -14,7 +14,7 @@ import sys
 
 from composer import config as C
 from composer.skills import SkillError
-from envs_mjx.registry import UnknownSceneError, known_scenes
+from envs_mjx.registry import UnknownSceneError, known_scenes, skill_family
 
 
 def _experiment(env: str, table: dict) -> C.Config:
@@ -44,7 +44,8 @@ def main(argv=None) -> int:
 
     try:
         if args.command == "scenes":
-            print("\n".join(known_scenes()))
+            for name in known_scenes():
+                print(f"{name:28s} skills: {skill_family(name)}")
             return 0
         from experiments import configs  # the paper's experiments; imported late, it is data
 

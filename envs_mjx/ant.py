@@ -289,6 +289,10 @@ PUSH_ROWS = ["11111", "10r11", "10B01", "11011", "11111"]
 FALL_ROWS = ["1111", "1r01", "10B1", "1CC1", "1001", "1111"]
 # Blocks are a little smaller than a cell so they slide between walls.
 BLOCK_HALF = 0.49 * CELL
+# HIRO's blocks weigh 0.0002 (Push) and 0.001 (Fall), 1/4500 of the ant. Under MJX's single
+# solver iteration a block that light is squeezed past its joint limits when the ant pushes
+# it (measured: 0.6 m past, with 20 N); at 0.01, still 1/90 of the ant, it stops within 2 cm.
+BLOCK_MASS = 0.01
 
 
 def _cell_center(rows, char):
@@ -333,14 +337,17 @@ class AntPush(_HiroTask):
 
     name = "ant_push"
     goal = (0.0, 19.0)
-    block_mass = 0.0002  # HIRO's
+    block_mass = BLOCK_MASS
 
     def __init__(self, torque: float = TORQUES["standard"]):
         origin = ant_model.find_cell(PUSH_ROWS, "r")
         walls = ant_model.grid_boxes(PUSH_ROWS, CELL, origin, (0.0, WALL_HEIGHT))
         bx, by = _cell_center(PUSH_ROWS, "B")
+        # The outer walls stop the block exactly where its joints' limits of one cell each way
+        # do, so only the three inner wall boxes need (costly) box-box contacts with it.
         block = Block("block", Box((bx, by, WALL_HEIGHT / 2), (BLOCK_HALF, BLOCK_HALF, WALL_HEIGHT / 2)),
-                      axes=("x", "y"), ranges=(None, None), mass=self.block_mass, damping=5 * self.block_mass)
+                      axes=("x", "y"), ranges=((-CELL, CELL), (-CELL, CELL)), mass=self.block_mass,
+                      damping=5 * self.block_mass)
         super().__init__(Layout(walls=walls, blocks=(block,)), torque)
 
     def sample_goal(self, key):
@@ -354,7 +361,7 @@ class AntFall(_HiroTask):
     name = "ant_fall"
     goal = (0.0, 27.0, 4.5)
     goal_dims = 3
-    block_mass = 0.001  # HIRO's
+    block_mass = BLOCK_MASS
 
     def __init__(self, torque: float = TORQUES["standard"]):
         origin = ant_model.find_cell(FALL_ROWS, "r")

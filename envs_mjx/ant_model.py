@@ -174,7 +174,7 @@ def build_xml(layout: Layout, torque: float = 150.0, plane: bool = True) -> str:
         body = ET.SubElement(world, "body", name=block.name, pos=_fmt(block.box.center))
         for axis, rng in zip(block.axes, block.ranges):
             attrs = {"name": f"{block.name}_{axis}", "type": "slide", "axis": _fmt(AXES[axis]),
-                     "damping": f"{block.damping:g}", "armature": "0"}
+                     "damping": f"{block.damping:g}", "armature": "0", "solimplimit": BLOCK_SOLIMP}
             attrs.update({"limited": "true", "range": _fmt(rng)} if rng else {"limited": "false"})
             ET.SubElement(body, "joint", attrs)
         ET.SubElement(body, "geom", name=block.name, type="box", size=_fmt(block.box.half),

@@ -302,7 +302,7 @@ def test_block_falls_into_the_chasm_and_not_before(ant):
     qpos = np.asarray(state.pipeline_state.qpos).copy()
     qpos[15] = 6.0
     moved = scene.set(state, qpos=qpos, qvel=np.zeros(nv))
-    fallen = scene.push(moved, "block", (0.0, 0.05, 0.0), steps=40)
+    fallen = scene.push(moved, "block", (0.0, 0.5, 0.0), steps=60)
     y, z = (float(v) for v in fallen.pipeline_state.qpos[15:17])
     assert y > 7.9 and z < -3.9, (y, z)
     np.testing.assert_allclose(fallen.obs[33:36], (8.0, 8.0 + y, 6.0 + z), atol=1e-3)

@@ -173,4 +173,8 @@ def test_cli_bad_override_exits_2_before_compiling(capsys, no_training, argv, pa
 
 def test_cli_scenes(capsys):
     assert cli.main(["scenes"]) == 0
-    assert capsys.readouterr().out.split() == ["pointmass"]
+    lines = capsys.readouterr().out.splitlines()
+    listed = dict(line.split(" skills: ") for line in lines)
+    assert {k.strip(): v for k, v in listed.items()}["pointmass"] == "pointmass"
+    assert {k.strip(): v for k, v in listed.items()}["ant_fall_low_torque"] == "ant_low_torque"
+    assert len(lines) == 11
