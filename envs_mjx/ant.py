@@ -88,7 +88,7 @@ class _Ant(MjxScene):
         noise = jax.random.uniform(kq, (N_ANT_Q - 7,), minval=-RESET_NOISE, maxval=RESET_NOISE)
         qpos = self._qpos0.at[7:N_ANT_Q].add(noise)
         qvel = jnp.zeros(self.mj_model.nv).at[:N_ANT_V].set(RESET_NOISE * jax.random.normal(kv, (N_ANT_V,)))
-        return self.physics_init(qpos, qvel)
+        return self.physics_reset(qpos, qvel)
 
     def skill_state(self, data: mjx.Data) -> jax.Array:
         height = data.qpos[2:3] - self.ground

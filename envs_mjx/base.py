@@ -83,6 +83,18 @@ class MjxScene(Env):
         data = data.replace(qpos=qpos, qvel=qvel, ctrl=jnp.zeros(self.mj_model.nu))
         return mjx.forward(self.mjx_model, data)
 
+    def physics_reset(self, qpos: jax.Array, qvel: jax.Array) -> mjx.Data:
+        """A start state without a forward pass, for resets inside training loops.
+
+        ``mjx.step`` recomputes every derived quantity from ``qpos`` and ``qvel`` before it
+        integrates, so the next step is exactly that of ``physics_init``; only the derived
+        fields (body positions, contacts) read as zeros until then. Auto-reset wrappers
+        compute a fresh start on every step, so skipping the forward pass saves one
+        physics frame's cost per step.
+        """
+        data = mjx.make_data(self.mjx_model)
+        return data.replace(qpos=qpos, qvel=qvel, ctrl=jnp.zeros(self.mj_model.nu))
+
     def physics_step(self, data: mjx.Data, ctrl: jax.Array) -> mjx.Data:
         data = data.replace(ctrl=ctrl)
 
