@@ -287,6 +287,9 @@ WALL_HEIGHT = 4.0
 MAZE_ROWS = ["11111", "1r001", "11101", "10001", "11111"]
 PUSH_ROWS = ["11111", "10r11", "10B01", "11011", "11111"]
 FALL_ROWS = ["1111", "1r01", "10B1", "1CC1", "1001", "1111"]
+# Walls are single 8 m cells, equal boxes, so MJX's nearest-bounding-sphere pruning is
+# sound; 15 pairs (three walls per collider) cover every wall the ant can touch at once.
+HIRO_MAX_GEOM_PAIRS = 15
 # Blocks are a little smaller than a cell so they slide between walls.
 BLOCK_HALF = 0.49 * CELL
 # HIRO's blocks weigh 0.0002 (Push) and 0.001 (Fall), 1/4500 of the ant. Under MJX's single
@@ -322,8 +325,9 @@ class AntMaze(_HiroTask):
         if goals not in ("train", "test"):
             raise ValueError(f"goals must be 'train' or 'test', got {goals!r}")
         self.goals_mode = goals
-        walls = ant_model.grid_boxes(MAZE_ROWS, CELL, ant_model.find_cell(MAZE_ROWS, "r"), (0.0, WALL_HEIGHT))
-        super().__init__(Layout(walls=walls), torque)
+        walls = ant_model.grid_boxes(MAZE_ROWS, CELL, ant_model.find_cell(MAZE_ROWS, "r"), (0.0, WALL_HEIGHT),
+                                     merge=False)
+        super().__init__(Layout(walls=walls, max_geom_pairs=HIRO_MAX_GEOM_PAIRS), torque)
 
     def sample_goal(self, key):
         if self.goals_mode == "test":
@@ -341,14 +345,14 @@ class AntPush(_HiroTask):
 
     def __init__(self, torque: float = TORQUES["standard"]):
         origin = ant_model.find_cell(PUSH_ROWS, "r")
-        walls = ant_model.grid_boxes(PUSH_ROWS, CELL, origin, (0.0, WALL_HEIGHT))
+        walls = ant_model.grid_boxes(PUSH_ROWS, CELL, origin, (0.0, WALL_HEIGHT), merge=False)
         bx, by = _cell_center(PUSH_ROWS, "B")
         # The outer walls stop the block exactly where its joints' limits of one cell each way
         # do, so only the three inner wall boxes need (costly) box-box contacts with it.
         block = Block("block", Box((bx, by, WALL_HEIGHT / 2), (BLOCK_HALF, BLOCK_HALF, WALL_HEIGHT / 2)),
                       axes=("x", "y"), ranges=((-CELL, CELL), (-CELL, CELL)), mass=self.block_mass,
                       damping=5 * self.block_mass)
-        super().__init__(Layout(walls=walls, blocks=(block,)), torque)
+        super().__init__(Layout(walls=walls, blocks=(block,), max_geom_pairs=HIRO_MAX_GEOM_PAIRS), torque)
 
     def sample_goal(self, key):
         return jnp.array(self.goal)
@@ -366,13 +370,15 @@ class AntFall(_HiroTask):
     def __init__(self, torque: float = TORQUES["standard"]):
         origin = ant_model.find_cell(FALL_ROWS, "r")
         # Walls stand from the chasm's bottom up to 4 m above the raised floor.
-        walls = ant_model.grid_boxes(FALL_ROWS, CELL, origin, (0.0, 2 * WALL_HEIGHT))
+        walls = ant_model.grid_boxes(FALL_ROWS, CELL, origin, (0.0, 2 * WALL_HEIGHT), merge=False)
         floors = ant_model.grid_boxes(FALL_ROWS, CELL, origin, (0.0, WALL_HEIGHT), keep="0rB")
         bx, by = _cell_center(FALL_ROWS, "B")
         block = Block("block", Box((bx, by, 1.5 * WALL_HEIGHT), (BLOCK_HALF, BLOCK_HALF, WALL_HEIGHT / 2)),
                       axes=("y", "z"), ranges=((0.0, CELL), (-WALL_HEIGHT, 0.0)),
                       mass=self.block_mass, damping=5 * self.block_mass)
-        super().__init__(Layout(walls=walls, floors=floors, blocks=(block,)), torque, ground=WALL_HEIGHT)
+        # The raised floors (10 pairs) and the block (5) share a kind of pair: 15 keeps them all.
+        super().__init__(Layout(walls=walls, floors=floors, blocks=(block,), max_geom_pairs=HIRO_MAX_GEOM_PAIRS),
+                         torque, ground=WALL_HEIGHT)
 
     def sample_goal(self, key):
         return jnp.array(self.goal)

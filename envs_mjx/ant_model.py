@@ -4,8 +4,9 @@ A layout is plain geometry: fixed wall boxes, raised floor boxes and movable blo
 slide joints. ``build_model`` adds them to the free-space ant's worldbody together with
 explicit contact pairs, so each scene computes only the contacts that can matter:
 
-* the ant's colliders (torso and four feet) against the plane floor (by contype bits),
-  the raised floors, the walls and the blocks;
+* the ant's colliders (torso and four feet) against the plane floor (the feet by contype
+  bits, the torso by a frictionless pair in ant.xml), the raised floors, the walls and
+  the blocks;
 * each block against the walls and floors its joints can bring it to.
 
 Wall contacts are frictionless (condim 1, one constraint row instead of four), since the
@@ -72,13 +73,18 @@ class Layout:
 
 
 def grid_boxes(rows: list[str], cell: float, origin: tuple[int, int], z: tuple[float, float],
-               keep: str = "1") -> tuple[Box, ...]:
-    """Merges the cells of ``rows`` whose character is in ``keep`` into few boxes.
+               keep: str = "1", merge: bool = True) -> tuple[Box, ...]:
+    """Boxes for the cells of ``rows`` whose character is in ``keep``.
 
     Cell (i, j) (row i, column j) is centred at (cell*(j - origin_j), cell*(i - origin_i)),
-    HIRO's convention that puts the robot's cell at the origin. Runs along a row become one
-    box, and equal runs in consecutive rows are stacked into one.
+    HIRO's convention that puts the robot's cell at the origin. With ``merge``, runs along a
+    row become one box and equal runs in consecutive rows are stacked into one; without, each
+    cell is its own box (equal boxes, which MJX's bounding-sphere pruning ranks soundly).
     """
+    if not merge:
+        oi, oj = origin
+        return tuple(Box((cell * (j - oj), cell * (i - oi), (z[0] + z[1]) / 2), (cell / 2, cell / 2, (z[1] - z[0]) / 2))
+                     for i, row in enumerate(rows) for j, c in enumerate(row) if c in keep)
     runs: list[tuple[int, int, int, int]] = []  # (row0, row1, col0, col1), inclusive
     open_runs: dict[tuple[int, int], int] = {}
     for i, row in enumerate(rows):
@@ -146,13 +152,15 @@ def build_xml(layout: Layout, torque: float = 150.0, plane: bool = True) -> str:
     root = ET.parse(ASSETS / "ant.xml").getroot()
     root.find("default/motor").set("gear", f"{torque:g}")
     world = root.find("worldbody")
+    contact = root.find("contact")
     if not plane:
         world.remove(world.find("geom[@name='floor']"))
+        for pair in contact.findall("pair[@geom2='floor']"):
+            contact.remove(pair)
     if layout.max_geom_pairs is not None:
         custom = ET.Element("custom")
         ET.SubElement(custom, "numeric", name="max_geom_pairs", data=str(layout.max_geom_pairs))
         root.insert(list(root).index(root.find("default")), custom)
-    contact = ET.SubElement(root, "contact")
 
     def pair(g1, g2, condim, solimp=None):
         attrs = {"geom1": g1, "geom2": g2, "condim": str(condim)}

@@ -250,7 +250,10 @@ def _collider_positions(env, data):
 @pytest.mark.parametrize("name,start,force", [
     ("ant_cross_maze", (11.0, 0.0), (30.0, 0.0, 0.0)),  # the east arm's end wall, x = 13..14
     ("ant_cross_maze", (1.0, 0.0), (0.0, 30.0, 0.0)),   # the west arm's side wall, y = 2..3
-    ("ant_maze", (4.0, 0.0), (0.0, 30.0, 0.0)),         # the maze's merged inner wall, y = 4..12
+    ("ant_maze", (4.0, 0.0), (0.0, 30.0, 0.0)),         # the maze's inner wall, where two cells meet
+    ("ant_maze", (16.0, 0.0), (30.0, -30.0, 0.0)),      # into a corner: two walls at once
+    ("ant_push", (-8.0, 0.0), (-30.0, -30.0, 0.0)),     # Push's north-west corner
+    ("ant_fall", (0.0, 0.0), (-30.0, -30.0, 0.0)),      # Fall's corner, on the raised floor
 ])
 def test_ant_cannot_pass_through_walls(ant, name, start, force):
     scene = ant(name)
@@ -258,7 +261,7 @@ def test_ant_cannot_pass_through_walls(ant, name, start, force):
     state = scene.reset(jax.random.key(8))
     qpos = np.asarray(state.pipeline_state.qpos).copy()
     qpos[:2] = start
-    state = scene.set(state, qpos=qpos, qvel=np.zeros(14))
+    state = scene.set(state, qpos=qpos, qvel=np.zeros(env.mj_model.nv))
     # 30 N is 3x the ant's weight: far more than its legs push with
     state = scene.push(state, "torso", force, steps=40)
     data = state.pipeline_state

@@ -3,9 +3,11 @@
      envs_mjx/ant_model.py); the ant itself is the same in every scene, so skills transfer.
 
      Contacts: only the torso and the four foot spheres collide, and only with the floor
-     (contype/conaffinity bits here) and with the scene's walls and blocks (explicit pairs
-     added by ant_model.py). Leg capsules never collide: MJX evaluates every candidate pair
-     on every step, and the feet and torso are what touch the world. -->
+     (the feet by contype/conaffinity bits, the torso by the pair below) and with the scene's
+     walls and blocks (explicit pairs added by ant_model.py). Leg capsules never collide:
+     MJX evaluates every candidate pair on every step, and the feet and torso are what touch
+     the world. The torso touches the floor only when the ant has fallen, so its contact is
+     frictionless: one constraint row instead of four. -->
 <mujoco model="ant">
   <compiler angle="degree" inertiafromgeom="true"/>
   <!-- 0.02 s physics steps, 5 per control step (HIRO's 0.1 s control step). One Newton
@@ -30,7 +32,7 @@
     <body name="torso" pos="0 0 0.75">
       <camera name="track" mode="trackcom" pos="0 -4 2" xyaxes="1 0 0 0 0.45 0.9"/>
       <freejoint name="root"/>
-      <geom name="torso" type="sphere" size="0.25" contype="1"/>
+      <geom name="torso" type="sphere" size="0.25"/>
       <body name="front_left_leg">
         <geom name="aux_1" type="capsule" fromto="0 0 0 0.2 0.2 0" size="0.08"/>
         <body name="aux_1" pos="0.2 0.2 0">
@@ -81,6 +83,9 @@
       </body>
     </body>
   </worldbody>
+  <contact>
+    <pair geom1="torso" geom2="floor" condim="1"/>
+  </contact>
   <actuator>
     <motor name="hip_4" joint="hip_4"/>
     <motor name="ankle_4" joint="ankle_4"/>
