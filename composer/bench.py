@@ -1,11 +1,12 @@
-"""Scene throughput: jitted random-action rollouts of every ant scene beside brax's ``ant``.
+"""Scene throughput: jitted random-action rollouts of every scene beside brax's own robots.
 
     python -m composer.bench                      # 1,024 / 4,096 / 16,384 envs, results/bench_envs.*
     python -m composer.bench --quick              # 16 envs, 10 steps: a CPU smoke run, results/bench_envs_quick.*
 
 Each measurement is one program: ``lax.scan`` over ``--steps`` vectorised steps with
 uniform random actions in [-1, 1], through the episode-limit and auto-reset wrappers
-(ours for our scenes, brax's ``training.wrap`` for brax's ant, backend mjx). The first
+(ours for our scenes, brax's ``training.wrap`` for brax's ``ant`` and ``halfcheetah``,
+backend mjx, each the baseline of our scenes with the same robot). The first
 call compiles, the second warms up, and the median of ``--repeats`` further calls is
 reported. The jitted function's cache size after all calls shows whether any call
 recompiled (a weak-typed field in a state does that).
@@ -25,16 +26,20 @@ import jax.numpy as jnp
 from envs_mjx import registry
 from envs_mjx.wrappers import EpisodeAutoReset
 
+BRAX_ANT, BRAX_CHEETAH = "brax ant (mjx)", "brax halfcheetah (mjx)"
+BRAX = {BRAX_ANT: "ant", BRAX_CHEETAH: "halfcheetah"}
 OUR_SCENES = {
-    # label: (family or task, skill or None)
-    "ant_up (skill, free space)": ("ant", "up"),
-    "ant_random_goal": ("ant_random_goal", None),
-    "ant_cross_maze": ("ant_cross_maze", None),
-    "ant_maze": ("ant_maze", None),
-    "ant_push": ("ant_push", None),
-    "ant_fall": ("ant_fall", None),
+    # label: (family or task, skill or None, the brax scene it is compared with)
+    "ant_up (skill, free space)": ("ant", "up", BRAX_ANT),
+    "ant_random_goal": ("ant_random_goal", None, BRAX_ANT),
+    "ant_cross_maze": ("ant_cross_maze", None, BRAX_ANT),
+    "ant_maze": ("ant_maze", None, BRAX_ANT),
+    "ant_push": ("ant_push", None, BRAX_ANT),
+    "ant_fall": ("ant_fall", None, BRAX_ANT),
+    "halfcheetah_run (skill, free space)": ("halfcheetah", "run", BRAX_CHEETAH),
+    "halfcheetah_hurdle": ("halfcheetah_hurdle", None, BRAX_CHEETAH),
+    "pusher (2-D, 3 joints)": ("pusher", None, None),  # brax's pusher is Gym's 7-joint arm: no match
 }
-BRAX_ANT = "brax ant (mjx)"
 
 
 def _our_env(name: str, skill: str | None):
@@ -43,11 +48,11 @@ def _our_env(name: str, skill: str | None):
     return scene, jax.vmap(wrapped.reset), jax.vmap(wrapped.step), "raw"
 
 
-def _brax_env():
+def _brax_env(name: str):
     from brax import envs as brax_envs
     from brax.envs.wrappers import training as brax_training
 
-    scene = brax_envs.get_environment("ant", backend="mjx")
+    scene = brax_envs.get_environment(name, backend="mjx")
     wrapped = brax_training.wrap(scene, episode_length=1000)  # vmaps itself
     return scene, wrapped.reset, wrapped.step, "raw"
 
@@ -89,7 +94,8 @@ def _scene_facts(name: str, skill: str | None) -> dict:
     scene = registry.make_skill_task(name, skill) if skill else registry.make(name)
     m = scene.mj_model
     return {"observation_size": scene.observation_size, "action_size": scene.action_size, "geoms": int(m.ngeom),
-            "contact_pairs": int(m.npair), "episode_length": scene.episode_length, "torque": scene.torque}
+            "contact_pairs": int(m.npair), "episode_length": scene.episode_length,
+            "torque": getattr(scene, "torque", None)}
 
 
 def write_table(result: dict, path: pathlib.Path) -> None:
@@ -97,11 +103,16 @@ def write_table(result: dict, path: pathlib.Path) -> None:
     lines = [f"# Scene throughput (env steps/s, steady state) on {result['device']}", "",
              f"jax {result['versions']['jax']}, mujoco {result['versions']['mujoco']}, "
              f"brax {result['versions']['brax']}; {result['steps']} steps per call, median of "
-             f"{result['repeats']} calls after a warm-up call. Ratio: against brax's ant at the same batch.", "",
+             f"{result['repeats']} calls after a warm-up call. Ratio: against the brax scene of the same robot "
+             "at the same batch, in the same run.", "",
              "| scene | " + " | ".join(f"{n:,} envs" for n in sizes) + " | compile (first call) |",
              "|---|" + "---|" * (len(sizes) + 1)]
-    brax = {r["num_envs"]: r["env_steps_per_s"] for r in result["scenes"].get(BRAX_ANT, {}).get("runs", [])}
+    rates = {label: {r["num_envs"]: r["env_steps_per_s"] for r in entry["runs"]}
+             for label, entry in result["scenes"].items()}
     for label, entry in result["scenes"].items():
+        # (files written before the cheetah joined compare every ant scene with brax's ant)
+        baseline = entry["facts"].get("baseline", BRAX_ANT if label.startswith("ant") else None)
+        brax = rates.get(baseline or "", {})
         by_n = {r["num_envs"]: r for r in entry["runs"]}
         cells = []
         for n in sizes:
@@ -109,7 +120,7 @@ def write_table(result: dict, path: pathlib.Path) -> None:
                 cells.append("—")
                 continue
             rate = by_n[n]["env_steps_per_s"]
-            ratio = f" ({rate / brax[n]:.2f}×)" if n in brax and label != BRAX_ANT else ""
+            ratio = f" ({rate / brax[n]:.2f}×)" if n in brax else ""
             cells.append(f"{rate / 1e6:.3f}M{ratio}")
         first = max((r["first_call_s"] for r in entry["runs"]), default=float("nan"))
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {first:.1f} s |")
@@ -148,10 +159,14 @@ def main(argv=None) -> int:
 
     out = pathlib.Path(args.out) / ("bench_envs_quick" if args.quick else "bench_envs")
     out.parent.mkdir(parents=True, exist_ok=True)
-    makers = {} if args.no_brax else {BRAX_ANT: (_brax_env, {"scene": "brax.envs ant, backend mjx, episode 1000"})}
-    for label, (name, skill) in OUR_SCENES.items():
-        if not args.scenes or label in args.scenes:
-            makers[label] = ((lambda n=name, s=skill: _our_env(n, s)), _scene_facts(name, skill))
+    chosen = {label: v for label, v in OUR_SCENES.items() if not args.scenes or label in args.scenes}
+    makers = {}
+    for label, name in BRAX.items():
+        if not args.no_brax and any(v[2] == label for v in chosen.values()):
+            makers[label] = ((lambda n=name: _brax_env(n)), {"scene": f"brax.envs {name}, backend mjx, episode 1000"})
+    for label, (name, skill, baseline) in chosen.items():
+        facts = {**_scene_facts(name, skill), "baseline": baseline if baseline in makers else None}
+        makers[label] = ((lambda n=name, s=skill: _our_env(n, s)), facts)
     result = {"device": device_name(), "backend": jax.default_backend(), "num_envs": sizes, "steps": args.steps,
               "repeats": args.repeats,
               "versions": {"jax": jax.__version__, "mujoco": mujoco.__version__, "brax": brax.__version__},

@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 from typing import Callable
 
-from envs_mjx import ant
+from envs_mjx import ant, cheetah, pusher
 from envs_mjx.base import MjxScene
 from envs_mjx.pointmass import PointMassMove, PointMassMultiGoal
 
@@ -22,8 +22,12 @@ _ANT_TASKS = {
     "ant_fall": ant.AntFall,
 }
 
-TASKS: dict[str, Callable[[], MjxScene]] = {"pointmass": PointMassMultiGoal}
-SKILL_FAMILY: dict[str, str] = {"pointmass": "pointmass"}
+TASKS: dict[str, Callable[[], MjxScene]] = {
+    "pointmass": PointMassMultiGoal,
+    "halfcheetah_hurdle": cheetah.CheetahHurdle,
+    "pusher": pusher.Pusher,
+}
+SKILL_FAMILY: dict[str, str] = {"pointmass": "pointmass", "halfcheetah_hurdle": "halfcheetah", "pusher": "pusher"}
 for _name, _cls in _ANT_TASKS.items():
     TASKS[_name] = functools.partial(_cls, torque=ant.TORQUES["standard"])
     TASKS[f"{_name}_low_torque"] = functools.partial(_cls, torque=ant.TORQUES["low_torque"])
@@ -34,6 +38,8 @@ SKILL_TASKS: dict[str, dict[str, Callable[[], MjxScene]]] = {
     "ant": {d: functools.partial(ant.AntMove, d, torque=ant.TORQUES["standard"]) for d in ant.DIRECTIONS},
     "ant_low_torque": {d: functools.partial(ant.AntMove, d, torque=ant.TORQUES["low_torque"])
                        for d in ant.DIRECTIONS},
+    "halfcheetah": {"run": cheetah.CheetahRun, "jump": cheetah.CheetahJump},
+    "pusher": {d: functools.partial(pusher.PusherPush, d) for d in ("down", "left")},
 }
 
 

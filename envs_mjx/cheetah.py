@@ -1,0 +1,201 @@
+"""HalfCheetah: the run and jump skill tasks in free space, and HalfCheetah Hurdle.
+
+One cheetah (``assets/half_cheetah.xml``: MuJoCo's standard planar model, 0.01 s physics
+steps, 5 per control step) in every scene. The skill state (17 values) is Gym's: the
+torso's height and pitch, the six joint angles and the nine velocities, no x position.
+The hurdle task adds two values, the next hurdle's x and the back foot's distance to it.
+
+* ``CheetahRun``: forward velocity minus 0.1·‖a‖².
+* ``CheetahJump``: upward velocity (when rising) plus twice the torso's height above its
+  start, a small forward term (0.1·v_x) and the same control cost.
+* ``CheetahHurdle``: bars of half-size (0.05, 1, 0.03) centred 0.2 m up at x = 3, 7, 11,
+  15 (and more behind, as scenery: they do not collide); goal at x = 12, radius 1. The
+  paper's reward -0.1·d - (hurdles ahead of the back foot) + 1000·I(goal) + 0.3·|v_z| + v_x
+  - 2·I(collision), where d is the torso's distance to the goal (12, 0.5) in its plane and a
+  collision is any contact between the cheetah and a bar. Reaching the goal ends the episode.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from envs_mjx.base import ASSETS, MjxScene, ObservationSplit, State
+
+SKILL_STATE_SIZE = 17
+RESET_NOISE = 0.1
+CONTROL_COST = 0.1
+START_HEIGHT = 0.7  # the torso body's height when rootz is 0
+# Collide with the bars: everything but the thighs, which the shins and feet shield.
+HURDLE_COLLIDERS = ("torso", "head", "bshin", "bfoot", "fshin", "ffoot", "bthigh", "fthigh")
+HURDLE_HALF = (0.05, 1.0, 0.03)
+HURDLE_HEIGHT = 0.2
+HURDLES = (3.0, 7.0, 11.0, 15.0)  # the ones that collide and count
+SCENERY_HURDLES = (-15.0, -13.0, -9.0, -5.0, -1.0, 19.0, 23.0, 27.0)
+GOAL = (12.0, 0.5)  # x, and the torso height at the goal
+GOAL_RADIUS = 1.0
+
+
+def build_xml(hurdles=(), scenery=(), max_geom_pairs: int | None = None) -> str:
+    root = ET.parse(ASSETS / "half_cheetah.xml").getroot()
+    world, contact = root.find("worldbody"), root.find("contact")
+    for i, x in enumerate(hurdles):
+        ET.SubElement(world, "geom", name=f"hurdle_{i}", type="box", pos=f"{x:g} 0 {HURDLE_HEIGHT:g}",
+                      size=" ".join(f"{h:g}" for h in HURDLE_HALF), rgba="0.9 0.3 0.3 1")
+        for g in HURDLE_COLLIDERS:
+            ET.SubElement(contact, "pair", geom1=g, geom2=f"hurdle_{i}", condim="3")
+    for x in scenery:
+        ET.SubElement(world, "geom", type="box", pos=f"{x:g} 0 {HURDLE_HEIGHT:g}",
+                      size=" ".join(f"{h:g}" for h in HURDLE_HALF), rgba="0.9 0.3 0.3 0.5")
+    if max_geom_pairs is not None:
+        custom = ET.Element("custom")
+        ET.SubElement(custom, "numeric", name="max_geom_pairs", data=str(max_geom_pairs))
+        root.insert(list(root).index(root.find("default")), custom)
+    return ET.tostring(root, encoding="unicode")
+
+
+class _Cheetah(MjxScene):
+    episode_length = 200  # 10 s, as the released 1000 steps of 0.01 s
+
+    def __init__(self, mj_model: mujoco.MjModel, task_size: int):
+        super().__init__(mj_model, n_frames=5, split=ObservationSplit(skill=SKILL_STATE_SIZE, goal=task_size))
+        self._foot_body = {name: mj_model.body(name).id for name in ("bfoot", "ffoot")}
+
+    def _start(self, key):
+        kq, kv = jax.random.split(key)
+        nq, nv = self.mj_model.nq, self.mj_model.nv
+        qpos = jax.random.uniform(kq, (nq,), minval=-RESET_NOISE, maxval=RESET_NOISE)
+        qvel = RESET_NOISE * jax.random.normal(kv, (nv,))
+        return self.physics_reset(qpos, qvel)
+
+    @staticmethod
+    def skill_state(data) -> jax.Array:
+        return jnp.concatenate([data.qpos[1:], data.qvel])
+
+    def advance(self, state, action):
+        action, invalid = self.check_action(action)
+        data = self.physics_step(state.pipeline_state, action)
+        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
+        return data, action, invalid, 1.0 - finite.astype(jnp.float32)
+
+    @staticmethod
+    def _finite(x, unstable):
+        return jnp.where(unstable > 0, jnp.zeros_like(x), x)
+
+
+class _CheetahSkill(_Cheetah):
+    def __init__(self):
+        super().__init__(mujoco.MjModel.from_xml_string(build_xml()), task_size=0)
+
+    def reset(self, rng: jax.Array) -> State:
+        data = self._start(rng)
+        zero = jnp.zeros(())
+        metrics = {k: zero for k in (*self.terms, "velocity_x", "height", "invalid_action", "unstable")}
+        return State(data, self.skill_state(data), zero, zero, metrics, {})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        before = state.pipeline_state.qpos
+        data, action, invalid, unstable = self.advance(state, action)
+        velocity = (data.qpos[:2] - before[:2]) / self.dt  # x and z of the torso
+        terms = {k: self._finite(v, unstable) for k, v in self.reward_terms(data, velocity, action).items()}
+        metrics = {**state.metrics, **terms, "velocity_x": self._finite(velocity[0], unstable),
+                   "height": self._finite(START_HEIGHT + data.qpos[1], unstable), "invalid_action": invalid,
+                   "unstable": unstable}
+        return state.replace(pipeline_state=data, obs=self._finite(self.skill_state(data), unstable),
+                             reward=sum(terms.values()), done=jnp.maximum(invalid, unstable), metrics=metrics)
+
+
+class CheetahRun(_CheetahSkill):
+    name = "halfcheetah_run"
+    terms = ("reward_run", "reward_control")
+
+    def reward_terms(self, data, velocity, action):
+        return {"reward_run": velocity[0], "reward_control": -CONTROL_COST * jnp.sum(action**2)}
+
+
+class CheetahJump(_CheetahSkill):
+    name = "halfcheetah_jump"
+    terms = ("reward_rise", "reward_height", "reward_forward", "reward_control")
+    height_reward, forward_reward = 2.0, 0.1
+
+    def reward_terms(self, data, velocity, action):
+        return {
+            "reward_rise": jnp.maximum(velocity[1], 0.0),
+            "reward_height": self.height_reward * data.qpos[1],
+            "reward_forward": self.forward_reward * velocity[0],
+            "reward_control": -CONTROL_COST * jnp.sum(action**2),
+        }
+
+
+class CheetahHurdle(_Cheetah):
+    """Run to x = 12 over the bars; the observation ends with the next bar's x and the back
+    foot's distance to it."""
+
+    name = "halfcheetah_hurdle"
+    distance_cost, hurdle_cost, goal_bonus, vertical_reward, collision_cost = 0.1, 1.0, 1000.0, 0.3, 2.0
+
+    def __init__(self):
+        # The cheetah is shorter than the 4 m between bars: the 8 nearest bar pairs are all
+        # that it can touch, so MJX narrow-phases only those.
+        model = mujoco.MjModel.from_xml_string(build_xml(HURDLES, SCENERY_HURDLES, max_geom_pairs=8))
+        super().__init__(model, task_size=2)
+        self.hurdles = jnp.array(HURDLES + tuple(x for x in SCENERY_HURDLES if x > max(HURDLES)))
+        self._counted = jnp.array(HURDLES)
+        self._hurdle_geoms = np.array([model.geom(f"hurdle_{i}").id for i in range(len(HURDLES))])
+        self._goal = jnp.array(GOAL)
+
+    def back_foot_x(self, data) -> jax.Array:
+        """The back foot's x after the step (forward kinematics at the new qpos)."""
+        return mjx.kinematics(self.mjx_model, data).xpos[self._foot_body["bfoot"], 0]
+
+    def task_part(self, data, back_x):
+        ahead = self.hurdles > back_x
+        nxt = jnp.where(jnp.any(ahead), self.hurdles[jnp.argmax(ahead)], self.hurdles[-1])
+        return jnp.stack([nxt, nxt - back_x])
+
+    def collided(self, data) -> jax.Array:
+        contact = data._impl.contact
+        on_bar = jnp.isin(contact.geom, self._hurdle_geoms).any(axis=-1)
+        return jnp.any(on_bar & (contact.dist < 0)).astype(jnp.float32)
+
+    def _obs(self, data, back_x):
+        return jnp.concatenate([self.skill_state(data), self.task_part(data, back_x)])
+
+    def reset(self, rng: jax.Array) -> State:
+        data = self._start(rng)
+        back_x = self.back_foot_x(data)
+        zero = jnp.zeros(())
+        names = ("reward_distance", "reward_hurdles", "reward_goal", "reward_vertical", "reward_forward",
+                 "reward_collision", "distance", "hurdles_ahead", "success", "collision", "invalid_action",
+                 "unstable")
+        return State(data, self._obs(data, back_x), zero, zero, {k: zero for k in names}, {})
+
+    def step(self, state: State, action: jax.Array) -> State:
+        before = state.pipeline_state.qpos
+        data, action, invalid, unstable = self.advance(state, action)
+        velocity = (data.qpos[:2] - before[:2]) / self.dt
+        torso = jnp.stack([data.qpos[0], START_HEIGHT + data.qpos[1]])
+        distance = jnp.linalg.norm(torso - self._goal)
+        success = (distance < GOAL_RADIUS).astype(jnp.float32)
+        back_x = self.back_foot_x(data)
+        ahead = jnp.sum(self._counted > back_x).astype(jnp.float32)
+        collision = self.collided(data)
+        terms = {
+            "reward_distance": -self.distance_cost * distance,
+            "reward_hurdles": -self.hurdle_cost * ahead,
+            "reward_goal": self.goal_bonus * success,
+            "reward_vertical": self.vertical_reward * jnp.abs(velocity[1]),
+            "reward_forward": velocity[0],
+            "reward_collision": -self.collision_cost * collision,
+        }
+        terms = {k: self._finite(v, unstable) for k, v in terms.items()}
+        metrics = {**state.metrics, **terms, "distance": self._finite(distance, unstable), "hurdles_ahead": ahead,
+                   "success": success, "collision": collision, "invalid_action": invalid, "unstable": unstable}
+        done = jnp.maximum(jnp.maximum(invalid, unstable), success)
+        obs = self._finite(self._obs(data, back_x), unstable)
+        return state.replace(pipeline_state=data, obs=obs, reward=sum(terms.values()), done=done, metrics=metrics)
