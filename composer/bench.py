@@ -121,7 +121,7 @@ def write_table(result: dict, path: pathlib.Path) -> None:
                 continue
             rate = by_n[n]["env_steps_per_s"]
             ratio = f" ({rate / brax[n]:.2f}×)" if n in brax else ""
-            cells.append(f"{rate / 1e6:.3f}M{ratio}")
+            cells.append((f"{rate / 1e6:.3f}M" if rate >= 1e6 else f"{rate / 1e3:.1f}k") + ratio)
         first = max((r["first_call_s"] for r in entry["runs"]), default=float("nan"))
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {first:.1f} s |")
     tmp = path.with_suffix(".md.tmp")
