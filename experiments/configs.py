@@ -28,5 +28,15 @@ POINTMASS_SKILLS = Config(
                       buffer_size=100_000, warmup_steps=1000, eval_episodes=32, seeds=1),
 )
 
+# The pusher's two skills (push down, push left): the released 128x128 networks; the paper's
+# budget is 0.1M steps per skill, this is a third of it, enough to check the scene on a CPU.
+PUSHER_SKILLS = Config(
+    env="pusher",
+    policy="flat",
+    sac=SACConfig(batch_size=256, hidden=(128, 128), init_alpha=0.1),
+    train=TrainConfig(num_envs=16, epochs=10, steps_per_epoch=3200, updates_per_step=2,
+                      buffer_size=100_000, warmup_steps=2000, eval_episodes=32, seeds=1),
+)
+
 EXPERIMENTS = {"pointmass": POINTMASS}
-SKILLS = {"pointmass": POINTMASS_SKILLS}
+SKILLS = {"pointmass": POINTMASS_SKILLS, "pusher": PUSHER_SKILLS}

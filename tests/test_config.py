@@ -9,6 +9,7 @@ import pytest
 
 from composer import cli
 from composer import config as C
+from envs_mjx import registry
 
 
 def test_overrides_convert_types_on_nested_fields():
@@ -177,4 +178,5 @@ def test_cli_scenes(capsys):
     listed = dict(line.split(" skills: ") for line in lines)
     assert {k.strip(): v for k, v in listed.items()}["pointmass"] == "pointmass"
     assert {k.strip(): v for k, v in listed.items()}["ant_fall_low_torque"] == "ant_low_torque"
-    assert len(lines) == 11
+    assert {k.strip(): v for k, v in listed.items()}["halfcheetah_hurdle"] == "halfcheetah"
+    assert len(lines) == len(registry.known_scenes())
