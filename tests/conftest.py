@@ -132,3 +132,46 @@ class TinyTrainer:
 @pytest.fixture(scope="session")
 def tiny_trainer():
     return TinyTrainer(TINY_FLAT)
+
+
+class JittedScene:
+    """A scene with its reset and step jitted once, and helpers to set physics states.
+
+    States are set by editing ``qpos``/``qvel``/``xfrc_applied`` of a reset state, since
+    ``mjx.step`` recomputes everything else from them.
+    """
+
+    def __init__(self, env):
+        self.env = env
+        self.reset = jax.jit(env.reset)
+        self.step = jax.jit(env.step)
+
+    def set(self, state, qpos=None, qvel=None, **fields):
+        data = state.pipeline_state
+        if qpos is not None:
+            data = data.replace(qpos=jnp.asarray(qpos, jnp.float32))
+        if qvel is not None:
+            data = data.replace(qvel=jnp.asarray(qvel, jnp.float32))
+        return state.replace(pipeline_state=data.replace(**fields))
+
+    def push(self, state, body: str, force, steps: int):
+        """Applies a constant world-frame force to ``body`` for ``steps`` zero-action steps."""
+        import numpy as np
+
+        xfrc = np.zeros((self.env.mj_model.nbody, 6), np.float32)
+        xfrc[self.env.mj_model.body(body).id, :3] = force
+        state = self.set(state, xfrc_applied=jnp.asarray(xfrc))
+        for _ in range(steps):
+            state = self.step(state, jnp.zeros(self.env.action_size))
+        return state
+
+
+@pytest.fixture(scope="session")
+def scene():
+    """``scene(task)`` or ``scene(family, skill)``: a JittedScene, built once per session."""
+
+    @functools.lru_cache(maxsize=None)
+    def make(name: str, skill: str | None = None) -> JittedScene:
+        return JittedScene(registry.make_skill_task(name, skill) if skill else registry.make(name))
+
+    return make

@@ -1,14 +1,11 @@
 """The ant scenes: shapes, reward terms by hand, goals, success, walls, blocks, the chasm,
 long random rollouts, bad actions, auto-reset and the registry's ant entries.
 
-Each scene's reset and step compile once (``ant`` fixture); physics states are set by
-editing ``qpos``/``qvel``/``xfrc_applied`` of a reset state, since ``mjx.step`` recomputes
-everything else from them.
+Each scene's reset and step compile once (conftest's ``scene`` fixture).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 
 import jax
@@ -21,40 +18,6 @@ from envs_mjx import ant_model, registry
 from envs_mjx.wrappers import EpisodeAutoReset
 
 TASK_NAMES = ("ant_random_goal", "ant_cross_maze", "ant_maze", "ant_push", "ant_fall")
-
-
-class Scene:
-    def __init__(self, env):
-        self.env = env
-        self.reset = jax.jit(env.reset)
-        self.step = jax.jit(env.step)
-
-    def set(self, state, qpos=None, qvel=None, **fields):
-        data = state.pipeline_state
-        if qpos is not None:
-            data = data.replace(qpos=jnp.asarray(qpos, jnp.float32))
-        if qvel is not None:
-            data = data.replace(qvel=jnp.asarray(qvel, jnp.float32))
-        return state.replace(pipeline_state=data.replace(**fields))
-
-    def push(self, state, body: str, force, steps: int, action=None):
-        """Applies a constant world-frame force to ``body`` for ``steps`` control steps."""
-        xfrc = np.zeros((self.env.mj_model.nbody, 6), np.float32)
-        xfrc[self.env.mj_model.body(body).id, :3] = force
-        state = self.set(state, xfrc_applied=jnp.asarray(xfrc))
-        action = jnp.zeros(8) if action is None else action
-        for _ in range(steps):
-            state = self.step(state, action)
-        return state
-
-
-@pytest.fixture(scope="session")
-def ant():
-    @functools.lru_cache(maxsize=None)
-    def make(name: str, skill: str | None = None) -> Scene:
-        return Scene(registry.make_skill_task(name, skill) if skill else registry.make(name))
-
-    return make
 
 
 def _avals(tree):
@@ -106,9 +69,9 @@ def test_torque_variants_and_skill_families():
         A.AntMaze(goals="eval")
 
 
-def test_observation_parts(ant):
-    scene = ant("ant_fall")
-    state = scene.reset(jax.random.key(3))
+def test_observation_parts(scene):
+    s = scene("ant_fall")
+    state = s.reset(jax.random.key(3))
     data, obs = state.pipeline_state, np.asarray(state.obs)
     # skill state: height above the raised floor, orientation, joints, velocities
     np.testing.assert_allclose(obs[0], data.qpos[2] - 4.0, atol=1e-6)
@@ -138,27 +101,27 @@ def test_goal_sampling_ranges():
     np.testing.assert_array_equal(A.AntFall().sample_goal(keys[0]), (0.0, 27.0, 4.5))
 
 
-def test_random_goal_success_ends_the_episode(ant):
-    scene = ant("ant_random_goal")
-    state = scene.reset(jax.random.key(1))
+def test_random_goal_success_ends_the_episode(scene):
+    s = scene("ant_random_goal")
+    state = s.reset(jax.random.key(1))
     goal = np.asarray(state.info["goal"])
     qpos = np.asarray(state.pipeline_state.qpos).copy()
     qpos[:2] = goal - (0.1, 0.0)
-    nxt = scene.step(scene.set(state, qpos=qpos, qvel=np.zeros(14)), jnp.zeros(8))
+    nxt = s.step(s.set(state, qpos=qpos, qvel=np.zeros(14)), jnp.zeros(8))
     assert float(nxt.metrics["distance"]) < 0.25
     assert float(nxt.metrics["success"]) == 1.0 and float(nxt.done) == 1.0
     qpos[:2] = goal - (0.5, 0.0)
-    nxt = scene.step(scene.set(state, qpos=qpos, qvel=np.zeros(14)), jnp.zeros(8))
+    nxt = s.step(s.set(state, qpos=qpos, qvel=np.zeros(14)), jnp.zeros(8))
     assert float(nxt.metrics["success"]) == 0.0 and float(nxt.done) == 0.0
 
 
-def test_paper_goal_reward_by_hand(ant):
-    scene = ant("ant_random_goal")
-    state = scene.reset(jax.random.key(2))
+def test_paper_goal_reward_by_hand(scene):
+    s = scene("ant_random_goal")
+    state = s.reset(jax.random.key(2))
     for _ in range(10):  # land on the feet first, so there are contact forces
-        state = scene.step(state, jnp.zeros(8))
+        state = s.step(state, jnp.zeros(8))
     action = jnp.linspace(-0.1, 0.1, 8)  # gentle, so the feet stay on the floor
-    nxt = scene.step(state, action)
+    nxt = s.step(state, action)
     xy, goal = np.asarray(nxt.pipeline_state.qpos[:2]), np.asarray(state.info["goal"])
     distance = np.linalg.norm(xy - goal)
     alive = float(0.2 < nxt.pipeline_state.qpos[2] < 1.0)
@@ -173,33 +136,33 @@ def test_paper_goal_reward_by_hand(ant):
     np.testing.assert_allclose(nxt.reward, total, rtol=1e-5)
 
 
-def test_hiro_reward_and_success_do_not_end_the_episode(ant):
-    scene = ant("ant_maze")
-    state = scene.reset(jax.random.key(4))
+def test_hiro_reward_and_success_do_not_end_the_episode(scene):
+    s = scene("ant_maze")
+    state = s.reset(jax.random.key(4))
     goal = np.asarray(state.info["goal"])
-    nxt = scene.step(state, jnp.zeros(8))
+    nxt = s.step(state, jnp.zeros(8))
     distance = np.linalg.norm(np.asarray(nxt.pipeline_state.qpos[:2]) - goal)
     np.testing.assert_allclose(nxt.reward, -distance, rtol=1e-5)
     np.testing.assert_allclose(nxt.metrics["success"], float(distance < 5.0))
     # at the goal: success, but HIRO's episodes run their full 500 steps
     qpos = np.asarray(state.pipeline_state.qpos).copy()
     qpos[:2] = (0.0, 16.0)
-    state = scene.set(state, qpos=qpos, qvel=np.zeros(14), )
+    state = s.set(state, qpos=qpos, qvel=np.zeros(14), )
     state = state.replace(info={**state.info, "goal": jnp.array([1.0, 17.0])})
-    nxt = scene.step(state, jnp.zeros(8))
+    nxt = s.step(state, jnp.zeros(8))
     assert float(nxt.metrics["success"]) == 1.0 and float(nxt.done) == 0.0
-    assert scene.env.episode_length == 500
+    assert s.env.episode_length == 500
 
 
 # ---- skill tasks ---------------------------------------------------------------------------------
-def test_move_reward_by_hand(ant):
-    scene = ant("ant", "left")
-    state = scene.reset(jax.random.key(5))
+def test_move_reward_by_hand(scene):
+    s = scene("ant", "left")
+    state = s.reset(jax.random.key(5))
     qvel = np.zeros(14, np.float32)
     qvel[:2] = (-2.0, 0.6)  # moving left, drifting up
-    state = scene.set(state, qvel=qvel)
+    state = s.set(state, qvel=qvel)
     action = jnp.full(8, 0.5)
-    nxt = scene.step(state, action)
+    nxt = s.step(state, action)
     before, after = np.asarray(state.pipeline_state.qpos[:2]), np.asarray(nxt.pipeline_state.qpos[:2])
     vx, vy = (after - before) / 0.1
     m = nxt.metrics
@@ -215,22 +178,22 @@ def test_move_reward_by_hand(ant):
     assert float(nxt.done) == 0.0
 
 
-def test_move_ends_when_unhealthy(ant):
-    scene = ant("ant", "up")
-    state = scene.reset(jax.random.key(6))
+def test_move_ends_when_unhealthy(scene):
+    s = scene("ant", "up")
+    state = s.reset(jax.random.key(6))
     qpos = np.asarray(state.pipeline_state.qpos).copy()
     qpos[2] = 3.0  # far above the healthy range
-    nxt = scene.step(scene.set(state, qpos=qpos), jnp.zeros(8))
+    nxt = s.step(s.set(state, qpos=qpos), jnp.zeros(8))
     assert float(nxt.done) == 1.0 and float(nxt.metrics["reward_survive"]) == 0.0
 
 
 # ---- bad input --------------------------------------------------------------------------------
-def test_bad_actions(ant):
-    scene = ant("ant_cross_maze")
-    state = scene.reset(jax.random.key(7))
+def test_bad_actions(scene):
+    s = scene("ant_cross_maze")
+    state = s.reset(jax.random.key(7))
     with pytest.raises(ValueError, match=r"expected \(\.\.\., 8\)"):
-        scene.step(state, jnp.zeros(3))
-    nxt = scene.step(state, jnp.full(8, jnp.nan))
+        s.step(state, jnp.zeros(3))
+    nxt = s.step(state, jnp.full(8, jnp.nan))
     assert float(nxt.done) == 1.0 and float(nxt.metrics["invalid_action"]) == 1.0
     leaves = jax.tree.leaves((nxt.obs, nxt.reward, nxt.pipeline_state.qpos, nxt.pipeline_state.qvel))
     assert all(np.all(np.isfinite(x)) for x in leaves)
@@ -255,15 +218,15 @@ def _collider_positions(env, data):
     ("ant_push", (-8.0, 0.0), (-30.0, -30.0, 0.0)),     # Push's north-west corner
     ("ant_fall", (0.0, 0.0), (-30.0, -30.0, 0.0)),      # Fall's corner, on the raised floor
 ])
-def test_ant_cannot_pass_through_walls(ant, name, start, force):
-    scene = ant(name)
-    env = scene.env
-    state = scene.reset(jax.random.key(8))
+def test_ant_cannot_pass_through_walls(scene, name, start, force):
+    s = scene(name)
+    env = s.env
+    state = s.reset(jax.random.key(8))
     qpos = np.asarray(state.pipeline_state.qpos).copy()
     qpos[:2] = start
-    state = scene.set(state, qpos=qpos, qvel=np.zeros(env.mj_model.nv))
+    state = s.set(state, qpos=qpos, qvel=np.zeros(env.mj_model.nv))
     # 30 N is 3x the ant's weight: far more than its legs push with
-    state = scene.push(state, "torso", force, steps=40)
+    state = s.push(state, "torso", force, steps=40)
     data = state.pipeline_state
     colliders = _collider_positions(env, data)
     axis = int(np.argmax(np.abs(force)))
@@ -274,38 +237,38 @@ def test_ant_cannot_pass_through_walls(ant, name, start, force):
     assert np.all(np.isfinite(np.asarray(data.qpos)))
 
 
-def test_block_moves_when_pushed_and_only_then(ant):
-    scene = ant("ant_push")
-    env = scene.env
-    state = scene.reset(jax.random.key(9))
+def test_block_moves_when_pushed_and_only_then(scene):
+    s = scene("ant_push")
+    env = s.env
+    state = s.reset(jax.random.key(9))
     qpos = np.asarray(state.pipeline_state.qpos).copy()
     qpos[:2] = (-5.5, 8.0)  # west of the block, which spans x = -3.92..3.92 around (0, 8)
-    state = scene.set(state, qpos=qpos, qvel=np.zeros(env.mj_model.nv))
-    idle = scene.push(state, "torso", (0.0, 0.0, 0.0), steps=10)
+    state = s.set(state, qpos=qpos, qvel=np.zeros(env.mj_model.nv))
+    idle = s.push(state, "torso", (0.0, 0.0, 0.0), steps=10)
     np.testing.assert_allclose(idle.pipeline_state.qpos[15:17], 0.0, atol=1e-4)  # untouched: it stays
-    pushed = scene.push(state, "torso", (20.0, 0.0, 0.0), steps=40)
+    pushed = s.push(state, "torso", (20.0, 0.0, 0.0), steps=40)
     block_x = float(pushed.pipeline_state.qpos[15])
     assert block_x > 0.5, block_x
     np.testing.assert_allclose(pushed.obs[31:34], (block_x, 8.0 + float(pushed.pipeline_state.qpos[16]), 2.0),
                                atol=1e-4)
     # the block stops at the east wall (x = 12): its centre at 12 - 3.92, give or take the
     # soft contact's give under the ant's pushing with twice its weight
-    far = scene.push(pushed, "torso", (20.0, 0.0, 0.0), steps=120)
+    far = s.push(pushed, "torso", (20.0, 0.0, 0.0), steps=120)
     assert float(far.pipeline_state.qpos[15]) < 12.0 - A.BLOCK_HALF + 0.15
     assert np.all(np.isfinite(np.asarray(far.pipeline_state.qpos)))
 
 
-def test_block_falls_into_the_chasm_and_not_before(ant):
-    scene = ant("ant_fall")
-    state = scene.reset(jax.random.key(10))
-    nv = scene.env.mj_model.nv
-    on_floor = scene.push(scene.set(state, qvel=np.zeros(nv)), "torso", (0, 0, 0), steps=20)
+def test_block_falls_into_the_chasm_and_not_before(scene):
+    s = scene("ant_fall")
+    state = s.reset(jax.random.key(10))
+    nv = s.env.mj_model.nv
+    on_floor = s.push(s.set(state, qvel=np.zeros(nv)), "torso", (0, 0, 0), steps=20)
     np.testing.assert_allclose(on_floor.pipeline_state.qpos[16], 0.0, atol=0.02)  # rests on the raised floor
     # pushed in +y to the chasm (its joint's end, centre y = 16): it drops 4 m, level with the floor
     qpos = np.asarray(state.pipeline_state.qpos).copy()
     qpos[15] = 6.0
-    moved = scene.set(state, qpos=qpos, qvel=np.zeros(nv))
-    fallen = scene.push(moved, "block", (0.0, 0.5, 0.0), steps=60)
+    moved = s.set(state, qpos=qpos, qvel=np.zeros(nv))
+    fallen = s.push(moved, "block", (0.0, 0.5, 0.0), steps=60)
     y, z = (float(v) for v in fallen.pipeline_state.qpos[15:17])
     assert y > 7.9 and z < -3.9, (y, z)
     np.testing.assert_allclose(fallen.obs[33:36], (8.0, 8.0 + y, 6.0 + z), atol=1e-3)
@@ -325,13 +288,13 @@ def test_grid_boxes_cover_exactly_the_wall_cells():
 
 # ---- long rollouts and auto-reset ---------------------------------------------------------------
 @pytest.mark.parametrize("name,skill", [("ant", "right"), *[(n, None) for n in TASK_NAMES]])
-def test_random_rollout_of_1000_steps_stays_finite(ant, name, skill):
-    scene = ant(name, skill)
+def test_random_rollout_of_1000_steps_stays_finite(scene, name, skill):
+    s = scene(name, skill)
     key = jax.random.key(11)
-    state = scene.reset(key)
+    state = s.reset(key)
     actions = np.asarray(jax.random.uniform(key, (1000, 8), minval=-1.0, maxval=1.0))
     for t in range(1000):
-        state = scene.step(state, actions[t])
+        state = s.step(state, actions[t])
         if t % 100 == 99 or float(state.done):
             finite = [np.all(np.isfinite(np.asarray(x))) for x in
                       (state.obs, state.reward, state.pipeline_state.qpos, state.pipeline_state.qvel)]
@@ -341,11 +304,11 @@ def test_random_rollout_of_1000_steps_stays_finite(ant, name, skill):
             # the 150-torque ant hops wildly at random: it may fall over or stumble on a goal
             why = "success" if name != "ant" else "reward_survive"
             assert float(state.metrics[why]) == (1.0 if name != "ant" else 0.0), (name, t)
-            state = scene.reset(jax.random.fold_in(key, t))
+            state = s.reset(jax.random.fold_in(key, t))
 
 
-def test_auto_reset_on_an_ant_scene(ant):
-    env = ant("ant", "up").env
+def test_auto_reset_on_an_ant_scene(scene):
+    env = scene("ant", "up").env
     wrapped = EpisodeAutoReset(env, 3)
     step = jax.jit(wrapped.step)
     state = jax.jit(wrapped.reset)(jax.random.key(12))

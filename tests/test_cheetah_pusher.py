@@ -1,10 +1,9 @@
 """HalfCheetah (run, jump, Hurdle) and the 2-D pusher (down, left, the task): shapes, reward
 terms by hand, hurdle collision and counting, goal termination, the puck moving only when
-touched, and long random rollouts. Each scene's reset and step compile once."""
+touched, and long random rollouts. Each scene's reset and step compile once (conftest's
+``scene`` fixture)."""
 
 from __future__ import annotations
-
-import functools
 
 import jax
 import jax.numpy as jnp
@@ -15,30 +14,6 @@ from mujoco import mjx
 from envs_mjx import cheetah as C
 from envs_mjx import pusher as P
 from envs_mjx import registry
-
-
-class Scene:
-    def __init__(self, env):
-        self.env = env
-        self.reset = jax.jit(env.reset)
-        self.step = jax.jit(env.step)
-
-    def set(self, state, qpos=None, qvel=None):
-        data = state.pipeline_state
-        if qpos is not None:
-            data = data.replace(qpos=jnp.asarray(qpos, jnp.float32))
-        if qvel is not None:
-            data = data.replace(qvel=jnp.asarray(qvel, jnp.float32))
-        return state.replace(pipeline_state=data)
-
-
-@pytest.fixture(scope="session")
-def scene():
-    @functools.lru_cache(maxsize=None)
-    def make(name: str, skill: str | None = None) -> Scene:
-        return Scene(registry.make_skill_task(name, skill) if skill else registry.make(name))
-
-    return make
 
 
 def _avals(tree):
