@@ -198,3 +198,15 @@ def test_random_rollout_of_1000_steps_stays_finite(scene, family, skill):
         if float(state.done):  # only the hurdle task ends early, at its goal
             assert float(state.metrics["success"]) == 1.0
             state = s.reset(jax.random.fold_in(key, t))
+
+
+@pytest.mark.parametrize("family,skill,size", [("halfcheetah_hurdle", None, 6), ("pusher", "left", 3)])
+def test_bad_actions(scene, family, skill, size):
+    s = scene(family, skill)
+    state = s.reset(jax.random.key(10))
+    with pytest.raises(ValueError, match=rf"expected \(\.\.\., {size}\)"):
+        s.step(state, jnp.zeros(size + 1))
+    nxt = s.step(state, jnp.full(size, jnp.nan))
+    assert float(nxt.done) == 1.0 and float(nxt.metrics["invalid_action"]) == 1.0
+    leaves = (nxt.obs, nxt.reward, nxt.pipeline_state.qpos, nxt.pipeline_state.qvel)
+    assert all(np.all(np.isfinite(np.asarray(x))) for x in leaves)
