@@ -57,12 +57,12 @@ class _Ant(MjxScene):
     contact_cost = 0.001
 
     def __init__(self, layout: Layout, torque: float, task_size: int, start=(0.0, 0.0), ground: float = 0.0,
-                 plane: bool = True):
+                 plane: bool = True, torso_floor: bool = True):
         if torque <= 0:
             raise ValueError(f"torque limit must be positive, got {torque}")
         self.torque = float(torque)
         self.layout = layout
-        super().__init__(ant_model.build_model(layout, torque, plane), n_frames=5,
+        super().__init__(ant_model.build_model(layout, torque, plane, torso_floor), n_frames=5,
                          split=ObservationSplit(skill=SKILL_STATE_SIZE, goal=task_size))
         self.ground = float(ground)
         self.start = (float(start[0]), float(start[1]))
@@ -134,7 +134,10 @@ class AntMove(_Ant):
     def __init__(self, direction: str, torque: float = TORQUES["standard"]):
         if direction not in DIRECTIONS:
             raise ValueError(f"unknown direction {direction!r}; known: {sorted(DIRECTIONS)}")
-        super().__init__(Layout(), torque, task_size=0)
+        # The episode ends when the torso's centre sinks below 0.2 m, so its sphere (radius
+        # 0.25) could touch the floor only in the last 5 cm before the end. Without that
+        # contact the ant has brax's four (the feet): one contact less on every step.
+        super().__init__(Layout(), torque, task_size=0, torso_floor=False)
         self.direction_name = direction
         self.direction = jnp.array(DIRECTIONS[direction])
         self.name = f"ant_{direction}"

@@ -146,16 +146,18 @@ def _overlaps(lo, hi, box: Box, pad: float = 0.05) -> bool:
     return bool(np.all(lo < box.upper() + pad) and np.all(hi > box.lower() - pad))
 
 
-def build_xml(layout: Layout, torque: float = 150.0, plane: bool = True) -> str:
+def build_xml(layout: Layout, torque: float = 150.0, plane: bool = True, torso_floor: bool = True) -> str:
     """The scene's MJCF text: the free-space ant plus ``layout``, with ``torque`` as the
-    motors' gear (the action stays in [-1, 1])."""
+    motors' gear (the action stays in [-1, 1]). ``torso_floor=False`` drops the torso's
+    floor contact, for scenes whose episodes end before the torso can reach the floor."""
     root = ET.parse(ASSETS / "ant.xml").getroot()
     root.find("default/motor").set("gear", f"{torque:g}")
     world = root.find("worldbody")
     contact = root.find("contact")
     if not plane:
         world.remove(world.find("geom[@name='floor']"))
-        for pair in contact.findall("pair[@geom2='floor']"):
+    for pair in contact.findall("pair[@geom2='floor']"):
+        if not plane or (pair.get("geom1") == "torso" and not torso_floor):
             contact.remove(pair)
     if layout.max_geom_pairs is not None:
         custom = ET.Element("custom")
@@ -201,5 +203,6 @@ def build_xml(layout: Layout, torque: float = 150.0, plane: bool = True) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def build_model(layout: Layout = Layout(), torque: float = 150.0, plane: bool = True) -> mujoco.MjModel:
-    return mujoco.MjModel.from_xml_string(build_xml(layout, torque, plane))
+def build_model(layout: Layout = Layout(), torque: float = 150.0, plane: bool = True,
+                torso_floor: bool = True) -> mujoco.MjModel:
+    return mujoco.MjModel.from_xml_string(build_xml(layout, torque, plane, torso_floor))
