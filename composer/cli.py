@@ -14,13 +14,16 @@ import sys
 
 from composer import config as C
 from composer.skills import SkillError
-from envs_mjx.registry import UnknownSceneError, known_scenes, skill_family
+from envs_mjx.registry import UnknownSceneError, known_scenes, known_skill_families, skill_family
 
 
-def _experiment(env: str, table: dict) -> C.Config:
-    if env not in table:
-        raise UnknownSceneError(f"unknown ENV {env!r}; known: {', '.join(sorted(table))}")
-    return table[env]
+def _experiment(env: str, table: dict, known: list[str], **defaults) -> C.Config:
+    """The tuned config for ``env``, or the paper's defaults for a scene that has none yet."""
+    if env in table:
+        return table[env]
+    if env in known:
+        return C.Config(env=env, **defaults)
+    raise UnknownSceneError(f"unknown ENV {env!r}; known: {', '.join(sorted(known))}")
 
 
 def main(argv=None) -> int:
@@ -56,7 +59,8 @@ def main(argv=None) -> int:
                 summary = runner.run(None, resume=args.resume, overrides=tuple(args.overrides),
                                      progress=not args.no_progress)
             else:
-                config = C.validate(C.apply_overrides(_experiment(args.env, configs.EXPERIMENTS), args.overrides))
+                base = _experiment(args.env, configs.EXPERIMENTS, known_scenes())
+                config = C.validate(C.apply_overrides(base, args.overrides))
                 summary = runner.run(config, overwrite=args.overwrite, progress=not args.no_progress)
             summary.pop("final_state")
             print(json.dumps({k: v for k, v in summary.items() if k != "versions"}, indent=2))
@@ -65,7 +69,7 @@ def main(argv=None) -> int:
                     json.dump(summary, f, indent=2)
             return 0
         if args.command == "skills":
-            base = _experiment(args.env, configs.SKILLS)
+            base = _experiment(args.env, configs.SKILLS, known_skill_families(), policy="flat")
             config = C.validate(C.apply_overrides(base, args.overrides))
             from composer.skill_training import train_skills
 

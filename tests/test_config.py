@@ -156,7 +156,19 @@ def no_training(monkeypatch):
 def test_cli_unknown_env(capsys, no_training):
     assert cli.main(["train", "--env", "nope", "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert "nope" in err and "pointmass" in err
+    assert "nope" in err and "pointmass" in err and "ant_push" in err
+    assert cli.main(["skills", "--env", "ant_push"]) == 2  # a task, not a skill family
+    assert "ant_low_torque" in capsys.readouterr().err
+
+
+def test_cli_scene_without_a_tuned_config_gets_the_defaults():
+    from experiments import configs
+
+    assert cli._experiment("pointmass", configs.EXPERIMENTS, registry.known_scenes()) is configs.POINTMASS
+    cfg = cli._experiment("ant_push", configs.EXPERIMENTS, registry.known_scenes())
+    assert cfg == C.Config(env="ant_push")
+    cfg = cli._experiment("ant", configs.SKILLS, registry.known_skill_families(), policy="flat")
+    assert cfg == C.Config(env="ant", policy="flat")
 
 
 @pytest.mark.parametrize("argv,pattern", [
