@@ -107,21 +107,6 @@ class _Ant(MjxScene):
         data = mjx.rne_postconstraint(self.mjx_model, data)
         return jnp.sum(jnp.clip(data._impl.cfrc_ext[self._ant_bodies], -1.0, 1.0) ** 2)
 
-    def advance(self, state: State, action: jax.Array):
-        """Checks the action and steps the physics; returns (data, action, invalid, unstable).
-
-        ``unstable`` flags a physics state that went non-finite; the scene then ends the
-        episode so no NaN reaches an observation or a reward.
-        """
-        action, invalid = self.check_action(action)
-        data = self.physics_step(state.pipeline_state, action)
-        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
-        return data, action, invalid, 1.0 - finite.astype(jnp.float32)
-
-    @staticmethod
-    def _finite(x: jax.Array, unstable: jax.Array) -> jax.Array:
-        return jnp.where(unstable > 0, jnp.zeros_like(x), x)
-
 
 # ---- free-space skill tasks ---------------------------------------------------------------
 class AntMove(_Ant):
@@ -152,7 +137,7 @@ class AntMove(_Ant):
 
     def step(self, state: State, action: jax.Array) -> State:
         before = state.pipeline_state.qpos[:2]
-        data, action, invalid, unstable = self.advance(state, action)
+        data, action, invalid, unstable = self.advance(state.pipeline_state, action)
         velocity = (data.qpos[:2] - before) / self.dt
         along = jnp.dot(velocity, self.direction)
         across = jnp.abs(velocity[0] * self.direction[1] - velocity[1] * self.direction[0])
@@ -164,13 +149,13 @@ class AntMove(_Ant):
             "reward_control": -self.control_cost * jnp.sum(action**2),
             "reward_contact": -self.contact_cost * self.contact_forces(data),
         }
-        reward = self._finite(sum(terms.values()), unstable)
+        reward = self.unless_unstable(sum(terms.values()), unstable)
         done = jnp.maximum(jnp.maximum(invalid, unstable), 1.0 - alive)
-        metrics = {**state.metrics, **{k: self._finite(v, unstable) for k, v in terms.items()},
-                   "velocity_along": self._finite(along, unstable),
-                   "velocity_across": self._finite(across, unstable),
+        metrics = {**state.metrics, **{k: self.unless_unstable(v, unstable) for k, v in terms.items()},
+                   "velocity_along": self.unless_unstable(along, unstable),
+                   "velocity_across": self.unless_unstable(across, unstable),
                    "invalid_action": invalid, "unstable": unstable}
-        obs = self._finite(self.skill_state(data), unstable)
+        obs = self.unless_unstable(self.skill_state(data), unstable)
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics)
 
 
@@ -212,17 +197,17 @@ class _GoalTask(_Ant):
 
     def step(self, state: State, action: jax.Array) -> State:
         goal = state.info["goal"]
-        data, action, invalid, unstable = self.advance(state, action)
+        data, action, invalid, unstable = self.advance(state.pipeline_state, action)
         distance = jnp.linalg.norm(self._position(data) - goal)
         success = (distance < self.success_radius).astype(jnp.float32)
-        terms = {k: self._finite(v, unstable) for k, v in self.task_reward(data, action, distance).items()}
+        terms = {k: self.unless_unstable(v, unstable) for k, v in self.task_reward(data, action, distance).items()}
         reward = sum(terms.values())
         done = jnp.maximum(invalid, unstable)
         if self.ends_at_goal:
             done = jnp.maximum(done, success)
-        metrics = {**state.metrics, **terms, "distance": self._finite(distance, unstable), "success": success,
+        metrics = {**state.metrics, **terms, "distance": self.unless_unstable(distance, unstable), "success": success,
                    "invalid_action": invalid, "unstable": unstable}
-        obs = self._finite(self._obs(data, goal), unstable)
+        obs = self.unless_unstable(self._obs(data, goal), unstable)
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics)
 
 

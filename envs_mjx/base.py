@@ -79,9 +79,7 @@ class MjxScene(Env):
 
     # ---- physics --------------------------------------------------------------------
     def physics_init(self, qpos: jax.Array, qvel: jax.Array) -> mjx.Data:
-        data = mjx.make_data(self.mjx_model)
-        data = data.replace(qpos=qpos, qvel=qvel, ctrl=jnp.zeros(self.mj_model.nu))
-        return mjx.forward(self.mjx_model, data)
+        return mjx.forward(self.mjx_model, self.physics_reset(qpos, qvel))
 
     def physics_reset(self, qpos: jax.Array, qvel: jax.Array) -> mjx.Data:
         """A start state without a forward pass, for resets inside training loops.
@@ -103,6 +101,23 @@ class MjxScene(Env):
 
         data, _ = jax.lax.scan(frame, data, None, length=self.n_frames)
         return data
+
+    def advance(self, data: mjx.Data, action: jax.Array) -> tuple[mjx.Data, jax.Array, jax.Array, jax.Array]:
+        """One control step, guarded: returns (data, action, invalid, unstable).
+
+        ``invalid`` flags a non-finite action (applied as zeros, see ``check_action``) and
+        ``unstable`` a physics state that went non-finite; scenes end the episode on either
+        and pass outputs through ``unless_unstable``, so no NaN reaches an observation or a
+        reward.
+        """
+        action, invalid = self.check_action(action)
+        data = self.physics_step(data, action)
+        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
+        return data, action, invalid, 1.0 - finite.astype(jnp.float32)
+
+    @staticmethod
+    def unless_unstable(x: jax.Array, unstable: jax.Array) -> jax.Array:
+        return jnp.where(unstable > 0, jnp.zeros_like(x), x)
 
     def check_action(self, action: jax.Array) -> tuple[jax.Array, jax.Array]:
         """Refuses a wrongly shaped action at trace time; turns non-finite entries into a flag.

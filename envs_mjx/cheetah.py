@@ -77,16 +77,6 @@ class _Cheetah(MjxScene):
     def skill_state(data) -> jax.Array:
         return jnp.concatenate([data.qpos[1:], data.qvel])
 
-    def advance(self, state, action):
-        action, invalid = self.check_action(action)
-        data = self.physics_step(state.pipeline_state, action)
-        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
-        return data, action, invalid, 1.0 - finite.astype(jnp.float32)
-
-    @staticmethod
-    def _finite(x, unstable):
-        return jnp.where(unstable > 0, jnp.zeros_like(x), x)
-
 
 class _CheetahSkill(_Cheetah):
     def __init__(self):
@@ -100,13 +90,13 @@ class _CheetahSkill(_Cheetah):
 
     def step(self, state: State, action: jax.Array) -> State:
         before = state.pipeline_state.qpos
-        data, action, invalid, unstable = self.advance(state, action)
+        data, action, invalid, unstable = self.advance(state.pipeline_state, action)
         velocity = (data.qpos[:2] - before[:2]) / self.dt  # x and z of the torso
-        terms = {k: self._finite(v, unstable) for k, v in self.reward_terms(data, velocity, action).items()}
-        metrics = {**state.metrics, **terms, "velocity_x": self._finite(velocity[0], unstable),
-                   "height": self._finite(START_HEIGHT + data.qpos[1], unstable), "invalid_action": invalid,
+        terms = {k: self.unless_unstable(v, unstable) for k, v in self.reward_terms(data, velocity, action).items()}
+        metrics = {**state.metrics, **terms, "velocity_x": self.unless_unstable(velocity[0], unstable),
+                   "height": self.unless_unstable(START_HEIGHT + data.qpos[1], unstable), "invalid_action": invalid,
                    "unstable": unstable}
-        return state.replace(pipeline_state=data, obs=self._finite(self.skill_state(data), unstable),
+        return state.replace(pipeline_state=data, obs=self.unless_unstable(self.skill_state(data), unstable),
                              reward=sum(terms.values()), done=jnp.maximum(invalid, unstable), metrics=metrics)
 
 
@@ -177,7 +167,7 @@ class CheetahHurdle(_Cheetah):
 
     def step(self, state: State, action: jax.Array) -> State:
         before = state.pipeline_state.qpos
-        data, action, invalid, unstable = self.advance(state, action)
+        data, action, invalid, unstable = self.advance(state.pipeline_state, action)
         velocity = (data.qpos[:2] - before[:2]) / self.dt
         torso = jnp.stack([data.qpos[0], START_HEIGHT + data.qpos[1]])
         distance = jnp.linalg.norm(torso - self._goal)
@@ -193,9 +183,10 @@ class CheetahHurdle(_Cheetah):
             "reward_forward": velocity[0],
             "reward_collision": -self.collision_cost * collision,
         }
-        terms = {k: self._finite(v, unstable) for k, v in terms.items()}
-        metrics = {**state.metrics, **terms, "distance": self._finite(distance, unstable), "hurdles_ahead": ahead,
-                   "success": success, "collision": collision, "invalid_action": invalid, "unstable": unstable}
+        terms = {k: self.unless_unstable(v, unstable) for k, v in terms.items()}
+        metrics = {**state.metrics, **terms, "distance": self.unless_unstable(distance, unstable),
+                   "hurdles_ahead": ahead, "success": success, "collision": collision, "invalid_action": invalid,
+                   "unstable": unstable}
         done = jnp.maximum(jnp.maximum(invalid, unstable), success)
-        obs = self._finite(self._obs(data, back_x), unstable)
+        obs = self.unless_unstable(self._obs(data, back_x), unstable)
         return state.replace(pipeline_state=data, obs=obs, reward=sum(terms.values()), done=done, metrics=metrics)

@@ -61,9 +61,7 @@ class _Pusher(MjxScene):
         return State(data, self._obs(data, goal), zero, zero, metrics, {"goal": goal})
 
     def step(self, state: State, action: jax.Array) -> State:
-        action, invalid = self.check_action(action)
-        data = self.physics_step(state.pipeline_state, action)
-        unstable = 1.0 - (jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))).astype(jnp.float32)
+        data, action, invalid, unstable = self.advance(state.pipeline_state, action)
         goal = state.info["goal"]
         puck = data.qpos[3:5]
         distance = self.goal_distance(puck, goal)
@@ -72,7 +70,7 @@ class _Pusher(MjxScene):
             "reward_arm": -self.arm_cost * jnp.linalg.norm(fingertip(data.qpos) - puck),
             "reward_control": -self.control_cost * jnp.sum(action**2),
         }
-        clean = lambda x: jnp.where(unstable > 0, jnp.zeros_like(x), x)  # noqa: E731
+        clean = lambda x: self.unless_unstable(x, unstable)  # noqa: E731
         terms = {k: clean(v) for k, v in terms.items()}
         metrics = {**state.metrics, **terms, "distance": clean(distance),
                    "success": (distance < SUCCESS_RADIUS).astype(jnp.float32), "puck_x": clean(puck[0]),
