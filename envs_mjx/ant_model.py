@@ -24,7 +24,7 @@ import xml.etree.ElementTree as ET
 import mujoco
 import numpy as np
 
-from envs_mjx.base import ASSETS
+from envs_mjx.base import ASSETS, limit_geom_pairs
 
 COLLIDERS = ("torso", "foot_1", "foot_2", "foot_3", "foot_4")
 # HIRO's contacts with movable blocks use a stiff impedance so light blocks do not sink in.
@@ -159,10 +159,7 @@ def build_xml(layout: Layout, torque: float = 150.0, plane: bool = True, torso_f
     for pair in contact.findall("pair[@geom2='floor']"):
         if not plane or (pair.get("geom1") == "torso" and not torso_floor):
             contact.remove(pair)
-    if layout.max_geom_pairs is not None:
-        custom = ET.Element("custom")
-        ET.SubElement(custom, "numeric", name="max_geom_pairs", data=str(layout.max_geom_pairs))
-        root.insert(list(root).index(root.find("default")), custom)
+    limit_geom_pairs(root, layout.max_geom_pairs)
 
     def pair(g1, g2, condim, solimp=None):
         attrs = {"geom1": g1, "geom2": g2, "condim": str(condim)}

@@ -41,6 +41,21 @@ class ObservationSplit:
         return obs[..., self.skill :]
 
 
+def limit_geom_pairs(root, max_geom_pairs: int | None) -> None:
+    """Sets MJX's ``max_geom_pairs`` numeric on an MJCF tree (``xml.etree`` root), in place.
+
+    Per kind of pair (sphere-box, capsule-box, ...), MJX then narrow-phases only this many
+    pairs, those whose bounding spheres are nearest. None leaves every pair in.
+    """
+    if max_geom_pairs is None:
+        return
+    import xml.etree.ElementTree as ET
+
+    custom = ET.Element("custom")
+    ET.SubElement(custom, "numeric", name="max_geom_pairs", data=str(max_geom_pairs))
+    root.insert(list(root).index(root.find("default")), custom)
+
+
 def load_model(xml_name: str) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_path(str(ASSETS / xml_name))
 

@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs_mjx.base import ASSETS, MjxScene, ObservationSplit, State
+from envs_mjx.base import ASSETS, MjxScene, ObservationSplit, State, limit_geom_pairs
 
 SKILL_STATE_SIZE = 17
 RESET_NOISE = 0.1
@@ -52,10 +52,7 @@ def build_xml(hurdles=(), scenery=(), max_geom_pairs: int | None = None) -> str:
     for x in scenery:
         ET.SubElement(world, "geom", type="box", pos=f"{x:g} 0 {HURDLE_HEIGHT:g}",
                       size=" ".join(f"{h:g}" for h in HURDLE_HALF), rgba="0.9 0.3 0.3 0.5")
-    if max_geom_pairs is not None:
-        custom = ET.Element("custom")
-        ET.SubElement(custom, "numeric", name="max_geom_pairs", data=str(max_geom_pairs))
-        root.insert(list(root).index(root.find("default")), custom)
+    limit_geom_pairs(root, max_geom_pairs)
     return ET.tostring(root, encoding="unicode")
 
 
