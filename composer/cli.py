@@ -3,6 +3,7 @@
     composer train --env pointmass train.seeds=5 sac.learning_rate=1e-3
     composer train --resume runs/pointmass-composite-20261212-101500
     composer skills --env pointmass
+    composer skills --env pointmass --evaluate-only    # re-measure the shipped skills
 """
 
 from __future__ import annotations
@@ -41,6 +42,10 @@ def main(argv=None) -> int:
     skills.add_argument("--env", default="pointmass")
     skills.add_argument("--out", help="root folder for skill files (default: the shipped ones)")
     skills.add_argument("--only", nargs="*", help="train only these skills")
+    skills.add_argument("--results", default="results", help="folder of skills.json and skills.md")
+    skills.add_argument("--time-limit", type=float, help="stop training after the epoch that ends past this many s")
+    skills.add_argument("--evaluate-only", action="store_true",
+                        help="evaluate the shipped skills afresh and record them in skills.json, without training")
     skills.add_argument("overrides", nargs="*")
     sub.add_parser("scenes", help="list the scenes")
     args = parser.parse_args(argv)
@@ -71,9 +76,14 @@ def main(argv=None) -> int:
         if args.command == "skills":
             base = _experiment(args.env, configs.SKILLS, known_skill_families(), policy="flat")
             config = C.validate(C.apply_overrides(base, args.overrides))
-            from composer.skill_training import train_skills
+            from composer import skill_training
 
-            train_skills(args.env, dataclasses.replace(config, env=args.env), names=args.only, out_dir=args.out)
+            if args.evaluate_only:
+                for m in skill_training.record_shipped(skill_family(args.env), args.results):
+                    print(m["name"], json.dumps(m["evaluation"]["checks"]))
+                return 0
+            skill_training.train_skills(args.env, dataclasses.replace(config, env=args.env), names=args.only,
+                                        out_dir=args.out, results=args.results, time_limit_s=args.time_limit)
             return 0
     except (C.ConfigError, UnknownSceneError, SkillError, FileExistsError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)

@@ -67,6 +67,7 @@ class TrainConfig:
     seeds: int = 3  # trials trained side by side in one vmapped program
     seed: int = 0
     episode_length: Optional[int] = None  # None: the scene's own
+    checkpoint_every: int = 1  # epochs between checkpoints (the last epoch is always saved)
 
 
 @dataclass(frozen=True)
@@ -100,6 +101,7 @@ def validate(config: Config) -> Config:
         "train.buffer_size": t.buffer_size,
         "train.eval_episodes": t.eval_episodes,
         "train.seeds": t.seeds,
+        "train.checkpoint_every": t.checkpoint_every,
     }
     for name, value in positive.items():
         if not value > 0:

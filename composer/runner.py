@@ -27,7 +27,7 @@ from composer import skills as skill_files
 from composer.checkpoint import Checkpointer
 from composer.policies import composite_policy, flat_policy
 from composer.sac import make_learner
-from composer.training import make_train
+from composer.training import make_train, over_trials
 from envs_mjx import registry
 
 
@@ -77,12 +77,18 @@ def _prepare_dir(config: C.Config, resume: str | None, overwrite: bool) -> pathl
 
 
 def run(config: C.Config, resume: str | None = None, overwrite: bool = False, scene=None, progress: bool = True,
-        log=print, overrides: tuple[str, ...] = ()) -> dict:
+        log=print, overrides: tuple[str, ...] = (), tasks: dict | None = None,
+        time_limit_s: float | None = None) -> dict:
     """Trains ``config.train.seeds`` trials side by side; returns the summary.
 
     With ``resume``, the config is the run folder's own, with ``overrides``
     (``section.field=value`` words, e.g. ``train.epochs=40`` to train on) applied and
     recorded in its config.json; ``config`` is then not used.
+
+    ``tasks`` (``{name: task parameters}``, see ``MjxScene.with_task_params``) trains
+    ``seeds`` trials of each task of one scene family in the same program, task-major:
+    trial ``i`` is task ``i // seeds``. ``time_limit_s`` stops after the first epoch that
+    ends past it (the summary says so), for jobs that must fit a time slot.
     """
     if resume is not None:
         config_path = pathlib.Path(resume) / "config.json"
@@ -90,21 +96,28 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
             raise FileNotFoundError(f"cannot resume {resume}: it has no config.json")
         saved = C.from_dict(json.loads(config_path.read_text()))
         config = C.validate(C.apply_overrides(saved, list(overrides)))
-    env, skill_set, _, trainer = build(config, scene)
+    env, skill_set, learner, trainer = build(config, scene)
     if resume is not None and config != saved:  # recorded only once the new config has built
         config_path.write_text(C.dumps(config) + "\n")
         log(f"resuming with changed config: {' '.join(overrides)}")
     run_dir = _prepare_dir(config, resume, overwrite)
+    tasks_path = run_dir / "tasks.json"
+    if resume is not None and tasks_path.exists():
+        tasks = json.loads(tasks_path.read_text())
+    elif tasks is not None:
+        tasks_path.write_text(json.dumps({k: _host(v) for k, v in tasks.items()}) + "\n")
     t = config.train
-    keys = jax.random.split(jax.random.key(t.seed), t.seeds)
-    eval_keys = jax.random.split(jax.random.key(t.seed + 1_000_003), t.seeds)
-    init = jax.jit(jax.vmap(trainer.init))
-    epoch_fn = jax.jit(jax.vmap(trainer.epoch))
-    eval_fn = jax.jit(jax.vmap(trainer.evaluate))
+    params, labels = trial_params(tasks, t.seeds)
+    trials = over_trials(env, learner, t, config.sac.batch_size)
+    keys = jax.random.split(jax.random.key(t.seed), len(labels))
+    eval_keys = jax.random.split(jax.random.key(t.seed + 1_000_003), len(labels))
+    init = jax.jit(trials.init)
+    epoch_fn = jax.jit(trials.epoch)
+    eval_fn = jax.jit(trials.evaluate)
 
     log(f"run folder: {run_dir}  (device: {device_name()}, jax {jax.__version__})")
-    ts = init(keys)
-    log(f"replay: {t.buffer_size:,} transitions per seed x {t.seeds} seeds = "
+    ts = init(keys, params)
+    log(f"replay: {t.buffer_size:,} transitions per trial x {len(labels)} trials = "
         f"{replay.nbytes(ts.buffer) / 2**20:.1f} MiB on {jax.devices()[0].platform}")
     checkpointer = Checkpointer(run_dir / "checkpoints")
     history, start = [], 0
@@ -120,30 +133,39 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     started = time.time()
     for e in bar:
         tic = time.time()
-        new_ts, metrics = epoch_fn(ts)
+        new_ts, metrics = epoch_fn(ts, params)
         metrics = jax.device_get(metrics)
         bad = np.asarray(metrics["first_nonfinite_step"])
         if np.any(bad >= 0):
-            seed = int(np.argmax(bad >= 0))
+            trial = int(np.argmax(bad >= 0))
             last = checkpointer.latest_step()
             where = checkpointer.path(last) if last is not None else "none (no epoch finished yet)"
-            raise NonFiniteLossError(f"non-finite loss at env step {int(bad[seed])} (seed {seed}) in epoch {e + 1}; "
+            raise NonFiniteLossError(f"non-finite loss at env step {int(bad[trial])} (trial {labels[trial]}) in "
+                                     f"epoch {e + 1}; "
                                      f"training stopped. Last good checkpoint: {where}")
         ts = new_ts
-        evaluation = jax.device_get(eval_fn(ts.learner, jax.vmap(jax.random.fold_in, (0, None))(eval_keys, e)))
+        evaluation = jax.device_get(
+            eval_fn(ts.learner, jax.vmap(jax.random.fold_in, (0, None))(eval_keys, e), params))
         seconds = time.time() - tic
         record = {"epoch": e + 1, "env_steps": int(np.asarray(ts.env_steps)[0]), "seconds": seconds,
-                  "env_steps_per_s": t.seeds * trainer.vec_steps_per_epoch * t.num_envs / seconds}
+                  "env_steps_per_s": len(labels) * trainer.vec_steps_per_epoch * t.num_envs / seconds}
         record.update(_host(metrics))
         record.update(_host(evaluation))
         history.append(record)
         with open(run_dir / "log.jsonl", "a") as f:
             f.write(json.dumps(record) + "\n")
-        checkpointer.save(e + 1, ts, {"epoch": e + 1})
+        out_of_time = time_limit_s is not None and time.time() - started > time_limit_s and e + 1 < t.epochs
+        if out_of_time or (e + 1) % t.checkpoint_every == 0 or e + 1 == t.epochs:
+            checkpointer.save(e + 1, ts, {"epoch": e + 1})
         _postfix(bar, record)
+        if out_of_time:
+            log(f"time limit of {time_limit_s:.0f} s reached after epoch {e + 1} of {t.epochs}; stopping")
+            break
     checkpointer.close()
 
     summary = summarize(config, history, time.time() - started)
+    summary["trials"] = labels
+    summary["stopped_by_time_limit"] = len(history) < t.epochs
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if history:
         plots.learning_curve(history, run_dir / "learning_curve.png",
@@ -154,6 +176,16 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     summary["run_dir"] = str(run_dir)
     summary["final_state"] = ts
     return summary
+
+
+def trial_params(tasks: dict | None, seeds: int) -> tuple[dict, list[str]]:
+    """Each trial's task parameters (leading axis: trials, task-major) and its label."""
+    if not tasks:
+        return {}, [f"seed{s}" for s in range(seeds)]
+    names = list(tasks)
+    stacked = jax.tree.map(lambda *x: np.repeat(np.stack([np.asarray(v, np.float32) for v in x]), seeds, axis=0),
+                           *[tasks[n] for n in names])
+    return stacked, [f"{n}/seed{s}" for n in names for s in range(seeds)]
 
 
 def summarize(config: C.Config, history: list[dict], wall_s: float) -> dict:

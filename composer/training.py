@@ -143,10 +143,14 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int) -> T
         final, traj = rollout(learner_state, key, config.eval_episodes)
         out = {"eval_return": jnp.mean(jnp.sum(traj["reward"], axis=0))}
         steps = jnp.maximum(jnp.sum(traj["alive"], axis=0), 1.0)
+        out["eval_episode_length"] = jnp.mean(steps)  # steps until the episode ended (or the limit)
         for name, value in final.metrics.items():
             out[f"eval_{name}"] = jnp.mean(value)  # at the episode's end
             per_step = jnp.sum(traj["metrics"][name] * traj["alive"], axis=0) / steps
             out[f"eval_mean_{name}"] = jnp.mean(per_step)  # averaged over the episode
+        for name in getattr(env, "peak_metrics", ()):
+            peak = jnp.max(jnp.where(traj["alive"] > 0, traj["metrics"][name], -jnp.inf), axis=0)
+            out[f"eval_peak_{name}"] = jnp.mean(peak)  # the episode's highest value
         if "distance" in final.metrics and "initial_distance" in final.info:
             out["eval_normalized_distance"] = jnp.mean(final.metrics["distance"] / final.info["initial_distance"])
         return out
@@ -162,3 +166,27 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int) -> T
         return jax.lax.scan(one_epoch, ts, None, length=config.epochs)
 
     return Trainer(init, epoch, evaluate, rollout, train, vec_steps, episode_length)
+
+
+class Trials(NamedTuple):
+    """A trainer's pieces vmapped over trials: ``init(keys, params)``, ``epoch(states, params)``,
+    ``evaluate(learner_states, keys, params)``. Trial i runs the scene with task parameters
+    ``params[i]`` (an empty dict: the scene as it is), so the skills of one family, which
+    differ only in those, train side by side in one program."""
+
+    init: Callable
+    epoch: Callable
+    evaluate: Callable
+    trainer: Trainer  # the unchanged scene's, for sizes and rollouts
+
+
+def over_trials(env, learner: Learner, config: TrainConfig, batch_size: int) -> Trials:
+    def for_task(params) -> Trainer:
+        return make_train(env.with_task_params(params) if params else env, learner, config, batch_size)
+
+    return Trials(
+        init=jax.vmap(lambda key, p: for_task(p).init(key)),
+        epoch=jax.vmap(lambda ts, p: for_task(p).epoch(ts)),
+        evaluate=jax.vmap(lambda ls, key, p: for_task(p).evaluate(ls, key)),
+        trainer=make_train(env, learner, config, batch_size),
+    )

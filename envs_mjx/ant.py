@@ -112,6 +112,7 @@ class _Ant(MjxScene):
 class AntMove(_Ant):
     """Free space: move along one direction as fast as possible, with no goal in sight."""
 
+    task_param_names = ("direction",)
     episode_length = 200
     velocity_reward = 1.0
     drift_cost = 0.5

@@ -11,6 +11,7 @@ part, ``s = [s_hat, g]``.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import pathlib
 
@@ -68,12 +69,31 @@ class MjxScene(Env):
     """
 
     name: str = "scene"
+    # Names of the array attributes that tell one task of a family from another (a skill's
+    # direction, a reward's weights). Tasks of a family differ only in these, so their
+    # trials can train in one vmapped program (see ``with_task_params``).
+    task_param_names: tuple[str, ...] = ()
 
     def __init__(self, mj_model: mujoco.MjModel, n_frames: int, split: ObservationSplit):
         self.mj_model = mj_model
         self.mjx_model = mjx.put_model(mj_model)
         self.n_frames = n_frames
         self.split = split
+
+    @property
+    def task_params(self) -> dict:
+        return {k: jnp.asarray(getattr(self, k)) for k in self.task_param_names}
+
+    def with_task_params(self, params: dict) -> "MjxScene":
+        """A copy of this scene with other task parameters, which may be traced arrays."""
+        unknown = set(params) - set(self.task_param_names)
+        if unknown:
+            raise ValueError(f"{self.name}: unknown task parameters {sorted(unknown)}; "
+                             f"it has {list(self.task_param_names)}")
+        clone = copy.copy(self)
+        for k, v in params.items():
+            setattr(clone, k, v)
+        return clone
 
     # ---- brax Env interface -------------------------------------------------------
     @property

@@ -5,9 +5,10 @@ steps, 5 per control step) in every scene. The skill state (17 values) is Gym's:
 torso's height and pitch, the six joint angles and the nine velocities, no x position.
 The hurdle task adds two values, the next hurdle's x and the back foot's distance to it.
 
-* ``CheetahRun``: forward velocity minus 0.1·‖a‖².
-* ``CheetahJump``: upward velocity (when rising) plus twice the torso's height above its
-  start, a small forward term (0.1·v_x) and the same control cost.
+* ``CheetahSkill("run")``: forward velocity minus 0.1·‖a‖².
+* ``CheetahSkill("jump")``: upward velocity (when rising) plus twice the height of the
+  cheetah's lowest point above the floor, a small forward term (0.1·v_x) and the same
+  control cost.
 * ``CheetahHurdle``: bars of half-size (0.05, 1, 0.03) centred 0.2 m up at x = 3, 7, 11,
   15 (and more behind, as scenery: they do not collide); goal at x = 12, radius 1. The
   paper's reward -0.1·d - (hurdles ahead of the back foot) + 1000·I(goal) + 0.3·|v_z| + v_x
@@ -75,48 +76,63 @@ class _Cheetah(MjxScene):
         return jnp.concatenate([data.qpos[1:], data.qvel])
 
 
-class _CheetahSkill(_Cheetah):
-    def __init__(self):
+class CheetahSkill(_Cheetah):
+    """A free-space skill task; ``run`` and ``jump`` differ only in their reward weights.
+
+    Reward: w_forward·v_x + w_rise·max(v_z, 0) + w_height·clearance - 0.1·‖a‖², where the
+    clearance is the height of the cheetah's lowest point above the floor (0 while a foot
+    is down). Rewarding the torso's height instead pays the cheetah for standing on its
+    hind legs, which clears nothing; the clearance pays only for leaving the ground.
+    """
+
+    task_param_names = ("weights",)
+    peak_metrics = ("clearance",)  # evaluations report each episode's highest clearance
+    WEIGHTS = {"run": (1.0, 0.0, 0.0), "jump": (0.1, 1.0, 2.0)}  # forward, rise, height
+
+    def __init__(self, skill: str):
+        if skill not in self.WEIGHTS:
+            raise ValueError(f"unknown cheetah skill {skill!r}; known: {sorted(self.WEIGHTS)}")
         super().__init__(mujoco.MjModel.from_xml_string(build_xml()), task_size=0)
+        self.skill = skill
+        self.name = f"halfcheetah_{skill}"
+        self.weights = jnp.array(self.WEIGHTS[skill])
+        m = self.mj_model
+        self._body_geoms = np.array([g for g in range(m.ngeom) if m.geom_bodyid[g] > 0])
+        if not np.all(m.geom_type[self._body_geoms] == mujoco.mjtGeom.mjGEOM_CAPSULE):
+            raise ValueError("the clearance assumes the cheetah is made of capsules")
+
+    def clearance(self, data: mjx.Data) -> jax.Array:
+        """The lowest point of the cheetah's capsules above the floor (exact for capsules)."""
+        g = self._body_geoms
+        radius, half = self.mjx_model.geom_size[g, 0], self.mjx_model.geom_size[g, 1]
+        axis_z = data.geom_xmat[g, 2, 2]  # a capsule's axis is its local z
+        return jnp.maximum(jnp.min(data.geom_xpos[g, 2] - jnp.abs(axis_z) * half - radius), 0.0)
 
     def reset(self, rng: jax.Array) -> State:
         data = self._start(rng)
         zero = jnp.zeros(())
-        metrics = {k: zero for k in (*self.terms, "velocity_x", "height", "invalid_action", "unstable")}
+        metrics = {k: zero for k in ("reward_forward", "reward_rise", "reward_height", "reward_control",
+                                     "velocity_x", "height", "clearance", "invalid_action", "unstable")}
         return State(data, self.skill_state(data), zero, zero, metrics, {})
 
     def step(self, state: State, action: jax.Array) -> State:
         before = state.pipeline_state.qpos
         data, action, invalid, unstable = self.advance(state.pipeline_state, action)
         velocity = (data.qpos[:2] - before[:2]) / self.dt  # x and z of the torso
-        terms = {k: self.unless_unstable(v, unstable) for k, v in self.reward_terms(data, velocity, action).items()}
-        metrics = {**state.metrics, **terms, "velocity_x": self.unless_unstable(velocity[0], unstable),
-                   "height": self.unless_unstable(START_HEIGHT + data.qpos[1], unstable), "invalid_action": invalid,
-                   "unstable": unstable}
-        return state.replace(pipeline_state=data, obs=self.unless_unstable(self.skill_state(data), unstable),
-                             reward=sum(terms.values()), done=jnp.maximum(invalid, unstable), metrics=metrics)
-
-
-class CheetahRun(_CheetahSkill):
-    name = "halfcheetah_run"
-    terms = ("reward_run", "reward_control")
-
-    def reward_terms(self, data, velocity, action):
-        return {"reward_run": velocity[0], "reward_control": -CONTROL_COST * jnp.sum(action**2)}
-
-
-class CheetahJump(_CheetahSkill):
-    name = "halfcheetah_jump"
-    terms = ("reward_rise", "reward_height", "reward_forward", "reward_control")
-    height_reward, forward_reward = 2.0, 0.1
-
-    def reward_terms(self, data, velocity, action):
-        return {
-            "reward_rise": jnp.maximum(velocity[1], 0.0),
-            "reward_height": self.height_reward * data.qpos[1],
-            "reward_forward": self.forward_reward * velocity[0],
+        clearance = self.clearance(mjx.kinematics(self.mjx_model, data))
+        w_forward, w_rise, w_height = self.weights[0], self.weights[1], self.weights[2]
+        clean = lambda x: self.unless_unstable(x, unstable)  # noqa: E731
+        terms = {k: clean(v) for k, v in {
+            "reward_forward": w_forward * velocity[0],
+            "reward_rise": w_rise * jnp.maximum(velocity[1], 0.0),
+            "reward_height": w_height * clearance,
             "reward_control": -CONTROL_COST * jnp.sum(action**2),
-        }
+        }.items()}
+        metrics = {**state.metrics, **terms, "velocity_x": clean(velocity[0]),
+                   "height": clean(START_HEIGHT + data.qpos[1]), "clearance": clean(clearance),
+                   "invalid_action": invalid, "unstable": unstable}
+        return state.replace(pipeline_state=data, obs=clean(self.skill_state(data)),
+                             reward=sum(terms.values()), done=jnp.maximum(invalid, unstable), metrics=metrics)
 
 
 class CheetahHurdle(_Cheetah):

@@ -43,6 +43,7 @@ class _PointMass(MjxScene):
 class PointMassMove(_PointMass):
     """Free-space skill task: move along one direction as fast as possible."""
 
+    task_param_names = ("direction",)
     actuation_cost = 0.1
 
     def __init__(self, direction: str):

@@ -80,7 +80,13 @@ class _Pusher(MjxScene):
 
 
 class PusherPush(_Pusher):
-    """Skill task: push the puck to the line x = -1 (left) or y = -1 (down)."""
+    """Skill task: push the puck to the line x = -1 (left) or y = -1 (down).
+
+    The line is a one-hot mask over (x, y), a task parameter: both skills train in one
+    vmapped program.
+    """
+
+    task_param_names = ("line",)
 
     def __init__(self, direction: str):
         if direction not in LINES:
@@ -88,13 +94,14 @@ class PusherPush(_Pusher):
         super().__init__()
         self.direction_name = direction
         self.axis = LINES[direction]
+        self.line = jnp.eye(2)[self.axis]
         self.name = f"pusher_{direction}"
 
     def goal_for(self, puck):
-        return puck.at[self.axis].set(-1.0)
+        return puck * (1.0 - self.line) - self.line
 
     def goal_distance(self, puck, goal):
-        return jnp.abs(puck[self.axis] - goal[self.axis])
+        return jnp.abs(jnp.dot(puck - goal, self.line))
 
 
 class Pusher(_Pusher):

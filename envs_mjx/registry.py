@@ -38,7 +38,7 @@ SKILL_TASKS: dict[str, dict[str, Callable[[], MjxScene]]] = {
     "ant": {d: functools.partial(ant.AntMove, d, torque=ant.TORQUES["standard"]) for d in ant.DIRECTIONS},
     "ant_low_torque": {d: functools.partial(ant.AntMove, d, torque=ant.TORQUES["low_torque"])
                        for d in ant.DIRECTIONS},
-    "halfcheetah": {"run": cheetah.CheetahRun, "jump": cheetah.CheetahJump},
+    "halfcheetah": {k: functools.partial(cheetah.CheetahSkill, k) for k in cheetah.CheetahSkill.WEIGHTS},
     "pusher": {d: functools.partial(pusher.PusherPush, d) for d in ("down", "left")},
 }
 

@@ -28,15 +28,40 @@ POINTMASS_SKILLS = Config(
                       buffer_size=100_000, warmup_steps=1000, eval_episodes=32, seeds=1),
 )
 
-# The pusher's two skills (push down, push left): the released 128x128 networks; the paper's
-# budget is 0.1M steps per skill, this is a third of it, enough to check the scene on a CPU.
+# The skills below are sized for one GPU: each family's skills train together, 2 seeds
+# each, in one vmapped program, within the paper's budgets (ant and cheetah 0.25M env
+# steps per skill, pusher 0.1M) and with many gradient updates per env step instead of
+# more env steps (SAC's sample efficiency is what the budget buys). On a CPU pass smaller
+# values, e.g. train.epochs=2.
+# The pusher's two skills (push down, push left): the released 128x128 networks.
 PUSHER_SKILLS = Config(
     env="pusher",
     policy="flat",
     sac=SACConfig(batch_size=256, hidden=(128, 128), init_alpha=0.1),
-    train=TrainConfig(num_envs=16, epochs=10, steps_per_epoch=3200, updates_per_step=2,
-                      buffer_size=100_000, warmup_steps=2000, eval_episodes=32, seeds=1),
+    train=TrainConfig(num_envs=64, epochs=10, steps_per_epoch=9472, updates_per_step=32,
+                      buffer_size=100_000, warmup_steps=5120, eval_episodes=64, seeds=2,
+                      checkpoint_every=5),
+)
+
+# The ant's four skills (up, down, left, right).
+ANT_SKILLS = Config(
+    env="ant",
+    policy="flat",
+    sac=SACConfig(batch_size=256, hidden=(256, 256), init_alpha=0.1),
+    train=TrainConfig(num_envs=64, epochs=20, steps_per_epoch=12160, updates_per_step=64,
+                      buffer_size=250_000, warmup_steps=5120, eval_episodes=64, seeds=2,
+                      checkpoint_every=5),
+)
+
+# The half-cheetah's two skills (run, jump).
+CHEETAH_SKILLS = Config(
+    env="halfcheetah",
+    policy="flat",
+    sac=SACConfig(batch_size=256, hidden=(256, 256), init_alpha=0.1),
+    train=TrainConfig(num_envs=64, epochs=20, steps_per_epoch=12160, updates_per_step=64,
+                      buffer_size=250_000, warmup_steps=5120, eval_episodes=64, seeds=2,
+                      checkpoint_every=5),
 )
 
 EXPERIMENTS = {"pointmass": POINTMASS}
-SKILLS = {"pointmass": POINTMASS_SKILLS, "pusher": PUSHER_SKILLS}
+SKILLS = {"pointmass": POINTMASS_SKILLS, "pusher": PUSHER_SKILLS, "ant": ANT_SKILLS, "halfcheetah": CHEETAH_SKILLS}

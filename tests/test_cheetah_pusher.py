@@ -50,7 +50,8 @@ def test_run_reward_by_hand(scene):
     action = jnp.linspace(-0.9, 0.9, 6)
     nxt = s.step(state, action)
     vx = (float(nxt.pipeline_state.qpos[0]) - float(state.pipeline_state.qpos[0])) / 0.05
-    np.testing.assert_allclose(nxt.metrics["reward_run"], vx, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(nxt.metrics["reward_forward"], vx, rtol=1e-4, atol=1e-6)
+    assert float(nxt.metrics["reward_rise"]) == 0.0 and float(nxt.metrics["reward_height"]) == 0.0
     np.testing.assert_allclose(nxt.metrics["reward_control"], -0.1 * float(jnp.sum(action**2)), rtol=1e-5)
     np.testing.assert_allclose(nxt.reward, vx - 0.1 * float(jnp.sum(action**2)), rtol=1e-4, atol=1e-5)
     np.testing.assert_allclose(nxt.obs, np.concatenate([nxt.pipeline_state.qpos[1:], nxt.pipeline_state.qvel]))
@@ -68,9 +69,25 @@ def test_jump_reward_by_hand(scene):
     assert vz > 0.5
     m = nxt.metrics
     np.testing.assert_allclose(m["reward_rise"], vz, rtol=1e-4)
-    np.testing.assert_allclose(m["reward_height"], 2.0 * after[1], rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(m["reward_height"], 2.0 * m["clearance"], rtol=1e-5)
     np.testing.assert_allclose(m["reward_forward"], 0.1 * vx, rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(m["height"], 0.7 + after[1], rtol=1e-5)
+
+
+def test_clearance_is_the_lowest_point_above_the_floor(scene):
+    """Lifted by h with the joints straight, the cheetah's lowest capsule point rises by h."""
+    s = scene("halfcheetah", "jump")
+    state = s.reset(jax.random.key(3))
+    ground = s.set(state, qpos=np.zeros(9, np.float32), qvel=np.zeros(9))
+    lifted = s.set(state, qpos=np.array([0, 0.5, 0, 0, 0, 0, 0, 0, 0], np.float32), qvel=np.zeros(9))
+    from mujoco import mjx
+    low = float(s.env.clearance(mjx.kinematics(s.env.mjx_model, ground.pipeline_state)))
+    high = float(s.env.clearance(mjx.kinematics(s.env.mjx_model, lifted.pipeline_state)))
+    np.testing.assert_allclose(high - low, 0.5, atol=1e-4)
+    settled = ground
+    for _ in range(20):  # dropped from its pose 7.6 cm up, it comes to rest on the floor
+        settled = s.step(settled, jnp.zeros(6))
+    assert 0.05 < low < 0.1 and float(settled.metrics["clearance"]) < 0.01
 
 
 def _place(s, state, x, z=0.0):
