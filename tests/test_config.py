@@ -167,8 +167,9 @@ def test_cli_scene_without_a_tuned_config_gets_the_defaults():
     assert cli._experiment("pointmass", configs.EXPERIMENTS, registry.known_scenes()) is configs.POINTMASS
     cfg = cli._experiment("ant_push", configs.EXPERIMENTS, registry.known_scenes())
     assert cfg == C.Config(env="ant_push")
-    cfg = cli._experiment("ant", configs.SKILLS, registry.known_skill_families(), policy="flat")
-    assert cfg == C.Config(env="ant", policy="flat")
+    assert cli._experiment("ant", configs.SKILLS, registry.known_skill_families()) is configs.ANT_SKILLS
+    cfg = cli._experiment("ant_low_torque", configs.SKILLS, registry.known_skill_families(), policy="flat")
+    assert cfg == C.Config(env="ant_low_torque", policy="flat")
 
 
 @pytest.mark.parametrize("argv,pattern", [
