@@ -8,7 +8,7 @@ saved with its manifest. What each skill is for is measured by ``CHECKS``, the p
 thresholds:
 
 * ant: mean velocity along its direction at least 1 m/s, mean drift across it less
-  than a third of that, upright for at least 180 of its 200 steps;
+  than a third of that, upright for at least nine tenths of its steps;
 * point mass: the same with 0.9 (its top speed is 1);
 * half-cheetah run: mean forward speed at least 5 m/s; jump: the highest point its
   lowest point reaches above the floor, at least 0.25 m (a hurdle's top is 0.23 m);
@@ -58,21 +58,21 @@ class Check:
                 "passed": bool(OPS[self.op](value, limit))}
 
 
-def _moving(top: float, steps: int | None = None) -> tuple[Check, ...]:
+def _moving(top: float, upright: bool = False) -> tuple[Check, ...]:
     checks = (Check("eval_mean_velocity_along", ">=", top, meaning="mean velocity along the direction (m/s)"),
               Check("eval_mean_velocity_across", "<", 1 / 3, "eval_mean_velocity_along",
                     meaning="mean drift across the direction (m/s), under a third of the velocity along"))
-    if steps is None:
+    if not upright:
         return checks
-    # A skill that moves fast and falls over early is no use to a composite: it must stay
-    # up for nine tenths of its episode.
-    return checks + (Check("eval_episode_length", ">=", 0.9 * steps, meaning="steps before falling over"),)
+    # A skill that moves fast and falls over is no use to a composite: it must stay up
+    # (healthy height, not upside down) for nine tenths of its episode.
+    return checks + (Check("eval_mean_alive", ">=", 0.9, meaning="fraction of steps upright"),)
 
 
 _PUSH = (Check("eval_distance", "<=", 0.1, meaning="final distance of the puck to its line"),)
 CHECKS: dict[str, dict[str, tuple[Check, ...]]] = {
-    "ant": {d: _moving(1.0, steps=200) for d in ("up", "down", "left", "right")},
-    "ant_low_torque": {d: _moving(1.0, steps=200) for d in ("up", "down", "left", "right")},
+    "ant": {d: _moving(1.0, upright=True) for d in ("up", "down", "left", "right")},
+    "ant_low_torque": {d: _moving(1.0, upright=True) for d in ("up", "down", "left", "right")},
     "pointmass": {d: _moving(0.9) for d in ("up", "down", "left", "right")},
     "halfcheetah": {
         "run": (Check("eval_mean_velocity_x", ">=", 5.0, meaning="mean forward speed (m/s)"),),

@@ -16,8 +16,8 @@ contact term the external contact forces on the ant's bodies, clipped to [-1, 1]
 
 * ``AntMove(direction)``: up +y, down -y, left -x, right +x. Pays the torso's velocity
   along the direction (not its speed in any direction) minus half its speed across it,
-  plus the paper's survive, control and contact terms; the episode ends when the torso
-  leaves the healthy height range.
+  plus Gym's survive term (1 while the torso is in the healthy height range and not upside
+  down) and the paper's control and contact terms. The episode ends when the ant is unhealthy.
 * ``AntRandomGoal``, ``AntCrossMaze``: the paper's SAC tasks, reward
   -0.3 d² + 0.05 alive - 0.01 ‖a‖² - 0.001 contact; the episode ends at the goal.
 * ``AntMaze``, ``AntPush``, ``AntFall``: HIRO's layouts (cells of 8 m, the ant starting at
@@ -99,8 +99,11 @@ class _Ant(MjxScene):
 
     # ---- reward terms -----------------------------------------------------------------
     def alive(self, data: mjx.Data) -> jax.Array:
+        """1 while the torso is in the healthy height range and not upside down."""
         height = data.qpos[2] - self.ground
-        return ((height > HEALTHY_HEIGHT[0]) & (height < HEALTHY_HEIGHT[1])).astype(jnp.float32)
+        _, qx, qy, _ = data.qpos[3], data.qpos[4], data.qpos[5], data.qpos[6]
+        up_z = 1.0 - 2.0 * (qx**2 + qy**2)  # the torso's z axis, in world z
+        return ((height > HEALTHY_HEIGHT[0]) & (height < HEALTHY_HEIGHT[1]) & (up_z > 0.0)).astype(jnp.float32)
 
     def contact_forces(self, data: mjx.Data) -> jax.Array:
         """Σ of squared external contact wrenches on the ant's bodies, each clipped to [-1, 1]."""
@@ -116,14 +119,16 @@ class AntMove(_Ant):
     episode_length = 200
     velocity_reward = 1.0
     drift_cost = 0.5
+    # Gym's healthy reward, not the paper's 0.05 (the skills' reward was not released).
+    # With 0.05 and the drift cost, living pays less than falling at first: SAC learnt to
+    # leap and fall within a second when a fall ended the episode, and to flail on its
+    # back when it did not. Tested on the CPU: see tests/test_ant.py and the README.
+    survive_reward = 1.0
 
     def __init__(self, direction: str, torque: float = TORQUES["standard"]):
         if direction not in DIRECTIONS:
             raise ValueError(f"unknown direction {direction!r}; known: {sorted(DIRECTIONS)}")
-        # The episode ends when the torso's centre sinks below 0.2 m, so its sphere (radius
-        # 0.25) could touch the floor only in the last 5 cm before the end. Without that
-        # contact the ant has brax's four (the feet): one contact less on every step.
-        super().__init__(Layout(), torque, task_size=0, torso_floor=False)
+        super().__init__(Layout(), torque, task_size=0)
         self.direction_name = direction
         self.direction = jnp.array(DIRECTIONS[direction])
         self.name = f"ant_{direction}"
@@ -131,7 +136,7 @@ class AntMove(_Ant):
     def reset(self, rng: jax.Array) -> State:
         data = self._start(rng)
         zero = jnp.zeros(())
-        metrics = {k: zero for k in ("velocity_along", "velocity_across", "reward_velocity", "reward_drift",
+        metrics = {k: zero for k in ("velocity_along", "velocity_across", "alive", "reward_velocity", "reward_drift",
                                      "reward_survive", "reward_control", "reward_contact", "invalid_action",
                                      "unstable")}
         return State(data, self.skill_state(data), zero, zero, metrics, {})
@@ -155,7 +160,7 @@ class AntMove(_Ant):
         metrics = {**state.metrics, **{k: self.unless_unstable(v, unstable) for k, v in terms.items()},
                    "velocity_along": self.unless_unstable(along, unstable),
                    "velocity_across": self.unless_unstable(across, unstable),
-                   "invalid_action": invalid, "unstable": unstable}
+                   "alive": self.unless_unstable(alive, unstable), "invalid_action": invalid, "unstable": unstable}
         obs = self.unless_unstable(self.skill_state(data), unstable)
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics)
 

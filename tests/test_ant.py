@@ -178,13 +178,22 @@ def test_move_reward_by_hand(scene):
     assert float(nxt.done) == 0.0
 
 
-def test_move_ends_when_unhealthy(scene):
+def test_move_does_not_end_when_unhealthy(scene):
+    """Out of the healthy range (too high, or upside down) the ant is not paid to survive, and
+    the episode goes on: a fall costs the rest of the episode instead of ending it."""
     s = scene("ant", "up")
     state = s.reset(jax.random.key(6))
     qpos = np.asarray(state.pipeline_state.qpos).copy()
-    qpos[2] = 3.0  # far above the healthy range
-    nxt = s.step(s.set(state, qpos=qpos), jnp.zeros(8))
-    assert float(nxt.done) == 1.0 and float(nxt.metrics["reward_survive"]) == 0.0
+    high = qpos.copy()
+    high[2] = 3.0  # far above the healthy range
+    flipped = qpos.copy()
+    flipped[3:7] = (0.0, 1.0, 0.0, 0.0)  # turned over about x
+    for bad in (high, flipped):
+        nxt = s.step(s.set(state, qpos=bad), jnp.zeros(8))
+        assert float(nxt.done) == 0.0
+        assert float(nxt.metrics["reward_survive"]) == 0.0 and float(nxt.metrics["alive"]) == 0.0
+    upright = s.step(state, jnp.zeros(8))
+    assert float(upright.metrics["alive"]) == 1.0
 
 
 # ---- bad input --------------------------------------------------------------------------------
