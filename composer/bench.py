@@ -2,6 +2,7 @@
 
     python -m composer.bench                      # 1,024 / 4,096 / 16,384 envs, results/bench_envs.*
     python -m composer.bench --quick              # 16 envs, 10 steps: a CPU smoke run, results/bench_envs_quick.*
+    python -m composer.bench --append --scenes halfcheetah_hurdle   # add a call to the calls already recorded
 
 Each measurement is one program: ``lax.scan`` over ``--steps`` vectorised steps with
 uniform random actions in [-1, 1], through the episode-limit and auto-reset wrappers
@@ -98,9 +99,26 @@ def _scene_facts(name: str, skill: str | None) -> dict:
             "torque": getattr(scene, "torque", None)}
 
 
-def write_table(result: dict, path: pathlib.Path) -> None:
-    sizes = result["num_envs"]
-    lines = [f"# Scene throughput (env steps/s, steady state) on {result['device']}", "",
+def calls_of(document: dict) -> list[dict]:
+    """The calls a results file holds (files written before ``--append`` hold one, bare)."""
+    return list(document["calls"]) if "calls" in document else [document]
+
+
+def write_document(calls: list[dict], out: pathlib.Path) -> None:
+    """``out``.json holds every call; ``out``.md a table per call (ratios only within a call)."""
+    tmp = out.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps({"calls": calls}, indent=1) + "\n")
+    tmp.replace(out.with_suffix(".json"))
+    sections = [_table(c, i + 1 if len(calls) > 1 else None) for i, c in enumerate(calls)]
+    tmp = out.with_suffix(".md.tmp")
+    tmp.write_text("\n\n".join(sections) + "\n")
+    tmp.replace(out.with_suffix(".md"))
+
+
+def _table(result: dict, number: int | None) -> str:
+    sizes = sorted(result["num_envs"])
+    title = f"Call {number}: scene" if number else "Scene"
+    lines = [f"# {title} throughput (env steps/s, steady state) on {result['device']}", "",
              f"jax {result['versions']['jax']}, mujoco {result['versions']['mujoco']}, "
              f"brax {result['versions']['brax']}; {result['steps']} steps per call, median of "
              f"{result['repeats']} calls after a warm-up call. Ratio: against the brax scene of the same robot "
@@ -124,9 +142,9 @@ def write_table(result: dict, path: pathlib.Path) -> None:
             cells.append((f"{rate / 1e6:.3f}M" if rate >= 1e6 else f"{rate / 1e3:.1f}k") + ratio)
         first = max((r["first_call_s"] for r in entry["runs"]), default=float("nan"))
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {first:.1f} s |")
-    tmp = path.with_suffix(".md.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(path)
+    if result.get("note"):
+        lines += ["", result["note"]]
+    return "\n".join(lines)
 
 
 def main(argv=None) -> int:
@@ -139,6 +157,8 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="16 envs, 10 steps: a CPU smoke run")
     parser.add_argument("--out", default="results", help="folder for bench_envs.json and .md")
     parser.add_argument("--time-limit", type=float, default=float("inf"), help="stop starting runs after this many s")
+    parser.add_argument("--append", action="store_true",
+                        help="add this call to the calls already in the results file instead of replacing them")
     args = parser.parse_args(argv)
     if args.quick:
         args.envs, args.steps = "16", 10
@@ -171,6 +191,9 @@ def main(argv=None) -> int:
               "repeats": args.repeats,
               "versions": {"jax": jax.__version__, "mujoco": mujoco.__version__, "brax": brax.__version__},
               "scenes": {label: {"facts": facts, "runs": []} for label, (_, facts) in makers.items()}}
+    earlier = []
+    if args.append and out.with_suffix(".json").exists():
+        earlier = calls_of(json.loads(out.with_suffix(".json").read_text()))
     start = time.time()
     # Largest batch first, so the figures the targets are about come first if time runs out.
     for n in sorted(sizes, reverse=True):
@@ -182,10 +205,7 @@ def main(argv=None) -> int:
             result["scenes"][label]["runs"].append(run)
             print(f"{label:28s} {n:6d} envs  {run['env_steps_per_s'] / 1e6:7.3f}M env steps/s  "
                   f"first call {run['first_call_s']:.1f}s  compiles {run['compiles']}", flush=True)
-            tmp = out.with_suffix(".json.tmp")
-            tmp.write_text(json.dumps(result, indent=1) + "\n")
-            tmp.replace(out.with_suffix(".json"))
-            write_table(result, out.with_suffix(".md"))
+            write_document(earlier + [result], out)
     return 0
 
 

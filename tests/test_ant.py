@@ -172,28 +172,27 @@ def test_move_reward_by_hand(scene):
     np.testing.assert_allclose(m["reward_velocity"], -vx, rtol=1e-4)
     np.testing.assert_allclose(m["reward_drift"], -0.5 * abs(vy), rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(m["reward_control"], -0.01 * 8 * 0.25, rtol=1e-5)
-    np.testing.assert_allclose(m["reward_survive"], 0.05)
+    np.testing.assert_allclose(m["reward_survive"], 1.0)  # Gym's healthy reward in the skill tasks
     terms = ("reward_velocity", "reward_drift", "reward_survive", "reward_control", "reward_contact")
     np.testing.assert_allclose(nxt.reward, sum(float(m[k]) for k in terms), rtol=1e-5)
     assert float(nxt.done) == 0.0
 
 
-def test_move_does_not_end_when_unhealthy(scene):
-    """Out of the healthy range (too high, or upside down) the ant is not paid to survive, and
-    the episode goes on: a fall costs the rest of the episode instead of ending it."""
+def test_move_ends_when_unhealthy(scene):
+    """Too high, or upside down: not paid to survive, and the episode ends."""
     s = scene("ant", "up")
     state = s.reset(jax.random.key(6))
     qpos = np.asarray(state.pipeline_state.qpos).copy()
     high = qpos.copy()
     high[2] = 3.0  # far above the healthy range
     flipped = qpos.copy()
-    flipped[3:7] = (0.0, 1.0, 0.0, 0.0)  # turned over about x
+    flipped[3:7] = (0.0, 1.0, 0.0, 0.0)  # turned over about x, at a healthy height
     for bad in (high, flipped):
         nxt = s.step(s.set(state, qpos=bad), jnp.zeros(8))
-        assert float(nxt.done) == 0.0
+        assert float(nxt.done) == 1.0
         assert float(nxt.metrics["reward_survive"]) == 0.0 and float(nxt.metrics["alive"]) == 0.0
     upright = s.step(state, jnp.zeros(8))
-    assert float(upright.metrics["alive"]) == 1.0
+    assert float(upright.metrics["alive"]) == 1.0 and float(upright.done) == 0.0
 
 
 # ---- bad input --------------------------------------------------------------------------------
