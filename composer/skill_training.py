@@ -8,7 +8,7 @@ saved with its manifest. What each skill is for is measured by ``CHECKS``, the p
 thresholds:
 
 * ant: mean velocity along its direction at least 1 m/s, mean drift across it less
-  than a third of that, upright for at least nine tenths of its steps;
+  than a third of that, episodes of at least 180 of 200 steps on average (a fall ends one);
 * point mass: the same with 0.9 (its top speed is 1);
 * half-cheetah run: mean forward speed at least 5 m/s; jump: the highest point its
   lowest point reaches above the floor, at least 0.25 m (a hurdle's top is 0.23 m);
@@ -65,8 +65,8 @@ def _moving(top: float, upright: bool = False) -> tuple[Check, ...]:
     if not upright:
         return checks
     # A skill that moves fast and falls over is no use to a composite: it must stay up
-    # (healthy height, not upside down) for nine tenths of its episode.
-    return checks + (Check("eval_mean_alive", ">=", 0.9, meaning="fraction of steps upright"),)
+    # (healthy height, not upside down; a fall ends the episode) for 180 of its 200 steps.
+    return checks + (Check("eval_episode_length", ">=", 180, meaning="steps before a fall (of 200)"),)
 
 
 _PUSH = (Check("eval_distance", "<=", 0.1, meaning="final distance of the puck to its line"),)
@@ -172,7 +172,8 @@ def train_skills(scene: str, config: C.Config, names=None, out_dir=None, overwri
                           "trial": summary["trials"][best], "trained_with": group, "wall_clock_s": wall,
                           "device": summary["device"], "run_dir": pathlib.Path(summary["run_dir"]).name,
                           "stopped_by_time_limit": summary["stopped_by_time_limit"],
-                          "last_training_evaluation": {k: v[best] for k, v in per_trial.items()}},
+                          "last_training_evaluation": {k: v[best] for k, v in per_trial.items()},
+                          "config": json.loads(C.dumps(cfg))},
                 evaluation={**figures, "episodes": FINAL_EPISODES, "checks": checks,
                             "passed": all(c["passed"] for c in checks)},
             )
@@ -187,9 +188,11 @@ def train_skills(scene: str, config: C.Config, names=None, out_dir=None, overwri
     return saved
 
 
-def record_shipped(family: str, results: str | pathlib.Path = "results", episodes: int = FINAL_EPISODES) -> list:
-    """Evaluates the shipped skills of ``family`` afresh and records them, without training."""
-    skills = [skill_files.load(family, n) for n in registry.skill_names(family)]
+def record_shipped(family: str, results: str | pathlib.Path = "results", episodes: int = FINAL_EPISODES,
+                   root=None) -> list:
+    """Evaluates the skills of ``family`` (default: the shipped ones) afresh, without training, and
+    records the figures in their manifests and in ``<results>/skills.json``."""
+    skills = [skill_files.load(family, n, root) for n in registry.skill_names(family)]
     report = []
     for skill, figures in zip(skills, evaluate_skills(family, skills, episodes)):
         checks = check(family, skill.name, figures)
@@ -197,6 +200,7 @@ def record_shipped(family: str, results: str | pathlib.Path = "results", episode
         manifest["evaluation"] = {**figures, "episodes": episodes, "checks": checks,
                                   "passed": all(c["passed"] for c in checks),
                                   "evaluated_on": runner.device_name()}
+        skill_files.save(skill_files.Skill(manifest, skill.params), skill_files.skill_directory(family, root))
         report.append(manifest)
     write_results(report, pathlib.Path(results))
     return report

@@ -13,6 +13,7 @@ import json
 import os
 import pathlib
 import tempfile
+import warnings
 from typing import Any, Sequence
 
 import flax.serialization
@@ -28,6 +29,10 @@ NETWORK_KINDS = ("tanh_gaussian_mlp",)
 
 class SkillError(ValueError):
     """A skill file that is missing, malformed, or does not fit the scene."""
+
+
+class SkillQualityWarning(UserWarning):
+    """A skill whose recorded evaluation missed one of its behaviour checks."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,6 +126,12 @@ def load(scene: str, name: str, root: str | os.PathLike | None = None) -> Skill:
     got = jax.tree.map(jnp.shape, params)
     if expected != got:
         raise SkillError(f"{params_path}: parameter shapes {got} differ from the manifest's network {expected}")
+    evaluation = manifest.get("evaluation", {})
+    if evaluation.get("passed") is False:
+        failed = [f"{c['figure']} = {c['value']:.3f} (needs {c['op']} {c['threshold']:.3f})"
+                  for c in evaluation.get("checks", []) if not c["passed"]]
+        warnings.warn(f"skill {scene}/{name} did not pass its behaviour checks: {'; '.join(failed)}. "
+                      f"Retrain it with: make skills ENV={scene}", SkillQualityWarning, stacklevel=2)
     return Skill(manifest, params)
 
 

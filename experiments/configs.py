@@ -6,6 +6,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from composer.config import CompositeConfig, Config, SACConfig, TrainConfig
 
 # Multi-goal point mass (paper section 5.3). Composite SAC over the four shipped skills.
@@ -53,15 +55,8 @@ ANT_SKILLS = Config(
                       checkpoint_every=5),
 )
 
-# The half-cheetah's two skills (run, jump).
-CHEETAH_SKILLS = Config(
-    env="halfcheetah",
-    policy="flat",
-    sac=SACConfig(batch_size=256, hidden=(256, 256), init_alpha=0.1),
-    train=TrainConfig(num_envs=64, epochs=20, steps_per_epoch=12160, updates_per_step=64,
-                      buffer_size=250_000, warmup_steps=5120, eval_episodes=64, seeds=2,
-                      checkpoint_every=5),
-)
+# The half-cheetah's two skills (run, jump): the ant's sizes.
+CHEETAH_SKILLS = dataclasses.replace(ANT_SKILLS, env="halfcheetah")
 
 EXPERIMENTS = {"pointmass": POINTMASS}
 SKILLS = {"pointmass": POINTMASS_SKILLS, "pusher": PUSHER_SKILLS, "ant": ANT_SKILLS, "halfcheetah": CHEETAH_SKILLS}

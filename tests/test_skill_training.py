@@ -63,12 +63,12 @@ def test_trial_params_are_task_major():
 
 # ---- checks ---------------------------------------------------------------------------------
 def test_checks_absolute_and_relative():
-    figures = {"eval_mean_velocity_along": 1.2, "eval_mean_velocity_across": 0.3, "eval_mean_alive": 0.95}
+    figures = {"eval_mean_velocity_along": 1.2, "eval_mean_velocity_across": 0.3, "eval_episode_length": 190}
     ok = ST.check("ant", "up", figures)
     assert [c["passed"] for c in ok] == [True, True, True]
     assert ok[1]["threshold"] == pytest.approx(0.4)  # a third of 1.2
     bad = ST.check("ant", "up", {"eval_mean_velocity_along": 0.9, "eval_mean_velocity_across": 0.5,
-                                 "eval_mean_alive": 0.5})
+                                 "eval_episode_length": 100})
     assert [c["passed"] for c in bad] == [False, False, False]
     assert ST._score(ok) > ST._score(bad)
     assert ST.check("pusher", "down", {"eval_distance": 0.05})[0]["passed"]
@@ -150,6 +150,15 @@ def test_shipped_skills_cover_every_family_with_results():
         entry = data["skills"][f"{family}/{name}"]
         assert entry["evaluation"]["checks"], (family, name)
         assert entry["device"]
+
+
+def test_a_skill_that_missed_its_checks_loads_with_a_warning(tmp_path):
+    skill = skill_files.load("pointmass", "up")
+    checks = [{"figure": "eval_mean_velocity_along", "value": 0.5, "op": ">=", "threshold": 0.9, "passed": False}]
+    bad = dict(skill.manifest, evaluation={"checks": checks, "passed": False})
+    skill_files.save(skill_files.Skill(bad, skill.params), tmp_path / "pointmass")
+    with pytest.warns(skill_files.SkillQualityWarning, match=r"eval_mean_velocity_along = 0.500 \(needs >= 0.900\)"):
+        skill_files.load("pointmass", "up", tmp_path)
 
 
 def test_manifest_for_another_scene_is_refused(tmp_path):
