@@ -11,7 +11,8 @@ thresholds:
   than a third of that, episodes of at least 180 of 200 steps on average (a fall ends one);
 * point mass: the same with 0.9 (its top speed is 1);
 * half-cheetah run: mean forward speed at least 5 m/s; jump: the highest point its
-  lowest point reaches above the floor, at least 0.25 m (a hurdle's top is 0.23 m);
+  lowest point reaches above the floor, at least 0.25 m (a hurdle's top is 0.23 m); both
+  not on its back for nine tenths of the steps;
 * pusher: the puck ends within 0.1 of its line.
 
 ``results/skills.json`` (and a table beside it) keeps every skill's figures, checks, card
@@ -69,15 +70,17 @@ def _moving(top: float, upright: bool = False) -> tuple[Check, ...]:
     return checks + (Check("eval_episode_length", ">=", 180, meaning="steps before a fall (of 200)"),)
 
 
+# Flipped on its back a cheetah can still move fast, but it can neither jump nor be composed.
+_UPRIGHT = Check("eval_mean_upright", ">=", 0.9, meaning="fraction of steps not on its back")
 _PUSH = (Check("eval_distance", "<=", 0.1, meaning="final distance of the puck to its line"),)
 CHECKS: dict[str, dict[str, tuple[Check, ...]]] = {
     "ant": {d: _moving(1.0, upright=True) for d in ("up", "down", "left", "right")},
     "ant_low_torque": {d: _moving(1.0, upright=True) for d in ("up", "down", "left", "right")},
     "pointmass": {d: _moving(0.9) for d in ("up", "down", "left", "right")},
     "halfcheetah": {
-        "run": (Check("eval_mean_velocity_x", ">=", 5.0, meaning="mean forward speed (m/s)"),),
+        "run": (Check("eval_mean_velocity_x", ">=", 5.0, meaning="mean forward speed (m/s)"), _UPRIGHT),
         "jump": (Check("eval_peak_clearance", ">=", 0.25,
-                       meaning="highest height of the cheetah's lowest point above the floor (m)"),),
+                       meaning="highest height of the cheetah's lowest point above the floor (m)"), _UPRIGHT),
     },
     "pusher": {"down": _PUSH, "left": _PUSH},
 }

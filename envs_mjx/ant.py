@@ -16,7 +16,7 @@ contact term the external contact forces on the ant's bodies, clipped to [-1, 1]
 
 * ``AntMove(direction)``: up +y, down -y, left -x, right +x. Pays the torso's velocity
   along the direction (not its speed in any direction) minus half its speed across it,
-  plus Gym's survive term (1 while the torso is in the healthy height range and not upside
+  plus a survive term (0.25 while the torso is in the healthy height range and not upside
   down) and the paper's control and contact terms. The episode ends when the ant is unhealthy.
 * ``AntRandomGoal``, ``AntCrossMaze``: the paper's SAC tasks, reward
   -0.3 d² + 0.05 alive - 0.01 ‖a‖² - 0.001 contact; the episode ends at the goal.
@@ -119,11 +119,10 @@ class AntMove(_Ant):
     episode_length = 200
     velocity_reward = 1.0
     drift_cost = 0.5
-    # Gym's healthy reward, not the paper's 0.05 (the skills' reward was not released).
-    # With 0.05 and the drift cost, living pays less than falling at first: SAC learnt to
-    # leap and fall within a second when a fall ended the episode, and to flail on its
-    # back when it did not. Tested on the CPU: see tests/test_ant.py and the README.
-    survive_reward = 1.0
+    # The skills' reward was not released. With the paper's survive term of 0.05 SAC
+    # learnt to leap forward and fall within a second (a fall ends the episode); with
+    # Gym's 1 it learnt to stand still (0.1-0.5 m/s after 110k env steps): 0.25 between.
+    survive_reward = 0.25
 
     def __init__(self, direction: str, torque: float = TORQUES["standard"]):
         if direction not in DIRECTIONS:

@@ -5,7 +5,8 @@ steps, 5 per control step) in every scene. The skill state (17 values) is Gym's:
 torso's height and pitch, the six joint angles and the nine velocities, no x position.
 The hurdle task adds two values, the next hurdle's x and the back foot's distance to it.
 
-* ``CheetahSkill("run")``: forward velocity minus 0.1·‖a‖².
+* ``CheetahSkill("run")``: forward velocity minus 0.1·‖a‖². In both skill tasks turning
+  over onto the back ends the episode.
 * ``CheetahSkill("jump")``: upward velocity (when rising) plus twice the height of the
   cheetah's lowest point above the floor, a small forward term (0.1·v_x) and the same
   control cost.
@@ -112,7 +113,7 @@ class CheetahSkill(_Cheetah):
         data = self._start(rng)
         zero = jnp.zeros(())
         metrics = {k: zero for k in ("reward_forward", "reward_rise", "reward_height", "reward_control",
-                                     "velocity_x", "height", "clearance", "invalid_action", "unstable")}
+                                     "velocity_x", "height", "clearance", "upright", "invalid_action", "unstable")}
         return State(data, self.skill_state(data), zero, zero, metrics, {})
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -130,9 +131,15 @@ class CheetahSkill(_Cheetah):
         }.items()}
         metrics = {**state.metrics, **terms, "velocity_x": clean(velocity[0]),
                    "height": clean(START_HEIGHT + data.qpos[1]), "clearance": clean(clearance),
+                   # feet down, not on its back: a cheetah that flips over can still "run"
+                   "upright": clean((jnp.cos(data.qpos[2]) > 0.0).astype(jnp.float32)),
                    "invalid_action": invalid, "unstable": unstable}
+        # Turning over ends the episode: without that, SAC's run skill learnt to flip onto its
+        # back and slide forward at 11 m/s, a skill that can neither jump nor be composed.
+        flipped = 1.0 - metrics["upright"]
+        done = jnp.maximum(jnp.maximum(invalid, unstable), flipped)
         return state.replace(pipeline_state=data, obs=clean(self.skill_state(data)),
-                             reward=sum(terms.values()), done=jnp.maximum(invalid, unstable), metrics=metrics)
+                             reward=sum(terms.values()), done=done, metrics=metrics)
 
 
 class CheetahHurdle(_Cheetah):

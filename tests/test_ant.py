@@ -172,7 +172,7 @@ def test_move_reward_by_hand(scene):
     np.testing.assert_allclose(m["reward_velocity"], -vx, rtol=1e-4)
     np.testing.assert_allclose(m["reward_drift"], -0.5 * abs(vy), rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(m["reward_control"], -0.01 * 8 * 0.25, rtol=1e-5)
-    np.testing.assert_allclose(m["reward_survive"], 1.0)  # Gym's healthy reward in the skill tasks
+    np.testing.assert_allclose(m["reward_survive"], 0.25)  # the skill tasks' own survive term
     terms = ("reward_velocity", "reward_drift", "reward_survive", "reward_control", "reward_contact")
     np.testing.assert_allclose(nxt.reward, sum(float(m[k]) for k in terms), rtol=1e-5)
     assert float(nxt.done) == 0.0

@@ -88,6 +88,10 @@ def test_clearance_is_the_lowest_point_above_the_floor(scene):
     for _ in range(20):  # dropped from its pose 7.6 cm up, it comes to rest on the floor
         settled = s.step(settled, jnp.zeros(6))
     assert 0.05 < low < 0.1 and float(settled.metrics["clearance"]) < 0.01
+    assert float(settled.metrics["upright"]) == 1.0
+    on_back = s.set(state, qpos=np.array([0, 0.5, np.pi, 0, 0, 0, 0, 0, 0], np.float32), qvel=np.zeros(9))
+    flipped = s.step(on_back, jnp.zeros(6))
+    assert float(flipped.metrics["upright"]) == 0.0 and float(flipped.done) == 1.0
 
 
 def _place(s, state, x, z=0.0):
@@ -212,8 +216,11 @@ def test_random_rollout_of_1000_steps_stays_finite(scene, family, skill):
             leaves = (state.obs, state.reward, state.pipeline_state.qpos, state.pipeline_state.qvel)
             assert all(np.all(np.isfinite(np.asarray(x))) for x in leaves), (family, t)
             assert float(state.metrics["unstable"]) == 0.0 and float(state.metrics["invalid_action"]) == 0.0
-        if float(state.done):  # only the hurdle task ends early, at its goal
-            assert float(state.metrics["success"]) == 1.0
+        if float(state.done):  # the hurdle task ends at its goal, the cheetah's skills when it turns over
+            if "success" in state.metrics:
+                assert float(state.metrics["success"]) == 1.0
+            else:
+                assert float(state.metrics["upright"]) == 0.0
             state = s.reset(jax.random.fold_in(key, t))
 
 

@@ -72,7 +72,8 @@ def test_checks_absolute_and_relative():
     assert [c["passed"] for c in bad] == [False, False, False]
     assert ST._score(ok) > ST._score(bad)
     assert ST.check("pusher", "down", {"eval_distance": 0.05})[0]["passed"]
-    assert not ST.check("halfcheetah", "run", {"eval_mean_velocity_x": 4.9})[0]["passed"]
+    run = ST.check("halfcheetah", "run", {"eval_mean_velocity_x": 11.0, "eval_mean_upright": 0.06})
+    assert [c["passed"] for c in run] == [True, False]  # fast, but on its back
 
 
 def test_every_skill_has_checks():
