@@ -35,17 +35,7 @@ POINTMASS_SKILLS = Config(
 # steps per skill, pusher 0.1M) and with many gradient updates per env step instead of
 # more env steps (SAC's sample efficiency is what the budget buys). On a CPU pass smaller
 # values, e.g. train.epochs=2.
-# The pusher's two skills (push down, push left): the released 128x128 networks.
-PUSHER_SKILLS = Config(
-    env="pusher",
-    policy="flat",
-    sac=SACConfig(batch_size=256, hidden=(128, 128), init_alpha=0.1),
-    train=TrainConfig(num_envs=64, epochs=10, steps_per_epoch=9472, updates_per_step=32,
-                      buffer_size=100_000, warmup_steps=5120, eval_episodes=64, seeds=2,
-                      checkpoint_every=5),
-)
-
-# The ant's four skills (up, down, left, right).
+# The ant's four skills (up, down, left, right): 64 envs per trial, 2 trials per skill.
 ANT_SKILLS = Config(
     env="ant",
     policy="flat",
@@ -53,6 +43,13 @@ ANT_SKILLS = Config(
     train=TrainConfig(num_envs=64, epochs=20, steps_per_epoch=12160, updates_per_step=64,
                       buffer_size=250_000, warmup_steps=5120, eval_episodes=64, seeds=2,
                       checkpoint_every=5),
+)
+
+# The pusher's two skills (push down, push left): the released 128x128 networks, 0.1M steps.
+PUSHER_SKILLS = dataclasses.replace(
+    ANT_SKILLS, env="pusher", sac=dataclasses.replace(ANT_SKILLS.sac, hidden=(128, 128)),
+    train=dataclasses.replace(ANT_SKILLS.train, epochs=10, steps_per_epoch=9472, updates_per_step=32,
+                              buffer_size=100_000),
 )
 
 # The half-cheetah's two skills (run, jump): the ant's sizes.
