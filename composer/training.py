@@ -177,7 +177,6 @@ class Trials(NamedTuple):
     init: Callable
     epoch: Callable
     evaluate: Callable
-    trainer: Trainer  # the unchanged scene's, for sizes and rollouts
 
 
 def over_trials(env, learner: Learner, config: TrainConfig, batch_size: int) -> Trials:
@@ -188,5 +187,4 @@ def over_trials(env, learner: Learner, config: TrainConfig, batch_size: int) -> 
         init=jax.vmap(lambda key, p: for_task(p).init(key)),
         epoch=jax.vmap(lambda ts, p: for_task(p).epoch(ts)),
         evaluate=jax.vmap(lambda ls, key, p: for_task(p).evaluate(ls, key)),
-        trainer=make_train(env, learner, config, batch_size),
     )
