@@ -44,7 +44,7 @@ OPS = {">=": operator.ge, "<": operator.lt, "<=": operator.le}
 
 @dataclasses.dataclass(frozen=True)
 class Check:
-    """``figure op threshold``; a threshold of the form ``"1/3 of <figure>"`` is relative."""
+    """``figure op threshold``, or ``figure op threshold × relative_to`` for a relative one."""
 
     figure: str
     op: str
@@ -100,19 +100,26 @@ def _score(checks: list[dict]) -> tuple:
 
 
 def _tasks(family: str, names: list[str]):
+    """The skill tasks, and how they group into programs: one group when they differ only in
+    task parameters (``together``), else one group each."""
     tasks = {n: registry.make_skill_task(family, n) for n in names}
     base = tasks[names[0]]
     together = bool(base.task_param_names) and all(
         type(t) is type(base) and t.task_param_names == base.task_param_names for t in tasks.values())
-    return tasks, base, together
+    return tasks, [names] if together else [[n] for n in names], together
+
+
+def _evaluation(family: str, name: str, figures: dict, episodes: int, **extra) -> dict:
+    """A manifest's evaluation: the fresh figures, each check's verdict, and whether all passed."""
+    checks = check(family, name, figures)
+    return {**figures, "episodes": episodes, "checks": checks, "passed": all(c["passed"] for c in checks), **extra}
 
 
 def evaluate_skills(family: str, skills: list, episodes: int = FINAL_EPISODES, seed: int = 12345) -> list[dict]:
     """Fresh deterministic episodes of each skill on its own task, all in one program."""
     names = [s.name for s in skills]
-    tasks, base, together = _tasks(family, names)
+    tasks, groups, together = _tasks(family, names)
     results = []
-    groups = [names] if together else [[n] for n in names]
     for group in groups:
         env = tasks[group[0]]
         hidden = tuple(skills[names.index(group[0])].manifest["network"]["hidden"])
@@ -140,8 +147,7 @@ def train_skills(scene: str, config: C.Config, names=None, out_dir=None, overwri
     """
     family = registry.skill_family(scene)
     names = list(names or registry.skill_names(family))
-    tasks, base, together = _tasks(family, names)
-    groups = [names] if together else [[n] for n in names]
+    tasks, groups, together = _tasks(family, names)
     directory = skill_files.skill_directory(family, out_dir)
     saved, report = [], []
     for group in groups:
@@ -162,12 +168,12 @@ def train_skills(scene: str, config: C.Config, names=None, out_dir=None, overwri
             best = candidates[int(max(range(seeds), key=lambda j: scores[j]))]
             params = jax.tree.map(lambda x: np.asarray(x[best]), summary["final_state"].learner.policy_params)
             chosen.append((name, best, params))
-        candidates = [skill_files.Skill({"name": n, "network": {"hidden": list(cfg.sac.hidden)}}, p)
-                      for n, _, p in chosen]
-        fresh = evaluate_skills(family, candidates)
+        kept = [skill_files.Skill({"name": n, "network": {"hidden": list(cfg.sac.hidden)}}, p)
+                for n, _, p in chosen]
+        fresh = evaluate_skills(family, kept)
         for (name, best, params), figures in zip(chosen, fresh):
             task = tasks[name]
-            checks = check(family, name, figures)
+            evaluation = _evaluation(family, name, figures, FINAL_EPISODES)
             manifest = skill_files.make_manifest(
                 name=name, scene=family, task=task.name, observation_size=task.observation_size,
                 action_size=task.action_size, hidden=cfg.sac.hidden,
@@ -177,12 +183,11 @@ def train_skills(scene: str, config: C.Config, names=None, out_dir=None, overwri
                           "stopped_by_time_limit": summary["stopped_by_time_limit"],
                           "last_training_evaluation": {k: v[best] for k, v in per_trial.items()},
                           "config": json.loads(C.dumps(cfg))},
-                evaluation={**figures, "episodes": FINAL_EPISODES, "checks": checks,
-                            "passed": all(c["passed"] for c in checks)},
+                evaluation=evaluation,
             )
             path = skill_files.save(skill_files.Skill(manifest, params), directory)
             verdict = ", ".join(f"{c['figure']}={c['value']:.3f} {c['op']} {c['threshold']:.3f}: "
-                                f"{'ok' if c['passed'] else 'NOT met'}" for c in checks)
+                                f"{'ok' if c['passed'] else 'NOT met'}" for c in evaluation["checks"])
             log(f"saved {path}: {verdict}")
             saved.append(path)
             report.append(manifest)
@@ -198,11 +203,8 @@ def record_shipped(family: str, results: str | pathlib.Path = "results", episode
     skills = [skill_files.load(family, n, root) for n in registry.skill_names(family)]
     report = []
     for skill, figures in zip(skills, evaluate_skills(family, skills, episodes)):
-        checks = check(family, skill.name, figures)
         manifest = dict(skill.manifest)
-        manifest["evaluation"] = {**figures, "episodes": episodes, "checks": checks,
-                                  "passed": all(c["passed"] for c in checks),
-                                  "evaluated_on": runner.device_name()}
+        manifest["evaluation"] = _evaluation(family, skill.name, figures, episodes, evaluated_on=runner.device_name())
         skill_files.save(skill_files.Skill(manifest, skill.params), skill_files.skill_directory(family, root))
         report.append(manifest)
     write_results(report, pathlib.Path(results))
@@ -221,9 +223,7 @@ def write_results(manifests: list[dict], folder: pathlib.Path) -> None:
                                                            "wall_clock_s", "device", "stopped_by_time_limit")},
             "evaluation": m["evaluation"],
         }
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=1) + "\n")
-    tmp.replace(path)
+    skill_files.write_atomic(path, (json.dumps(data, indent=1) + "\n").encode())
     lines = ["# Skills: what each one does, measured afresh on deterministic episodes", "",
              "Checks and thresholds: `composer/skill_training.py` (CHECKS). Wall-clock: the whole vmapped program "
              "that trained the skill and its siblings, compile included.", "",
@@ -237,6 +237,4 @@ def write_results(manifests: list[dict], folder: pathlib.Path) -> None:
             lines.append(f"| {key} | {c['meaning'] or c['figure']} | {c['value']:.3f} | {c['op']} {c['threshold']:.3f} "
                          f"| {'yes' if c['passed'] else 'NO'} | {t.get('env_steps') or 0:,} | {t.get('device')} | "
                          f"{t.get('wall_clock_s') or 0:.0f} s |")
-    tmp = folder / "skills.md.tmp"
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(folder / "skills.md")
+    skill_files.write_atomic(folder / "skills.md", ("\n".join(lines) + "\n").encode())

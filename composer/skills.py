@@ -74,7 +74,8 @@ def make_manifest(*, name, scene, task, observation_size, action_size, hidden, t
     }
 
 
-def _write_atomic(path: pathlib.Path, payload: bytes) -> None:
+def write_atomic(path: pathlib.Path, payload: bytes) -> None:
+    """Writes ``payload`` to ``path`` through a temporary file: a kill leaves the old file whole."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     try:
         with os.fdopen(fd, "wb") as f:
@@ -89,8 +90,8 @@ def save(skill: Skill, directory: str | os.PathLike) -> pathlib.Path:
     directory = pathlib.Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     params = jax.device_get(skill.params)
-    _write_atomic(directory / f"{skill.name}.msgpack", flax.serialization.to_bytes(params))
-    _write_atomic(directory / f"{skill.name}.json", (json.dumps(skill.manifest, indent=2) + "\n").encode())
+    write_atomic(directory / f"{skill.name}.msgpack", flax.serialization.to_bytes(params))
+    write_atomic(directory / f"{skill.name}.json", (json.dumps(skill.manifest, indent=2) + "\n").encode())
     return directory / f"{skill.name}.json"
 
 

@@ -25,8 +25,9 @@ from conftest import TINY_FLAT
 @pytest.mark.parametrize("family", registry.known_skill_families())
 def test_family_tasks_differ_only_in_task_parameters(family):
     """What lets a family's skills train in one vmapped program."""
-    tasks, base, together = ST._tasks(family, registry.skill_names(family))
-    assert together, family
+    tasks, groups, together = ST._tasks(family, registry.skill_names(family))
+    assert together and groups == [registry.skill_names(family)], family
+    base = tasks[groups[0][0]]
     for name, task in tasks.items():
         clone = base.with_task_params(task.task_params)
         for k, v in task.task_params.items():
