@@ -68,6 +68,10 @@ class TrainConfig:
     seed: int = 0
     episode_length: Optional[int] = None  # None: the scene's own
     checkpoint_every: int = 1  # epochs between checkpoints (the last epoch is always saved)
+    # Devices (GPUs) of this host to split the envs, replay and batches over (data
+    # parallel); num_envs, sac.batch_size and eval_episodes must divide evenly. Results
+    # match a one-device run of the same config up to float rounding.
+    devices: int = 1
 
 
 @dataclass(frozen=True)
@@ -102,6 +106,7 @@ def validate(config: Config) -> Config:
         "train.eval_episodes": t.eval_episodes,
         "train.seeds": t.seeds,
         "train.checkpoint_every": t.checkpoint_every,
+        "train.devices": t.devices,
     }
     for name, value in positive.items():
         if not value > 0:
@@ -120,6 +125,10 @@ def validate(config: Config) -> Config:
         raise ConfigError(f"train.steps_per_epoch ({t.steps_per_epoch}) must be at least train.num_envs ({t.num_envs})")
     if max(t.warmup_steps, t.num_envs) > t.buffer_size:
         raise ConfigError(f"train.buffer_size ({t.buffer_size}) must hold the warm-up ({t.warmup_steps} steps)")
+    for name, value in (("train.num_envs", t.num_envs), ("sac.batch_size", s.batch_size),
+                        ("train.eval_episodes", t.eval_episodes)):
+        if value % t.devices:
+            raise ConfigError(f"{name} ({value}) must split evenly over train.devices={t.devices}")
     if c.architecture not in ARCHITECTURES:
         raise ConfigError(f"composite.architecture {c.architecture!r} is not one of: {', '.join(ARCHITECTURES)}")
     if c.variant not in VARIANTS:

@@ -24,6 +24,13 @@ class Policy(NamedTuple):
     mode: Callable
 
 
+def sample_each(policy: Policy, params, obs: jax.Array, keys: jax.Array):
+    """``policy.sample`` with one key per row of ``obs``: the noise a row gets does not depend
+    on the rows batched with it, so a batch split over devices draws what it draws whole."""
+    out = jax.vmap(lambda o, k: policy.sample(params, o[None], k))(obs, keys)
+    return jax.tree.map(lambda x: x[:, 0], out)
+
+
 def flat_policy(action_size: int, hidden=(256, 256)) -> Policy:
     """A plain tanh-Gaussian MLP: the skills themselves and the flat SAC baseline."""
     net = GaussianHead(action_size=action_size, hidden=tuple(hidden))

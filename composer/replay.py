@@ -1,4 +1,13 @@
-"""A circular replay buffer that lives on the device: a pytree, jittable insert and sample."""
+"""A circular replay buffer that lives on the device: a pytree, jittable insert and sample.
+
+The buffer keeps one column per parallel env: ``data`` has leading axes ``(rows, envs)``
+and each vectorised env step writes one row. A device that steps some of the envs keeps
+their columns (``data`` sharded along the env axis), so inserting never leaves the
+device. Sampling draws uniformly from the filled (row, env) slots: with ``axis_name``
+(inside ``shard_map`` over the env axis) each device gathers the draws that fall in its
+own columns and a ``psum_scatter`` hands each device its share of the batch, so the batch
+is the same as one device would draw, whatever the number of devices.
+"""
 
 from __future__ import annotations
 
@@ -9,39 +18,73 @@ import jax.numpy as jnp
 
 
 class ReplayBuffer(NamedTuple):
-    data: Any  # pytree of arrays with leading axis ``capacity``
-    position: jax.Array  # next slot to write
-    size: jax.Array  # filled slots, at most capacity
+    data: Any  # pytree of arrays with leading axes (rows, envs)
+    position: jax.Array  # next row to write
+    size: jax.Array  # filled rows, at most ``rows``
 
 
-def init(example: Any, capacity: int) -> ReplayBuffer:
-    """An empty buffer whose items look like ``example`` (one unbatched item)."""
-    if capacity <= 0:
-        raise ValueError(f"replay capacity must be positive, got {capacity}")
-    data = jax.tree.map(lambda x: jnp.zeros((capacity,) + jnp.shape(x), jnp.result_type(x)), example)
+def init(example: Any, capacity: int, num_envs: int = 1) -> ReplayBuffer:
+    """An empty buffer for ``capacity`` items like ``example`` (one unbatched item), written
+    ``num_envs`` at a time: ``capacity // num_envs`` rows of ``num_envs`` columns."""
+    if num_envs <= 0:
+        raise ValueError(f"replay needs at least one env column, got {num_envs}")
+    if capacity < num_envs:
+        raise ValueError(f"replay capacity must hold one row of {num_envs} envs, got {capacity}")
+    rows = capacity // num_envs
+    data = jax.tree.map(lambda x: jnp.zeros((rows, num_envs) + jnp.shape(x), jnp.result_type(x)), example)
     return ReplayBuffer(data, jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
 
 
-def capacity(buffer: ReplayBuffer) -> int:
+def rows(buffer: ReplayBuffer) -> int:
     return jax.tree.leaves(buffer.data)[0].shape[0]
+
+
+def columns(buffer: ReplayBuffer) -> int:
+    """Env columns held here (on one device: its share of the envs)."""
+    return jax.tree.leaves(buffer.data)[0].shape[1]
+
+
+def capacity(buffer: ReplayBuffer) -> int:
+    return rows(buffer) * columns(buffer)
 
 
 def nbytes(buffer: ReplayBuffer) -> int:
     return sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(buffer.data))
 
 
-def insert(buffer: ReplayBuffer, batch: Any) -> ReplayBuffer:
-    """Writes a batch (leading axis n <= capacity) at the write position, wrapping around."""
-    cap = capacity(buffer)
-    n = jax.tree.leaves(batch)[0].shape[0]
-    if n > cap:
-        raise ValueError(f"cannot insert {n} items into a buffer of capacity {cap}")
-    index = (buffer.position + jnp.arange(n)) % cap
-    data = jax.tree.map(lambda store, x: store.at[index].set(x), buffer.data, batch)
-    return ReplayBuffer(data, (buffer.position + n) % cap, jnp.minimum(buffer.size + n, cap))
+def insert(buffer: ReplayBuffer, row: Any) -> ReplayBuffer:
+    """Writes one item per env column (leading axis ``columns``) at the write row, wrapping around."""
+    n = jax.tree.leaves(row)[0].shape[0]
+    if n != columns(buffer):
+        raise ValueError(f"a replay row holds {columns(buffer)} items (one per env), got {n}")
+    data = jax.tree.map(lambda store, x: store.at[buffer.position].set(x), buffer.data, row)
+    total = rows(buffer)
+    return ReplayBuffer(data, (buffer.position + 1) % total, jnp.minimum(buffer.size + 1, total))
 
 
-def sample(buffer: ReplayBuffer, key: jax.Array, batch_size: int) -> Any:
-    """Uniform sample with replacement from the filled slots."""
-    index = jax.random.randint(key, (batch_size,), 0, jnp.maximum(buffer.size, 1))
-    return jax.tree.map(lambda store: store[index], buffer.data)
+def sample(buffer: ReplayBuffer, key: jax.Array, batch_size: int, axis_name: str | None = None,
+           devices: int = 1) -> Any:
+    """Uniform sample with replacement from the filled slots.
+
+    With ``axis_name`` (under ``shard_map``, the buffer's env columns split over ``devices``
+    devices), ``key`` must be the same on every device; each returns its
+    ``batch_size // devices`` consecutive items of the one batch that ``key`` draws.
+    """
+    k_row, k_env = jax.random.split(key)
+    local = columns(buffer)
+    row = jax.random.randint(k_row, (batch_size,), 0, jnp.maximum(buffer.size, 1))
+    env = jax.random.randint(k_env, (batch_size,), 0, local * devices)
+    if axis_name is None:
+        return jax.tree.map(lambda store: store[row, env], buffer.data)
+    if batch_size % devices:
+        raise ValueError(f"batch size {batch_size} does not split over {devices} devices")
+    mine = env - jax.lax.axis_index(axis_name) * local
+    here = (mine >= 0) & (mine < local)
+    column = jnp.clip(mine, 0, local - 1)
+
+    def share(store):
+        picked = store[row, column]
+        picked = jnp.where(here.reshape(here.shape + (1,) * (picked.ndim - 1)), picked, jnp.zeros_like(picked))
+        return jax.lax.psum_scatter(picked, axis_name, scatter_dimension=0, tiled=True)
+
+    return jax.tree.map(share, buffer.data)

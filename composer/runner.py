@@ -25,6 +25,7 @@ from composer import plots, replay
 from composer import config as C
 from composer import skills as skill_files
 from composer.checkpoint import Checkpointer
+from composer.parallel import DataParallel
 from composer.policies import composite_policy, flat_policy
 from composer.sac import make_learner
 from composer.training import make_train, over_trials
@@ -52,8 +53,11 @@ def build(config: C.Config, scene=None):
         policy = composite_policy(skill_set, env.split.skill, config.composite)
     else:
         policy = flat_policy(env.action_size, config.sac.hidden)
-    learner = make_learner(policy, env.observation_size, env.action_size, config.sac)
-    trainer = make_train(env, learner, config.train, config.sac.batch_size)
+    dp = DataParallel(config.train.devices)
+    if dp.devices > 1:
+        dp.mesh()  # refuses more devices than this host has, before anything is written
+    learner = make_learner(policy, env.observation_size, env.action_size, config.sac, dp.axis_name)
+    trainer = make_train(env, learner, config.train, config.sac.batch_size, dp)
     return env, skill_set, learner, trainer
 
 
@@ -108,14 +112,15 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
         tasks_path.write_text(json.dumps({k: _host(v) for k, v in tasks.items()}) + "\n")
     t = config.train
     params, labels = trial_params(tasks, t.seeds)
-    trials = over_trials(env, learner, t, config.sac.batch_size)
+    trials = over_trials(env, learner, t, config.sac.batch_size, DataParallel(t.devices))
     keys = jax.random.split(jax.random.key(t.seed), len(labels))
     eval_keys = jax.random.split(jax.random.key(t.seed + 1_000_003), len(labels))
     init = jax.jit(trials.init)
     epoch_fn = jax.jit(trials.epoch)
     eval_fn = jax.jit(trials.evaluate)
 
-    log(f"run folder: {run_dir}  (device: {device_name()}, jax {jax.__version__})")
+    log(f"run folder: {run_dir}  (device: {device_name()}{f' x {t.devices}' if t.devices > 1 else ''}, "
+        f"jax {jax.__version__})")
     ts = init(keys, params)
     log(f"replay: {t.buffer_size:,} transitions per trial x {len(labels)} trials = "
         f"{replay.nbytes(ts.buffer) / 2**20:.1f} MiB on {jax.devices()[0].platform}")
@@ -207,6 +212,7 @@ def summarize(config: C.Config, history: list[dict], wall_s: float) -> dict:
         "wall_clock_s": wall_s,
         "env_steps_per_s_steady": float(np.median(steady)) if steady else None,
         "device": device_name(),
+        "devices": config.train.devices,
         "versions": _versions(),
         "final": figures,
     }

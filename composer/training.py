@@ -5,6 +5,10 @@ pure and jittable: ``init(key)`` (networks, envs, replay and the random warm-up)
 ``epoch(state)`` (a ``lax.scan`` of env steps, replay inserts and gradient updates),
 ``evaluate(learner_state, key)`` (deterministic episodes in parallel) and ``train(key)``,
 the whole run. Each can be vmapped over seeds, so several trials train in one program.
+
+With ``DataParallel(devices=D)`` the same pieces run on each device of a mesh (see
+``composer.parallel``): each steps its share of the envs, keeps their replay columns and
+computes its share of every batch; the learner averages gradients over the devices.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import jax.numpy as jnp
 
 from composer import replay
 from composer.config import TrainConfig
+from composer.parallel import REPLICATED, DataParallel, keys_for, split, uniform_for
 from composer.types import Learner, Transition
 from envs_mjx.wrappers import EpisodeAutoReset
 
@@ -44,12 +49,20 @@ def _mean_tree(tree):
     return jax.tree.map(lambda x: jnp.mean(x, axis=0), tree)
 
 
-def make_train(env, learner: Learner, config: TrainConfig, batch_size: int) -> Trainer:
+def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
+               dp: DataParallel = DataParallel()) -> Trainer:
+    """The pieces of one trial. With ``dp.devices > 1`` they are the code each device runs
+    under ``shard_map`` (``over_trials`` wraps them): env states and replay columns are
+    this device's share, everything else the same on every device."""
     episode_length = config.episode_length or getattr(env, "episode_length", 1000)
     wrapped = EpisodeAutoReset(env, episode_length)
     reset_all = jax.vmap(wrapped.reset)
     step_all = jax.vmap(wrapped.step)
-    n = config.num_envs
+    n = config.num_envs  # over all devices
+    n_local = dp.share(n, "train.num_envs")
+    dp.share(batch_size, "sac.batch_size")  # (refuses sizes that do not split evenly)
+    dp.share(config.eval_episodes, "train.eval_episodes")
+    rows = config.buffer_size // n
     vec_steps = config.steps_per_epoch // n
     warmup_vec_steps = math.ceil(config.warmup_steps / n)
     obs_size, action_size = env.observation_size, env.action_size
@@ -61,15 +74,15 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int) -> T
     def init(key) -> TrainState:
         k_learner, k_env, k_warm, key = jax.random.split(key, 4)
         learner_state = learner.init(k_learner)
-        env_state = reset_all(jax.random.split(k_env, n))
+        env_state = reset_all(keys_for(k_env, n, dp))
         example = Transition(
             jnp.zeros(obs_size), jnp.zeros(action_size), jnp.zeros(()), jnp.zeros(()), jnp.zeros(obs_size)
         )
-        buffer = replay.init(example, config.buffer_size)
+        buffer = replay.init(example, rows * n_local, n_local)
 
         def random_step(carry, k):
             env_state, buffer = carry
-            action = jax.random.uniform(k, (n, action_size), minval=-1.0, maxval=1.0)
+            action = uniform_for(k, (n, action_size), dp)
             next_state = step_all(env_state, action)
             return (next_state, replay.insert(buffer, transition(env_state, action, next_state))), None
 
@@ -82,14 +95,14 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int) -> T
     def epoch(ts: TrainState):
         def vec_step(ts: TrainState, _):
             key, k_act, k_update = jax.random.split(ts.key, 3)
-            action = learner.act(ts.learner, ts.env_state.obs, k_act)
+            action = learner.act(ts.learner, ts.env_state.obs, keys_for(k_act, n, dp))
             next_state = step_all(ts.env_state, action)
             buffer = replay.insert(ts.buffer, transition(ts.env_state, action, next_state))
 
             def one_update(learner_state, k):
                 k_sample, k_loss = jax.random.split(k)
-                batch = replay.sample(buffer, k_sample, batch_size)
-                learner_state, metrics = learner.update(learner_state, batch, k_loss)
+                batch = replay.sample(buffer, k_sample, batch_size, dp.axis_name, dp.devices)
+                learner_state, metrics = learner.update(learner_state, batch, keys_for(k_loss, batch_size, dp))
                 finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(v)) for v in jax.tree.leaves(metrics)]))
                 return learner_state, (metrics, finite)
 
@@ -100,9 +113,9 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int) -> T
             step_stats = {
                 "metrics": _mean_tree(metrics),
                 "all_finite": jnp.all(finite),
-                "reward": jnp.mean(next_state.reward),
-                "episodes": jnp.sum(done),
-                "return_sum": jnp.sum(done * next_state.info["episode_return"]),
+                "reward": dp.mean(jnp.mean(next_state.reward)),
+                "episodes": dp.sum(jnp.sum(done)),
+                "return_sum": dp.sum(jnp.sum(done * next_state.info["episode_return"])),
             }
             new_ts = TrainState(learner_state, buffer, next_state, key, ts.env_steps + n, ts.epoch)
             return new_ts, step_stats
@@ -122,7 +135,11 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int) -> T
 
     def rollout(learner_state, key, episodes: int):
         """Deterministic episodes in parallel; a finished episode's state is frozen."""
-        state = jax.vmap(env.reset)(jax.random.split(key, episodes))
+        return rollout_from(learner_state, jax.random.split(key, episodes))
+
+    def rollout_from(learner_state, reset_keys):
+        episodes = reset_keys.shape[0]
+        state = jax.vmap(env.reset)(reset_keys)
 
         def step(carry, _):
             state, alive = carry
@@ -140,7 +157,8 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int) -> T
         return final, traj
 
     def evaluate(learner_state, key):
-        final, traj = rollout(learner_state, key, config.eval_episodes)
+        """Means over ``eval_episodes`` deterministic episodes (split over the devices)."""
+        final, traj = rollout_from(learner_state, keys_for(key, config.eval_episodes, dp))
         out = {"eval_return": jnp.mean(jnp.sum(traj["reward"], axis=0))}
         steps = jnp.maximum(jnp.sum(traj["alive"], axis=0), 1.0)
         out["eval_episode_length"] = jnp.mean(steps)  # steps until the episode ended (or the limit)
@@ -153,7 +171,7 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int) -> T
             out[f"eval_peak_{name}"] = jnp.mean(peak)  # the episode's highest value
         if "distance" in final.metrics and "initial_distance" in final.info:
             out["eval_normalized_distance"] = jnp.mean(final.metrics["distance"] / final.info["initial_distance"])
-        return out
+        return dp.mean(out)  # equal shares: the mean of the devices' means is the mean
 
     def train(key):
         ts = init(key)
@@ -172,19 +190,29 @@ class Trials(NamedTuple):
     """A trainer's pieces vmapped over trials: ``init(keys, params)``, ``epoch(states, params)``,
     ``evaluate(learner_states, keys, params)``. Trial i runs the scene with task parameters
     ``params[i]`` (an empty dict: the scene as it is), so the skills of one family, which
-    differ only in those, train side by side in one program."""
+    differ only in those, train side by side in one program. With several devices each
+    piece runs on all of them, every trial's envs split over the devices."""
 
     init: Callable
     epoch: Callable
     evaluate: Callable
 
 
-def over_trials(env, learner: Learner, config: TrainConfig, batch_size: int) -> Trials:
-    def for_task(params) -> Trainer:
-        return make_train(env.with_task_params(params) if params else env, learner, config, batch_size)
+def train_state_specs() -> TrainState:
+    """How a (trials-leading) TrainState lies on the mesh: envs and replay columns split."""
+    return TrainState(learner=REPLICATED,
+                      buffer=replay.ReplayBuffer(split(2), REPLICATED, REPLICATED),  # (trials, rows, envs, ...)
+                      env_state=split(1), key=REPLICATED, env_steps=REPLICATED, epoch=REPLICATED)
 
+
+def over_trials(env, learner: Learner, config: TrainConfig, batch_size: int,
+                dp: DataParallel = DataParallel()) -> Trials:
+    def for_task(params) -> Trainer:
+        return make_train(env.with_task_params(params) if params else env, learner, config, batch_size, dp)
+
+    state, same = train_state_specs(), REPLICATED
     return Trials(
-        init=jax.vmap(lambda key, p: for_task(p).init(key)),
-        epoch=jax.vmap(lambda ts, p: for_task(p).epoch(ts)),
-        evaluate=jax.vmap(lambda ls, key, p: for_task(p).evaluate(ls, key)),
+        init=dp.shard(jax.vmap(lambda key, p: for_task(p).init(key)), (same, same), state),
+        epoch=dp.shard(jax.vmap(lambda ts, p: for_task(p).epoch(ts)), (state, same), (state, same)),
+        evaluate=dp.shard(jax.vmap(lambda ls, key, p: for_task(p).evaluate(ls, key)), (same, same, same), same),
     )

@@ -28,9 +28,10 @@ class Learner(NamedTuple):
     """What the shared training loop needs of a learner (SAC now, TD3 and HIRO beside it).
 
     - ``init(key) -> state``
-    - ``act(state, obs, key) -> action``: exploratory action while collecting
+    - ``act(state, obs, keys) -> action``: exploratory actions while collecting, one key per row of ``obs``
     - ``act_deterministic(state, obs) -> (action, info)``: evaluation action
-    - ``update(state, batch, key) -> (state, metrics)``: one gradient step on a Transition batch
+    - ``update(state, batch, keys) -> (state, metrics)``: one gradient step on a Transition
+      batch, one key per transition
     """
 
     init: Any

@@ -13,7 +13,7 @@ from composer import distributions as D
 from composer import skills as skill_files
 from composer.config import ARCHITECTURES, VARIANTS, WEIGHTED_ARCHITECTURES
 from composer.networks import GaussianHead
-from composer.policies import flat_policy
+from composer.policies import flat_policy, sample_each
 
 B = 8
 
@@ -216,3 +216,24 @@ def test_flat_policy():
     assert inside.sum() >= B // 2
     np.testing.assert_allclose(log_prob[inside], D.tanh_gaussian_log_prob(action, mean, log_std)[inside],
                                rtol=1e-4, atol=1e-4)
+
+
+@pytest.mark.parametrize("architecture", ["attention", "no_attention"])
+def test_sample_each_row_has_its_own_noise(composite_factory, architecture):
+    """A row's sample depends only on its observation and its key, not on the rows batched
+    with it: the property that lets a batch split over devices draw what it draws whole."""
+    policy, _ = composite_factory(architecture, "paper")
+    obs = observations(3)
+    keys = jax.random.split(jax.random.key(4), B)
+    params = policy.init(jax.random.key(5), obs)
+    whole = jax.jit(lambda o, k: sample_each(policy, params, o, k))(obs, keys)
+    half = jax.jit(lambda o, k: sample_each(policy, params, o, k))(obs[: B // 2], keys[: B // 2])
+    jax.tree.map(lambda a, b: np.testing.assert_allclose(a[: B // 2], b, rtol=1e-6, atol=1e-6), whole, half)
+    assert whole[0].shape == (B, 2) and whole[1].shape == (B,)
+    # and the rows do differ: each key draws its own noise
+    same_obs = jnp.repeat(obs[:1], B, axis=0)
+    actions = sample_each(policy, params, same_obs, keys)[0]
+    assert len({tuple(np.round(np.asarray(a), 6)) for a in actions}) == B
+    # under vmap over seeds too
+    two = jax.vmap(lambda k: sample_each(policy, params, obs, k)[0])(jnp.stack([keys, keys]))
+    np.testing.assert_allclose(two[0], two[1])

@@ -48,7 +48,7 @@ def trained(name):
 
         def one(state, k):
             kb, ku = jax.random.split(k)
-            return sac.update(state, toy_batch(kb), ku)
+            return sac.update(state, toy_batch(kb), jax.random.split(ku, BATCH))
 
         state, metrics = jax.lax.scan(one, sac.init(k_init), jax.random.split(k_run, UPDATES))
         action, _ = sac.act_deterministic(state, OBS_SCALE * jax.random.normal(k_eval, (32, OBS)))
@@ -93,7 +93,7 @@ def _seed_states(name):
 def test_update_under_vmap_matches_each_seed():
     name = "twin_q"
     states = _seed_states(name)
-    keys = jax.random.split(jax.random.key(1), 2)
+    keys = jax.vmap(lambda k: jax.random.split(k, BATCH))(jax.random.split(jax.random.key(1), 2))
     batches = jax.vmap(toy_batch)(jax.random.split(jax.random.key(2), 2))
     new, metrics = jax.jit(jax.vmap(learner(name).update))(states, batches, keys)
     assert metrics["q_loss"].shape == (2,)
@@ -111,7 +111,7 @@ def test_update_under_vmap_matches_each_seed():
 def test_targets_move_by_polyak_averaging(name):
     tau = CONFIGS[name].tau
     old: SACState = jax.tree.map(lambda x: x[0], _seed_states(name))
-    new, _ = _single_update(name)(old, toy_batch(jax.random.key(3)), jax.random.key(4))
+    new, _ = _single_update(name)(old, toy_batch(jax.random.key(3)), jax.random.split(jax.random.key(4), BATCH))
     assert int(new.steps) == int(old.steps) + 1
     if name == "twin_q":
         online, old_target, new_target = new.q_params, old.target_q_params, new.target_q_params

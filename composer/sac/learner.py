@@ -1,7 +1,10 @@
 """One SAC gradient step, ``update(state, batch, key)``, and acting, as a ``Learner``.
 
 The step updates critics (and V), then the policy, then the temperature, then moves the
-targets by Polyak averaging, so a reader can follow SAC top to bottom here.
+targets by Polyak averaging, so a reader can follow SAC top to bottom here. Randomness
+comes as one key per transition (and per env when acting). With ``axis_name`` the batch
+is this device's share of one batch split over devices: gradients and metrics are
+averaged over the axis, so every device applies the same update to the same parameters.
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import jax.numpy as jnp
 import optax
 
 from composer.config import SACConfig
-from composer.policies import Policy
+from composer.policies import Policy, sample_each
 from composer.sac import losses
 from composer.sac.networks import make_networks
 from composer.types import Learner, Transition
@@ -37,7 +40,8 @@ def polyak(target, online, tau: float):
     return jax.tree.map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
 
 
-def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACConfig) -> Learner:
+def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACConfig,
+                 axis_name: str | None = None) -> Learner:
     nets = make_networks(policy, config.hidden, config.value_network)
     optimizer = optax.adam(config.learning_rate)
     target_entropy = -float(action_size) if config.target_entropy is None else float(config.target_entropy)
@@ -64,18 +68,21 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
             steps=jnp.zeros((), jnp.int32),
         )
 
-    def act(state: SACState, obs, key):
-        return policy.sample(state.policy_params, obs, key)[0]
+    def act(state: SACState, obs, keys):
+        return sample_each(policy, state.policy_params, obs, keys)[0]
 
     def act_deterministic(state: SACState, obs):
         return policy.mode(state.policy_params, obs)
 
+    def mean(tree):
+        return tree if axis_name is None else jax.lax.pmean(tree, axis_name)
+
     def step(params, opt_state, grads):
-        updates, opt_state = optimizer.update(grads, opt_state, params)
+        updates, opt_state = optimizer.update(mean(grads), opt_state, params)
         return optax.apply_updates(params, updates), opt_state
 
-    def update(state: SACState, batch: Transition, key):
-        k_critic, k_value, k_actor = jax.random.split(key, 3)
+    def update(state: SACState, batch: Transition, keys):
+        k_critic, k_value, k_actor = jnp.moveaxis(jax.vmap(lambda k: jax.random.split(k, 3))(keys), 1, 0)
         alpha = jnp.exp(state.log_alpha)
         metrics = {}
 
@@ -115,6 +122,6 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
             target_v_params=target_v, log_alpha=log_alpha, policy_opt=policy_opt, q_opt=q_opt, v_opt=v_opt,
             alpha_opt=alpha_opt, steps=state.steps + 1,
         )
-        return new_state, metrics
+        return new_state, mean(metrics)
 
     return Learner(init=init, act=act, act_deterministic=act_deterministic, update=update)

@@ -1,7 +1,8 @@
 """SAC's losses as pure functions of parameters and a batch.
 
 Twin Q with target critics by default; with a value network (paper Appendix A.1) the
-critics bootstrap from the target V and V regresses on min Q - alpha log pi.
+critics bootstrap from the target V and V regresses on min Q - alpha log pi. ``keys``
+holds one PRNG key per transition of the batch (see ``policies.sample_each``).
 """
 
 from __future__ import annotations
@@ -9,16 +10,17 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from composer.policies import sample_each
 from composer.sac.networks import SACNetworks
 from composer.types import Transition
 
 
-def critic_loss(q_params, target_q_params, policy_params, alpha, batch: Transition, key, nets: SACNetworks,
+def critic_loss(q_params, target_q_params, policy_params, alpha, batch: Transition, keys, nets: SACNetworks,
                 discount: float, reward_scale: float, target_v_params=None):
     if nets.value is not None:
         next_value = nets.value.apply(target_v_params, batch.next_obs)
     else:
-        next_action, next_log_prob, _ = nets.policy.sample(policy_params, batch.next_obs, key)
+        next_action, next_log_prob, _ = sample_each(nets.policy, policy_params, batch.next_obs, keys)
         next_q = nets.critic.apply(target_q_params, batch.next_obs, next_action)
         next_value = jnp.min(next_q, axis=0) - alpha * next_log_prob
     target = reward_scale * batch.reward + discount * batch.discount * next_value
@@ -27,16 +29,16 @@ def critic_loss(q_params, target_q_params, policy_params, alpha, batch: Transiti
     return loss, {"q_mean": jnp.mean(q)}
 
 
-def value_loss(v_params, q_params, policy_params, alpha, batch: Transition, key, nets: SACNetworks):
-    action, log_prob, _ = nets.policy.sample(policy_params, batch.obs, key)
+def value_loss(v_params, q_params, policy_params, alpha, batch: Transition, keys, nets: SACNetworks):
+    action, log_prob, _ = sample_each(nets.policy, policy_params, batch.obs, keys)
     q = jnp.min(nets.critic.apply(q_params, batch.obs, action), axis=0)
     target = jax.lax.stop_gradient(q - alpha * log_prob)
     v = nets.value.apply(v_params, batch.obs)
     return 0.5 * jnp.mean((v - target) ** 2), {"v_mean": jnp.mean(v)}
 
 
-def actor_loss(policy_params, q_params, alpha, batch: Transition, key, nets: SACNetworks):
-    action, log_prob, _ = nets.policy.sample(policy_params, batch.obs, key)
+def actor_loss(policy_params, q_params, alpha, batch: Transition, keys, nets: SACNetworks):
+    action, log_prob, _ = sample_each(nets.policy, policy_params, batch.obs, keys)
     q = jnp.min(nets.critic.apply(q_params, batch.obs, action), axis=0)
     loss = jnp.mean(alpha * log_prob - q)
     return loss, {"log_prob": jnp.mean(log_prob)}
