@@ -30,6 +30,7 @@ test: install
 bench: install  ## scene and training throughput, JSON and tables under results/ (GPU sizes; ARGS=--quick on a CPU)
 	$(PY) -m composer.bench $(ARGS)
 	$(PY) -m experiments.bench $(ARGS)
+	$(PY) -m experiments.bench_scaling $(ARGS)
 
 reproduce: install  ## the paper experiment for ENV, JSON and table under results/
 	$(PY) -m experiments.reproduce --env $(ENV) $(ARGS)

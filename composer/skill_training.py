@@ -66,7 +66,7 @@ def _moving(top: float, upright: bool = False) -> tuple[Check, ...]:
     if not upright:
         return checks
     # A skill that moves fast and falls over is no use to a composite: it must stay up
-    # (healthy height, not upside down; a fall ends the episode) for 180 of its 200 steps.
+    # (torso above 0.2 m, not upside down; a fall ends the episode) for 180 of its 200 steps.
     return checks + (Check("eval_episode_length", ">=", 180, meaning="steps before a fall (of 200)"),)
 
 

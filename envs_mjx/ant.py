@@ -16,8 +16,8 @@ contact term the external contact forces on the ant's bodies, clipped to [-1, 1]
 
 * ``AntMove(direction)``: up +y, down -y, left -x, right +x. Pays the torso's velocity
   along the direction (not its speed in any direction) minus half its speed across it,
-  plus a survive term (0.25 while the torso is in the healthy height range and not upside
-  down) and the paper's control and contact terms. The episode ends when the ant is unhealthy.
+  plus a survive term (0.25 while the ant has not fallen: torso above 0.2 m and not upside
+  down) and the paper's control and contact terms. The episode ends when the ant falls.
 * ``AntRandomGoal``, ``AntCrossMaze``: the paper's SAC tasks, reward
   -0.3 d² + 0.05 alive - 0.01 ‖a‖² - 0.001 contact; the episode ends at the goal.
 * ``AntMaze``, ``AntPush``, ``AntFall``: HIRO's layouts (cells of 8 m, the ant starting at
@@ -40,7 +40,11 @@ from envs_mjx.base import MjxScene, ObservationSplit, State
 TORQUES = {"standard": 150.0, "low_torque": 30.0}
 DIRECTIONS = {"up": (0.0, 1.0), "down": (0.0, -1.0), "left": (-1.0, 0.0), "right": (1.0, 0.0)}
 SKILL_STATE_SIZE = 27
-HEALTHY_HEIGHT = (0.2, 1.0)  # torso height above the ground
+# A fall: the torso below this height above the ground, or upside down. Gym's ant also ends
+# episodes above 1 m, but the 150-torque ant hops higher than that under random actions
+# (measured: 92% of random-action episodes ended that way, after 10 steps on average),
+# which left SAC no experience of surviving; a hop is not a fall.
+FALL_HEIGHT = 0.2
 START_HEIGHT = 0.75
 # Hips straight, ankles mid-range (the joint ranges are 30..70 and -70..-30 degrees).
 JOINT_START = np.deg2rad([0.0, 50.0, 0.0, -50.0, 0.0, -50.0, 0.0, 50.0])
@@ -99,11 +103,11 @@ class _Ant(MjxScene):
 
     # ---- reward terms -----------------------------------------------------------------
     def alive(self, data: mjx.Data) -> jax.Array:
-        """1 while the torso is in the healthy height range and not upside down."""
+        """1 while the ant has not fallen: the torso above FALL_HEIGHT and not upside down."""
         height = data.qpos[2] - self.ground
         _, qx, qy, _ = data.qpos[3], data.qpos[4], data.qpos[5], data.qpos[6]
         up_z = 1.0 - 2.0 * (qx**2 + qy**2)  # the torso's z axis, in world z
-        return ((height > HEALTHY_HEIGHT[0]) & (height < HEALTHY_HEIGHT[1]) & (up_z > 0.0)).astype(jnp.float32)
+        return ((height > FALL_HEIGHT) & (up_z > 0.0)).astype(jnp.float32)
 
     def contact_forces(self, data: mjx.Data) -> jax.Array:
         """Σ of squared external contact wrenches on the ant's bodies, each clipped to [-1, 1]."""

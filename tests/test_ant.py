@@ -178,21 +178,29 @@ def test_move_reward_by_hand(scene):
     assert float(nxt.done) == 0.0
 
 
-def test_move_ends_when_unhealthy(scene):
-    """Too high, or upside down: not paid to survive, and the episode ends."""
+def test_move_ends_when_fallen(scene):
+    """Torso on the ground, or upside down: not paid to survive, and the episode ends. A hop
+    (torso far above its standing height) is not a fall."""
     s = scene("ant", "up")
     state = s.reset(jax.random.key(6))
     qpos = np.asarray(state.pipeline_state.qpos).copy()
-    high = qpos.copy()
-    high[2] = 3.0  # far above the healthy range
     flipped = qpos.copy()
-    flipped[3:7] = (0.0, 1.0, 0.0, 0.0)  # turned over about x, at a healthy height
-    for bad in (high, flipped):
-        nxt = s.step(s.set(state, qpos=bad), jnp.zeros(8))
-        assert float(nxt.done) == 1.0
-        assert float(nxt.metrics["reward_survive"]) == 0.0 and float(nxt.metrics["alive"]) == 0.0
+    flipped[3:7] = (0.0, 1.0, 0.0, 0.0)  # turned over about x, at its standing height
+    nxt = s.step(s.set(state, qpos=flipped), jnp.zeros(8))
+    assert float(nxt.done) == 1.0
+    assert float(nxt.metrics["reward_survive"]) == 0.0 and float(nxt.metrics["alive"]) == 0.0
+    # the torso below 0.2 m counts as fallen (set directly: a step's contacts would lift it)
+    low = qpos.copy()
+    low[2] = 0.15
+    assert float(s.env.alive(s.set(state, qpos=low).pipeline_state)) == 0.0
+    low[2] = 0.25
+    assert float(s.env.alive(s.set(state, qpos=low).pipeline_state)) == 1.0
     upright = s.step(state, jnp.zeros(8))
     assert float(upright.metrics["alive"]) == 1.0 and float(upright.done) == 0.0
+    high = qpos.copy()
+    high[2] = 3.0
+    hop = s.step(s.set(state, qpos=high), jnp.zeros(8))
+    assert float(hop.metrics["alive"]) == 1.0 and float(hop.done) == 0.0
 
 
 # ---- bad input --------------------------------------------------------------------------------
