@@ -22,12 +22,13 @@ POINTMASS = Config(
                       buffer_size=100_000, warmup_steps=1000, eval_episodes=100, seeds=3),
 )
 
+# Two seeds of each of the four skills in one program; the better one by its checks is kept.
 POINTMASS_SKILLS = Config(
     env="pointmass",
     policy="flat",
     sac=SACConfig(batch_size=256, init_alpha=0.1),
     train=TrainConfig(num_envs=16, epochs=5, steps_per_epoch=1600, updates_per_step=4,
-                      buffer_size=100_000, warmup_steps=1000, eval_episodes=32, seeds=1),
+                      buffer_size=100_000, warmup_steps=1000, eval_episodes=32, seeds=2),
 )
 
 # The skills below are sized for one GPU: each family's skills train together, 2 seeds
