@@ -116,25 +116,27 @@ def _evaluation(family: str, name: str, figures: dict, episodes: int, **extra) -
 
 
 def evaluate_skills(family: str, skills: list, episodes: int = FINAL_EPISODES, seed: int = 12345) -> list[dict]:
-    """Fresh deterministic episodes of each skill on its own task, all in one program."""
+    """Fresh deterministic episodes of each skill on its own task, all in one program (a name
+    may come more than once: several trained versions of one skill)."""
     names = [s.name for s in skills]
-    tasks, groups, together = _tasks(family, names)
-    results = []
+    tasks, _, together = _tasks(family, list(dict.fromkeys(names)))
+    groups = [list(range(len(skills)))] if together else [[i] for i in range(len(skills))]
+    results: list[dict] = [{} for _ in skills]
     for group in groups:
-        env = tasks[group[0]]
-        hidden = tuple(skills[names.index(group[0])].manifest["network"]["hidden"])
+        env = tasks[names[group[0]]]
+        hidden = tuple(skills[group[0]].manifest["network"]["hidden"])
         learner = make_learner(flat_policy(env.action_size, hidden), env.observation_size, env.action_size,
                                C.SACConfig(hidden=hidden))
         config = C.TrainConfig(eval_episodes=episodes, num_envs=1, steps_per_epoch=1, buffer_size=256)
         trials = over_trials(env, learner, config, batch_size=1)
         template = learner.init(jax.random.key(0))
-        states = jax.tree.map(lambda *x: np.stack(x), *[
-            template._replace(policy_params=skills[names.index(n)].params) for n in group])
-        params = jax.tree.map(lambda *x: np.stack(x), *[tasks[n].task_params for n in group]) if together else {}
+        states = jax.tree.map(lambda *x: np.stack(x), *[template._replace(policy_params=skills[i].params)
+                                                         for i in group])
+        params = jax.tree.map(lambda *x: np.stack(x), *[tasks[names[i]].task_params for i in group]) if together else {}
         keys = jax.random.split(jax.random.key(seed), len(group))
         figures = jax.device_get(jax.jit(trials.evaluate)(states, keys, params))
-        for i, n in enumerate(group):
-            results.append({k: float(np.asarray(v)[i]) for k, v in figures.items()})
+        for k, i in enumerate(group):
+            results[i] = {name: float(np.asarray(v)[k]) for name, v in figures.items()}
     return results
 
 

@@ -119,7 +119,9 @@ class _Ant(MjxScene):
 class AntMove(_Ant):
     """Free space: move along one direction as fast as possible, with no goal in sight."""
 
-    task_param_names = ("direction",)
+    # The direction tells the four skills apart; the reward's weights are parameters too,
+    # so a sweep over them trains in one vmapped program (experiments/skill_sweep.py).
+    task_param_names = ("direction", "survive_reward", "control_cost")
     episode_length = 200
     velocity_reward = 1.0
     drift_cost = 0.5

@@ -49,7 +49,9 @@ ANT_SKILLS = Config(
 # The pusher's two skills (push down, push left): the released 128x128 networks, 0.1M steps.
 PUSHER_SKILLS = dataclasses.replace(
     ANT_SKILLS, env="pusher", sac=dataclasses.replace(ANT_SKILLS.sac, hidden=(128, 128)),
-    train=dataclasses.replace(ANT_SKILLS.train, epochs=10, steps_per_epoch=9472, updates_per_step=32,
+    # One update per env step: at one per two, push left ended 0.25 from its line after 0.1M
+    # steps (CPU, 16 envs); at one per step, 0.09.
+    train=dataclasses.replace(ANT_SKILLS.train, epochs=10, steps_per_epoch=9472, updates_per_step=64,
                               buffer_size=100_000),
 )
 
