@@ -170,3 +170,18 @@ def test_manifest_for_another_scene_is_refused(tmp_path):
     with pytest.raises(skill_files.SkillError, match="trained for scene 'ant'"):
         skill_files.load("pointmass", "up", tmp_path)
     C.validate(TINY_FLAT)  # the shared tiny config is untouched
+
+
+def test_sweep_grid():
+    from experiments import skill_sweep
+
+    task = registry.make_skill_task("ant", "up")
+    grid = skill_sweep.parse_grid(["survive_reward=0.25,1", "control_cost=0.01,0.5"], task)
+    assert grid == {"survive_reward": [0.25, 1.0], "control_cost": [0.01, 0.5]}
+    chosen = skill_sweep.settings(grid)
+    assert len(chosen) == 4 and {"survive_reward": 1.0, "control_cost": 0.01} in chosen
+    assert skill_sweep.label(chosen[0]) == "survive_reward=0.25,control_cost=0.01"
+    for bad, message in ((["direction=1,2"], "not direction"), (["speed=1"], "sweeps"),
+                         (["survive_reward=a"], "comma-separated numbers"), ([], "at least one")):
+        with pytest.raises(SystemExit, match=message):
+            skill_sweep.parse_grid(bad, task)
