@@ -59,4 +59,8 @@ PUSHER_SKILLS = dataclasses.replace(
 CHEETAH_SKILLS = dataclasses.replace(ANT_SKILLS, env="halfcheetah")
 
 EXPERIMENTS = {"pointmass": POINTMASS}
-SKILLS = {"pointmass": POINTMASS_SKILLS, "pusher": PUSHER_SKILLS, "ant": ANT_SKILLS, "halfcheetah": CHEETAH_SKILLS}
+# HIRO's low-torque ant (gear 30): the ant's settings.
+ANT_LOW_TORQUE_SKILLS = dataclasses.replace(ANT_SKILLS, env="ant_low_torque")
+
+SKILLS = {"pointmass": POINTMASS_SKILLS, "pusher": PUSHER_SKILLS, "ant": ANT_SKILLS,
+          "ant_low_torque": ANT_LOW_TORQUE_SKILLS, "halfcheetah": CHEETAH_SKILLS}
