@@ -168,8 +168,9 @@ def test_cli_scene_without_a_tuned_config_gets_the_defaults():
     cfg = cli._experiment("ant_push", configs.EXPERIMENTS, registry.known_scenes())
     assert cfg == C.Config(env="ant_push")
     assert cli._experiment("ant", configs.SKILLS, registry.known_skill_families()) is configs.ANT_SKILLS
-    cfg = cli._experiment("ant_low_torque", configs.SKILLS, registry.known_skill_families(), policy="flat")
-    assert cfg == C.Config(env="ant_low_torque", policy="flat")
+    # every skill family has its config
+    for family in registry.known_skill_families():
+        assert cli._experiment(family, configs.SKILLS, registry.known_skill_families()).env == family
 
 
 @pytest.mark.parametrize("argv,pattern", [
