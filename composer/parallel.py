@@ -17,6 +17,8 @@ import dataclasses
 import jax
 from jax.sharding import Mesh, PartitionSpec
 
+from composer.config import ConfigError
+
 AXIS = "data"
 
 
@@ -50,7 +52,7 @@ class DataParallel:
     def mesh(self) -> Mesh:
         available = jax.device_count()
         if self.devices > available:
-            raise ValueError(f"train.devices={self.devices}, but jax sees {available} device(s): "
+            raise ConfigError(f"train.devices={self.devices}, but jax sees {available} device(s): "
                              f"{[d.device_kind for d in jax.devices()]}")
         return Mesh(jax.devices()[: self.devices], (AXIS,))
 

@@ -138,5 +138,5 @@ def test_refuses_sizes_that_do_not_split():
         C.validate(bad)
     too_many = dataclasses.replace(CONFIG, train=dataclasses.replace(CONFIG.train, devices=8, num_envs=8,
                                                                      eval_episodes=8))
-    with pytest.raises(ValueError, match="train.devices=8, but jax sees 4 device"):
+    with pytest.raises(C.ConfigError, match="train.devices=8, but jax sees 4 device"):
         runner.build(too_many)
