@@ -37,6 +37,10 @@ OUR_SCENES = {
     "ant_maze": ("ant_maze", None, BRAX_ANT),
     "ant_push": ("ant_push", None, BRAX_ANT),
     "ant_fall": ("ant_fall", None, BRAX_ANT),
+    # HIRO's low-torque ant holds each action for 5 physics steps, the paper's ant for 1.
+    "ant_up_low_torque (skill, free space)": ("ant_low_torque", "up", BRAX_ANT),
+    **{f"{n}_low_torque": (f"{n}_low_torque", None, BRAX_ANT)
+       for n in ("ant_random_goal", "ant_cross_maze", "ant_maze", "ant_push", "ant_fall")},
     "halfcheetah_run (skill, free space)": ("halfcheetah", "run", BRAX_CHEETAH),
     "halfcheetah_hurdle": ("halfcheetah_hurdle", None, BRAX_CHEETAH),
     "pusher (2-D, 3 joints)": ("pusher", None, None),  # brax's pusher is Gym's 7-joint arm: no match
@@ -122,11 +126,14 @@ def _table(result: dict, number: int | None) -> str:
              f"jax {result['versions']['jax']}, mujoco {result['versions']['mujoco']}, "
              f"brax {result['versions']['brax']}; {result['steps']} steps per call, median of "
              f"{result['repeats']} calls after a warm-up call. Ratio: against the brax scene of the same robot "
-             "at the same batch, in the same run.", "",
+             "at the same batch, in the same run. Where a scene's control step is not the brax scene's, a second "
+             "ratio compares simulated time per second (env steps/s × control step).", "",
              "| scene | " + " | ".join(f"{n:,} envs" for n in sizes) + " | compile (first call) |",
              "|---|" + "---|" * (len(sizes) + 1)]
     rates = {label: {r["num_envs"]: r["env_steps_per_s"] for r in entry["runs"]}
              for label, entry in result["scenes"].items()}
+    dts = {label: {r["num_envs"]: r.get("control_dt_s") for r in entry["runs"]}
+           for label, entry in result["scenes"].items()}
     for label, entry in result["scenes"].items():
         # (files written before the cheetah joined compare every ant scene with brax's ant)
         baseline = entry["facts"].get("baseline", BRAX_ANT if label.startswith("ant") else None)
@@ -139,6 +146,9 @@ def _table(result: dict, number: int | None) -> str:
                 continue
             rate = by_n[n]["env_steps_per_s"]
             ratio = f" ({rate / brax[n]:.2f}×)" if n in brax else ""
+            dt, brax_dt = by_n[n].get("control_dt_s"), dts.get(baseline or "", {}).get(n)
+            if ratio and dt and brax_dt and abs(dt - brax_dt) > 1e-9:
+                ratio = f" ({rate / brax[n]:.2f}×; {rate * dt / (brax[n] * brax_dt):.2f}× sim time)"
             cells.append((f"{rate / 1e6:.3f}M" if rate >= 1e6 else f"{rate / 1e3:.1f}k") + ratio)
         first = max((r["first_call_s"] for r in entry["runs"]), default=float("nan"))
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {first:.1f} s |")

@@ -66,8 +66,8 @@ def _moving(top: float, upright: bool = False) -> tuple[Check, ...]:
     if not upright:
         return checks
     # A skill that moves fast and falls over is no use to a composite: it must stay up
-    # (torso above 0.2 m, not upside down; a fall ends the episode) for 180 of its 200 steps.
-    return checks + (Check("eval_episode_length", ">=", 180, meaning="steps before a fall (of 200)"),)
+    # (torso above 0.2 m, not upside down; a fall ends the episode) for 90% of its 20 s.
+    return checks + (Check("eval_episode_fraction", ">=", 0.9, meaning="fraction of the episode before a fall"),)
 
 
 # Flipped on its back a cheetah can still move fast, but it can neither jump nor be composed.

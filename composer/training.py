@@ -162,6 +162,7 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
         out = {"eval_return": jnp.mean(jnp.sum(traj["reward"], axis=0))}
         steps = jnp.maximum(jnp.sum(traj["alive"], axis=0), 1.0)
         out["eval_episode_length"] = jnp.mean(steps)  # steps until the episode ended (or the limit)
+        out["eval_episode_fraction"] = jnp.mean(steps) / episode_length  # of the limit, for checks across scenes
         for name, value in final.metrics.items():
             out[f"eval_{name}"] = jnp.mean(value)  # at the episode's end
             per_step = jnp.sum(traj["metrics"][name] * traj["alive"], axis=0) / steps

@@ -1,8 +1,11 @@
 """The ant scenes: four free-space skill tasks and the five ant tasks of the paper.
 
 All scenes share one ant (``assets/ant.xml``: MuJoCo's standard 8-joint ant, 0.02 s physics
-steps, 5 per control step) with a torque limit of 150 (the paper's) or 30 (HIRO's
-low-torque ant). Actions are in [-1, 1] and scaled by the torque limit.
+steps) in two variants. The paper's ant has a torque limit of 150 and acts every physics
+step, as the authors' released ant does; HIRO's low-torque ant has a limit of 30 and holds
+each action for 5 physics steps (0.1 s), as HIRO's does. Actions are in [-1, 1] and scaled
+by the torque limit. Episode limits are set in seconds, so both variants' episodes last
+equally long (a skill task's 20 s are 1,000 steps of the paper's ant, 200 of HIRO's).
 
 Observation ``[skill state, task part]``. The skill state (27 values) is the torso's height
 above the scene's ground, its orientation quaternion, the 8 joint angles and the 14 joint
@@ -38,6 +41,12 @@ from envs_mjx.ant_model import Block, Box, Layout
 from envs_mjx.base import MjxScene, ObservationSplit, State
 
 TORQUES = {"standard": 150.0, "low_torque": 30.0}
+# Physics steps per action, by torque limit. Holding the 150-torque ant's action for HIRO's
+# 0.1 s gives five times the impulse per decision the authors' ant had: under random actions
+# it was thrown over in 100% of episodes, within 21 steps on average (the authors' ant, acting
+# every 0.02 s: 42% within 200 steps; results/skills_ant_attempts.md), and SAC learnt only to
+# leap and fall.
+FRAMES = {TORQUES["standard"]: 1, TORQUES["low_torque"]: 5}
 DIRECTIONS = {"up": (0.0, 1.0), "down": (0.0, -1.0), "left": (-1.0, 0.0), "right": (1.0, 0.0)}
 SKILL_STATE_SIZE = 27
 # A fall: the torso below this height above the ground, or upside down. Gym's ant also ends
@@ -55,19 +64,23 @@ N_ANT_Q, N_ANT_V = 15, 14
 class _Ant(MjxScene):
     """Shared ant physics, observation and reward terms; subclasses add the task."""
 
-    episode_length = 500
+    episode_seconds = 50.0
     survive_reward = 0.05
     control_cost = 0.01
     contact_cost = 0.001
 
     def __init__(self, layout: Layout, torque: float, task_size: int, start=(0.0, 0.0), ground: float = 0.0,
-                 plane: bool = True, torso_floor: bool = True):
+                 plane: bool = True, torso_floor: bool = True, n_frames: int | None = None):
         if torque <= 0:
             raise ValueError(f"torque limit must be positive, got {torque}")
+        n_frames = FRAMES.get(float(torque), 1) if n_frames is None else int(n_frames)
+        if n_frames < 1:
+            raise ValueError(f"n_frames (physics steps per action) must be >= 1, got {n_frames}")
         self.torque = float(torque)
         self.layout = layout
-        super().__init__(ant_model.build_model(layout, torque, plane, torso_floor), n_frames=5,
+        super().__init__(ant_model.build_model(layout, torque, plane, torso_floor), n_frames=n_frames,
                          split=ObservationSplit(skill=SKILL_STATE_SIZE, goal=task_size))
+        self.episode_length = max(1, round(self.episode_seconds / self.dt))
         self.ground = float(ground)
         self.start = (float(start[0]), float(start[1]))
         qpos0 = np.array(self.mj_model.qpos0, dtype=np.float32)
@@ -121,8 +134,8 @@ class AntMove(_Ant):
 
     # The direction tells the four skills apart; the reward's weights are parameters too,
     # so a sweep over them trains in one vmapped program (experiments/skill_sweep.py).
-    task_param_names = ("direction", "survive_reward", "control_cost")
-    episode_length = 200
+    task_param_names = ("direction", "survive_reward", "control_cost", "drift_cost")
+    episode_seconds = 20.0
     velocity_reward = 1.0
     drift_cost = 0.5
     # The skills' reward was not released. With the paper's survive term of 0.05 SAC
@@ -130,10 +143,10 @@ class AntMove(_Ant):
     # Gym's 1 it learnt to stand still (0.1-0.5 m/s after 110k env steps): 0.25 between.
     survive_reward = 0.25
 
-    def __init__(self, direction: str, torque: float = TORQUES["standard"]):
+    def __init__(self, direction: str, torque: float = TORQUES["standard"], n_frames: int | None = None):
         if direction not in DIRECTIONS:
             raise ValueError(f"unknown direction {direction!r}; known: {sorted(DIRECTIONS)}")
-        super().__init__(Layout(), torque, task_size=0)
+        super().__init__(Layout(), torque, task_size=0, n_frames=n_frames)
         self.direction_name = direction
         self.direction = jnp.array(DIRECTIONS[direction])
         self.name = f"ant_{direction}"
@@ -225,7 +238,7 @@ class _GoalTask(_Ant):
 class _PaperGoalTask(_GoalTask):
     """The paper's SAC ant tasks: squared distance, survive, control and contact terms."""
 
-    episode_length = 200  # 20 s, as the released code's 1000 steps of 0.02 s
+    episode_seconds = 20.0  # the released code's 1000 steps of 0.02 s
     distance_cost = 0.3
     ends_at_goal = True
 
@@ -305,7 +318,7 @@ def _cell_center(rows, char):
 class _HiroTask(_GoalTask):
     """HIRO's reward, -distance to the goal; success when it is under 5; no early end."""
 
-    episode_length = 500
+    episode_seconds = 50.0  # HIRO's 500 steps of 0.1 s
     success_radius = 5.0
 
     def task_reward(self, data, action, distance):

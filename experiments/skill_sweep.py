@@ -102,7 +102,7 @@ def main(argv=None) -> int:
               "seeds": seeds, "wall_clock_s": wall, "stopped_by_time_limit": summary["stopped_by_time_limit"],
               "config": json.loads(C.dumps(config)), "run_dir": summary["run_dir"], "rows": rows,
               "history": [{"env_steps": h["env_steps"], **{k: h[k] for k in h if k.startswith("eval_mean_velocity")
-                                                           or k == "eval_episode_length"}}
+                                                           or k in ("eval_episode_length", "eval_episode_fraction")}}
                           for h in _history(summary["run_dir"])]}
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -154,10 +154,12 @@ class JittedScene:
             data = data.replace(qvel=jnp.asarray(qvel, jnp.float32))
         return state.replace(pipeline_state=data.replace(**fields))
 
-    def push(self, state, body: str, force, steps: int):
-        """Applies a constant world-frame force to ``body`` for ``steps`` zero-action steps."""
+    def push(self, state, body: str, force, seconds: float):
+        """Applies a constant world-frame force to ``body`` for ``seconds`` of zero-action steps
+        (in seconds, since the ant variants' control steps differ in length)."""
         import numpy as np
 
+        steps = max(1, round(seconds / self.env.dt))
         xfrc = np.zeros((self.env.mj_model.nbody, 6), np.float32)
         xfrc[self.env.mj_model.body(body).id, :3] = force
         state = self.set(state, xfrc_applied=jnp.asarray(xfrc))

@@ -33,7 +33,12 @@ def test_task_shapes_and_no_recompile(name, size, task):
     env = registry.make(name)
     assert env.observation_size == size and env.action_size == 8 and env.backend == "mjx"
     assert (env.split.skill, env.split.goal) == (A.SKILL_STATE_SIZE, task)
-    assert math.isclose(env.dt, 0.1)
+    # The paper's ant acts every 0.02 s physics step, HIRO's low-torque ant every 0.1 s;
+    # both get episodes of the same duration.
+    low = name.endswith("_low_torque")
+    assert math.isclose(env.dt, 0.1 if low else 0.02)
+    seconds = 20.0 if name in ("ant_random_goal", "ant_cross_maze") else 50.0
+    assert env.episode_length == round(seconds / env.dt)
     state = jax.eval_shape(env.reset, jax.random.key(0))
     assert state.obs.shape == (size,) and state.obs.dtype == jnp.float32
     nxt = jax.eval_shape(env.step, state, jax.ShapeDtypeStruct((8,), jnp.float32))
@@ -144,14 +149,14 @@ def test_hiro_reward_and_success_do_not_end_the_episode(scene):
     distance = np.linalg.norm(np.asarray(nxt.pipeline_state.qpos[:2]) - goal)
     np.testing.assert_allclose(nxt.reward, -distance, rtol=1e-5)
     np.testing.assert_allclose(nxt.metrics["success"], float(distance < 5.0))
-    # at the goal: success, but HIRO's episodes run their full 500 steps
+    # at the goal: success, but HIRO's episodes run their full 50 s
     qpos = np.asarray(state.pipeline_state.qpos).copy()
     qpos[:2] = (0.0, 16.0)
     state = s.set(state, qpos=qpos, qvel=np.zeros(14), )
     state = state.replace(info={**state.info, "goal": jnp.array([1.0, 17.0])})
     nxt = s.step(state, jnp.zeros(8))
     assert float(nxt.metrics["success"]) == 1.0 and float(nxt.done) == 0.0
-    assert s.env.episode_length == 500
+    assert s.env.episode_length == 2500
 
 
 # ---- skill tasks ---------------------------------------------------------------------------------
@@ -164,7 +169,7 @@ def test_move_reward_by_hand(scene):
     action = jnp.full(8, 0.5)
     nxt = s.step(state, action)
     before, after = np.asarray(state.pipeline_state.qpos[:2]), np.asarray(nxt.pipeline_state.qpos[:2])
-    vx, vy = (after - before) / 0.1
+    vx, vy = (after - before) / s.env.dt
     m = nxt.metrics
     assert vx < -0.5  # it did move left
     np.testing.assert_allclose(m["velocity_along"], -vx, rtol=1e-4)
@@ -242,7 +247,7 @@ def test_ant_cannot_pass_through_walls(scene, name, start, force):
     qpos[:2] = start
     state = s.set(state, qpos=qpos, qvel=np.zeros(env.mj_model.nv))
     # 30 N is 3x the ant's weight: far more than its legs push with
-    state = s.push(state, "torso", force, steps=40)
+    state = s.push(state, "torso", force, seconds=4)
     data = state.pipeline_state
     colliders = _collider_positions(env, data)
     axis = int(np.argmax(np.abs(force)))
@@ -260,16 +265,16 @@ def test_block_moves_when_pushed_and_only_then(scene):
     qpos = np.asarray(state.pipeline_state.qpos).copy()
     qpos[:2] = (-5.5, 8.0)  # west of the block, which spans x = -3.92..3.92 around (0, 8)
     state = s.set(state, qpos=qpos, qvel=np.zeros(env.mj_model.nv))
-    idle = s.push(state, "torso", (0.0, 0.0, 0.0), steps=10)
+    idle = s.push(state, "torso", (0.0, 0.0, 0.0), seconds=1)
     np.testing.assert_allclose(idle.pipeline_state.qpos[15:17], 0.0, atol=1e-4)  # untouched: it stays
-    pushed = s.push(state, "torso", (20.0, 0.0, 0.0), steps=40)
+    pushed = s.push(state, "torso", (20.0, 0.0, 0.0), seconds=4)
     block_x = float(pushed.pipeline_state.qpos[15])
     assert block_x > 0.5, block_x
     np.testing.assert_allclose(pushed.obs[31:34], (block_x, 8.0 + float(pushed.pipeline_state.qpos[16]), 2.0),
                                atol=1e-4)
     # the block stops at the east wall (x = 12): its centre at 12 - 3.92, give or take the
     # soft contact's give under the ant's pushing with twice its weight
-    far = s.push(pushed, "torso", (20.0, 0.0, 0.0), steps=120)
+    far = s.push(pushed, "torso", (20.0, 0.0, 0.0), seconds=12)
     assert float(far.pipeline_state.qpos[15]) < 12.0 - A.BLOCK_HALF + 0.15
     assert np.all(np.isfinite(np.asarray(far.pipeline_state.qpos)))
 
@@ -278,13 +283,13 @@ def test_block_falls_into_the_chasm_and_not_before(scene):
     s = scene("ant_fall")
     state = s.reset(jax.random.key(10))
     nv = s.env.mj_model.nv
-    on_floor = s.push(s.set(state, qvel=np.zeros(nv)), "torso", (0, 0, 0), steps=20)
+    on_floor = s.push(s.set(state, qvel=np.zeros(nv)), "torso", (0, 0, 0), seconds=2)
     np.testing.assert_allclose(on_floor.pipeline_state.qpos[16], 0.0, atol=0.02)  # rests on the raised floor
     # pushed in +y to the chasm (its joint's end, centre y = 16): it drops 4 m, level with the floor
     qpos = np.asarray(state.pipeline_state.qpos).copy()
     qpos[15] = 6.0
     moved = s.set(state, qpos=qpos, qvel=np.zeros(nv))
-    fallen = s.push(moved, "block", (0.0, 0.5, 0.0), steps=60)
+    fallen = s.push(moved, "block", (0.0, 0.5, 0.0), seconds=6)
     y, z = (float(v) for v in fallen.pipeline_state.qpos[15:17])
     assert y > 7.9 and z < -3.9, (y, z)
     np.testing.assert_allclose(fallen.obs[33:36], (8.0, 8.0 + y, 6.0 + z), atol=1e-3)

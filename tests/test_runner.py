@@ -15,7 +15,8 @@ from composer import runner
 from conftest import TINY_FLAT
 
 EXPECTED_EVAL = {"eval_return", "eval_success", "eval_distance", "eval_normalized_distance", "eval_invalid_action",
-                 "eval_mean_success", "eval_mean_distance", "eval_mean_invalid_action", "eval_episode_length"}
+                 "eval_mean_success", "eval_mean_distance", "eval_mean_invalid_action", "eval_episode_length",
+                 "eval_episode_fraction"}
 
 
 def _run(config, **kwargs):

@@ -64,12 +64,12 @@ def test_trial_params_are_task_major():
 
 # ---- checks ---------------------------------------------------------------------------------
 def test_checks_absolute_and_relative():
-    figures = {"eval_mean_velocity_along": 1.2, "eval_mean_velocity_across": 0.3, "eval_episode_length": 190}
+    figures = {"eval_mean_velocity_along": 1.2, "eval_mean_velocity_across": 0.3, "eval_episode_fraction": 0.95}
     ok = ST.check("ant", "up", figures)
     assert [c["passed"] for c in ok] == [True, True, True]
     assert ok[1]["threshold"] == pytest.approx(0.4)  # a third of 1.2
     bad = ST.check("ant", "up", {"eval_mean_velocity_along": 0.9, "eval_mean_velocity_across": 0.5,
-                                 "eval_episode_length": 100})
+                                 "eval_episode_fraction": 0.5})
     assert [c["passed"] for c in bad] == [False, False, False]
     assert ST._score(ok) > ST._score(bad)
     assert ST.check("pusher", "down", {"eval_distance": 0.05})[0]["passed"]

@@ -10,7 +10,8 @@
      frictionless: one constraint row instead of four. -->
 <mujoco model="ant">
   <compiler angle="degree" inertiafromgeom="true"/>
-  <!-- 0.02 s physics steps, 5 per control step (HIRO's 0.1 s control step). One Newton
+  <!-- 0.02 s physics steps: the paper's ant acts on every one, HIRO's low-torque ant holds
+       each action for 5 (envs_mjx/ant.py, FRAMES). One Newton
        iteration with 4 line-search steps holds the ant stable (tests/test_ant.py checks
        long random rollouts); Euler damping is off so joint damping costs no extra solve. -->
   <option timestep="0.02" solver="Newton" iterations="1" ls_iterations="4">
