@@ -134,10 +134,15 @@ class AntMove(_Ant):
 
     # The direction tells the four skills apart; the reward's weights are parameters too,
     # so a sweep over them trains in one vmapped program (experiments/skill_sweep.py).
-    task_param_names = ("direction", "survive_reward", "control_cost", "drift_cost")
+    task_param_names = ("direction", "survive_reward", "control_cost", "drift_cost", "velocity_cap", "max_height")
     episode_seconds = 20.0
     velocity_reward = 1.0
     drift_cost = 0.5
+    # The velocity term pays at most this speed (m/s): past it, a faster gait that risks a
+    # fall earns nothing more. inf: uncapped.
+    velocity_cap = math.inf
+    # Gym's ant also ends an episode when the torso rises above 1 m (a leap); inf: never.
+    max_height = math.inf
     # The skills' reward was not released. With the paper's survive term of 0.05 SAC
     # learnt to leap forward and fall within a second (a fall ends the episode); with
     # Gym's 1 it learnt to stand still (0.1-0.5 m/s after 110k env steps): 0.25 between.
@@ -165,9 +170,9 @@ class AntMove(_Ant):
         velocity = (data.qpos[:2] - before) / self.dt
         along = jnp.dot(velocity, self.direction)
         across = jnp.abs(velocity[0] * self.direction[1] - velocity[1] * self.direction[0])
-        alive = self.alive(data)
+        alive = self.alive(data) * (data.qpos[2] - self.ground < self.max_height)
         terms = {
-            "reward_velocity": self.velocity_reward * along,
+            "reward_velocity": self.velocity_reward * jnp.minimum(along, self.velocity_cap),
             "reward_drift": -self.drift_cost * across,
             "reward_survive": self.survive_reward * alive,
             "reward_control": -self.control_cost * jnp.sum(action**2),
