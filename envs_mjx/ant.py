@@ -138,8 +138,8 @@ class AntMove(_Ant):
     episode_seconds = 20.0
     velocity_reward = 1.0
     drift_cost = 0.5
-    # The skills' reward was not released. With the paper's survive term of 0.05 SAC
-    # learnt to leap forward and fall within a second (a fall ends the episode); with
+    # The skills' reward was not released. With the paper's survive term of 0.05 SAC (the
+    # 150-torque ant at 0.1 s per action) learnt to leap forward and fall within a second; with
     # Gym's 1 it learnt to stand still (0.1-0.5 m/s after 110k env steps): 0.25 between.
     survive_reward = 0.25
 
