@@ -74,6 +74,20 @@ def test_torque_variants_and_skill_families():
         A.AntMaze(goals="eval")
 
 
+def test_control_step_follows_the_variant():
+    """A skill task and the tasks its skills serve share one control step: the paper's ant
+    acts every physics step, HIRO's low-torque ant every fifth; episodes last equally long."""
+    for family, frames in (("ant", 1), ("ant_low_torque", 5)):
+        skill = registry.make_skill_task(family, "up")
+        suffix = "" if family == "ant" else "_low_torque"
+        for name in TASK_NAMES:
+            assert registry.make(name + suffix).n_frames == skill.n_frames == frames
+        assert skill.episode_length * skill.dt == pytest.approx(20.0)
+    assert A.AntMove("up", n_frames=2).dt == pytest.approx(0.04)
+    with pytest.raises(ValueError, match="n_frames .* must be >= 1, got 0"):
+        A.AntMove("up", n_frames=0)
+
+
 def test_observation_parts(scene):
     s = scene("ant_fall")
     state = s.reset(jax.random.key(3))
