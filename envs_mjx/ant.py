@@ -143,15 +143,23 @@ class AntMove(_Ant):
     velocity_cap = math.inf
     # Gym's ant also ends an episode when the torso rises above 1 m (a leap); inf: never.
     max_height = math.inf
-    # The skills' reward was not released. With the paper's survive term of 0.05 SAC
-    # learnt to leap forward and fall within a second (a fall ends the episode); with
+    # The skills' reward was not released. With the paper's survive term of 0.05 SAC (the
+    # 150-torque ant at 0.1 s per action) learnt to leap forward and fall within a second; with
     # Gym's 1 it learnt to stand still (0.1-0.5 m/s after 110k env steps): 0.25 between.
     survive_reward = 0.25
+    # The 150-torque ant acting every 0.02 s still learnt to leap and fall under that reward
+    # (GPU, 248k env steps: up for 13-22% of its episodes). Two sweeps of the up skill
+    # (results/skills_ant_attempts.md, H and I) chose a gait reward capped at 1.5 m/s, Gym's
+    # leap limit of 1 m and a survive term of 0.1: up for 80% of its episodes at 1.3 m/s.
+    STANDARD_REWARD = {"velocity_cap": 1.5, "max_height": 1.0, "survive_reward": 0.1}
 
     def __init__(self, direction: str, torque: float = TORQUES["standard"], n_frames: int | None = None):
         if direction not in DIRECTIONS:
             raise ValueError(f"unknown direction {direction!r}; known: {sorted(DIRECTIONS)}")
         super().__init__(Layout(), torque, task_size=0, n_frames=n_frames)
+        if self.torque == TORQUES["standard"]:
+            for name, value in self.STANDARD_REWARD.items():
+                setattr(self, name, value)
         self.direction_name = direction
         self.direction = jnp.array(DIRECTIONS[direction])
         self.name = f"ant_{direction}"
