@@ -188,18 +188,19 @@ def test_move_reward_by_hand(scene):
     assert vx < -0.5  # it did move left
     np.testing.assert_allclose(m["velocity_along"], -vx, rtol=1e-4)
     np.testing.assert_allclose(m["velocity_across"], abs(vy), rtol=1e-4, atol=1e-6)
-    np.testing.assert_allclose(m["reward_velocity"], -vx, rtol=1e-4)
+    # the paper's ant's gait reward pays at most 1.5 m/s (AntMove.STANDARD_REWARD)
+    assert s.env.velocity_cap == 1.5 and -vx > 1.5
+    np.testing.assert_allclose(m["reward_velocity"], 1.5, rtol=1e-6)
     np.testing.assert_allclose(m["reward_drift"], -0.5 * abs(vy), rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(m["reward_control"], -0.01 * 8 * 0.25, rtol=1e-5)
-    np.testing.assert_allclose(m["reward_survive"], 0.25)  # the skill tasks' own survive term
+    np.testing.assert_allclose(m["reward_survive"], 0.1)  # the 150-torque ant's skill survive term
     terms = ("reward_velocity", "reward_drift", "reward_survive", "reward_control", "reward_contact")
     np.testing.assert_allclose(nxt.reward, sum(float(m[k]) for k in terms), rtol=1e-5)
     assert float(nxt.done) == 0.0
 
 
 def test_move_ends_when_fallen(scene):
-    """Torso on the ground, or upside down: not paid to survive, and the episode ends. A hop
-    (torso far above its standing height) is not a fall."""
+    """Torso on the ground, or upside down: not paid to survive, and the episode ends."""
     s = scene("ant", "up")
     state = s.reset(jax.random.key(6))
     qpos = np.asarray(state.pipeline_state.qpos).copy()
@@ -216,10 +217,16 @@ def test_move_ends_when_fallen(scene):
     assert float(s.env.alive(s.set(state, qpos=low).pipeline_state)) == 1.0
     upright = s.step(state, jnp.zeros(8))
     assert float(upright.metrics["alive"]) == 1.0 and float(upright.done) == 0.0
+    # A leap above 1 m ends the 150-torque ant's skill episode (Gym's limit, against leaping),
+    # but is no fall for the task scenes, nor for the low-torque ant's skills.
     high = qpos.copy()
     high[2] = 3.0
     hop = s.step(s.set(state, qpos=high), jnp.zeros(8))
-    assert float(hop.metrics["alive"]) == 1.0 and float(hop.done) == 0.0
+    assert float(hop.metrics["alive"]) == 0.0 and float(hop.done) == 1.0
+    assert float(s.env.alive(hop.pipeline_state)) == 1.0
+    low_torque = registry.make_skill_task("ant_low_torque", "up")
+    assert low_torque.max_height == math.inf and low_torque.velocity_cap == math.inf
+    assert low_torque.survive_reward == 0.25
 
 
 # ---- bad input --------------------------------------------------------------------------------
