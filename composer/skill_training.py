@@ -7,8 +7,8 @@ evaluation is kept, then evaluated afresh (new episodes, a key the run never use
 saved with its manifest. What each skill is for is measured by ``CHECKS``, the project's
 thresholds:
 
-* ant: mean velocity along its direction at least 1 m/s, mean drift across it less
-  than a third of that, staying up for at least 90% of its 20 s episodes on average (a
+* ant: mean velocity along its direction at least 1 m/s, net drift across it (sideways
+  displacement over the episode per second) less than a third of that, staying up for at least 90% of its 20 s episodes on average (a
   fall ends one);
 * point mass: the same with 0.9 (its top speed is 1);
 * half-cheetah run: mean forward speed at least 5 m/s; jump: the highest point its
@@ -62,8 +62,10 @@ class Check:
 
 def _moving(top: float, upright: bool = False) -> tuple[Check, ...]:
     checks = (Check("eval_mean_velocity_along", ">=", top, meaning="mean velocity along the direction (m/s)"),
-              Check("eval_mean_velocity_across", "<", 1 / 3, "eval_mean_velocity_along",
-                    meaning="mean drift across the direction (m/s), under a third of the velocity along"))
+              # Drift is the net sideways displacement over the episode per second: a gait's
+              # side-to-side sway (eval_mean_velocity_across, also recorded) is not drift.
+              Check("eval_drift_across", "<", 1 / 3, "eval_mean_velocity_along",
+                    meaning="net drift across the direction (m/s), under a third of the velocity along"))
     if not upright:
         return checks
     # A skill that moves fast and falls over is no use to a composite: it must stay up

@@ -38,7 +38,7 @@ from mujoco import mjx
 
 from envs_mjx import ant_model
 from envs_mjx.ant_model import Block, Box, Layout
-from envs_mjx.base import MjxScene, ObservationSplit, State
+from envs_mjx.base import DRIFT_INFO, MjxScene, ObservationSplit, State, net_drift
 
 TORQUES = {"standard": 150.0, "low_torque": 30.0}
 # Physics steps per action, by torque limit. Holding the 150-torque ant's action for HIRO's
@@ -167,17 +167,19 @@ class AntMove(_Ant):
     def reset(self, rng: jax.Array) -> State:
         data = self._start(rng)
         zero = jnp.zeros(())
-        metrics = {k: zero for k in ("velocity_along", "velocity_across", "alive", "reward_velocity", "reward_drift",
-                                     "reward_survive", "reward_control", "reward_contact", "invalid_action",
-                                     "unstable")}
-        return State(data, self.skill_state(data), zero, zero, metrics, {})
+        metrics = {k: zero for k in ("velocity_along", "velocity_across", "drift_across", "alive", "reward_velocity",
+                                     "reward_drift", "reward_survive", "reward_control", "reward_contact",
+                                     "invalid_action", "unstable")}
+        return State(data, self.skill_state(data), zero, zero, metrics, {k: zero for k in DRIFT_INFO})
 
     def step(self, state: State, action: jax.Array) -> State:
         before = state.pipeline_state.qpos[:2]
         data, action, invalid, unstable = self.advance(state.pipeline_state, action)
         velocity = (data.qpos[:2] - before) / self.dt
         along = jnp.dot(velocity, self.direction)
-        across = jnp.abs(velocity[0] * self.direction[1] - velocity[1] * self.direction[0])
+        signed_across = velocity[0] * self.direction[1] - velocity[1] * self.direction[0]
+        across = jnp.abs(signed_across)
+        info, drift = net_drift(state.info, signed_across, self.dt)
         alive = self.alive(data) * (data.qpos[2] - self.ground < self.max_height)
         terms = {
             "reward_velocity": self.velocity_reward * jnp.minimum(along, self.velocity_cap),
@@ -191,9 +193,11 @@ class AntMove(_Ant):
         metrics = {**state.metrics, **{k: self.unless_unstable(v, unstable) for k, v in terms.items()},
                    "velocity_along": self.unless_unstable(along, unstable),
                    "velocity_across": self.unless_unstable(across, unstable),
+                   "drift_across": self.unless_unstable(drift, unstable),
                    "alive": self.unless_unstable(alive, unstable), "invalid_action": invalid, "unstable": unstable}
         obs = self.unless_unstable(self.skill_state(data), unstable)
-        return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics)
+        info = {k: self.unless_unstable(v, unstable) for k, v in info.items()}
+        return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
 
 
 # ---- goal tasks -------------------------------------------------------------------------------

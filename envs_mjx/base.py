@@ -170,4 +170,19 @@ class MjxScene(Env):
         return safe, 1.0 - finite.astype(jnp.float32)
 
 
+def net_drift(info: dict, across: jax.Array, dt: float) -> tuple[dict, jax.Array]:
+    """Tracks a skill task's net drift: |signed displacement across its direction| / time.
+
+    ``across`` is this step's signed velocity across the direction. A gait sways from side to
+    side, so the mean of |velocity across| counts sway as drift; the net displacement over
+    the episode does not. Returns the updated info and the drift so far (m/s).
+    """
+    displacement = info["across_displacement"] + across * dt
+    elapsed = info["elapsed"] + dt
+    return {**info, "across_displacement": displacement, "elapsed": elapsed}, jnp.abs(displacement) / elapsed
+
+
+DRIFT_INFO = ("across_displacement", "elapsed")
+
+
 __all__ = ["MjxScene", "ObservationSplit", "State", "load_model", "ASSETS"]

@@ -15,7 +15,7 @@ import math
 import jax
 import jax.numpy as jnp
 
-from envs_mjx.base import MjxScene, ObservationSplit, State, load_model
+from envs_mjx.base import DRIFT_INFO, MjxScene, ObservationSplit, State, load_model, net_drift
 
 START_VARIANCE = 0.1
 GOAL_DISTANCE = 5.0
@@ -57,20 +57,22 @@ class PointMassMove(_PointMass):
     def reset(self, rng: jax.Array) -> State:
         data = self._start(rng)
         zero = jnp.zeros(())
-        metrics = {"velocity_along": zero, "velocity_across": zero, "invalid_action": zero}
-        return State(data, self.skill_state(data), zero, zero, metrics, {})
+        metrics = {"velocity_along": zero, "velocity_across": zero, "drift_across": zero, "invalid_action": zero}
+        return State(data, self.skill_state(data), zero, zero, metrics, {k: zero for k in DRIFT_INFO})
 
     def step(self, state: State, action: jax.Array) -> State:
         action, invalid = self.check_action(action)
         data = self.physics_step(state.pipeline_state, action)
         velocity = data.qvel
         along = jnp.dot(velocity, self.direction)
-        across = jnp.abs(velocity[0] * self.direction[1] - velocity[1] * self.direction[0])
+        signed_across = velocity[0] * self.direction[1] - velocity[1] * self.direction[0]
+        info, drift = net_drift(state.info, signed_across, self.dt)
         reward = along - self.actuation_cost * jnp.sum(action**2)
         # Update in place: brax's wrappers may have added their own entries.
-        metrics = {**state.metrics, "velocity_along": along, "velocity_across": across, "invalid_action": invalid}
+        metrics = {**state.metrics, "velocity_along": along, "velocity_across": jnp.abs(signed_across),
+                   "drift_across": drift, "invalid_action": invalid}
         return state.replace(
-            pipeline_state=data, obs=self.skill_state(data), reward=reward, done=invalid, metrics=metrics
+            pipeline_state=data, obs=self.skill_state(data), reward=reward, done=invalid, metrics=metrics, info=info
         )
 
 

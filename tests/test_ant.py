@@ -188,6 +188,7 @@ def test_move_reward_by_hand(scene):
     assert vx < -0.5  # it did move left
     np.testing.assert_allclose(m["velocity_along"], -vx, rtol=1e-4)
     np.testing.assert_allclose(m["velocity_across"], abs(vy), rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(m["drift_across"], abs(vy), rtol=1e-4, atol=1e-6)  # one step: net = its own
     # the paper's ant's gait reward pays at most 1.5 m/s (AntMove.STANDARD_REWARD)
     assert s.env.velocity_cap == 1.5 and -vx > 1.5
     np.testing.assert_allclose(m["reward_velocity"], 1.5, rtol=1e-6)
@@ -197,6 +198,21 @@ def test_move_reward_by_hand(scene):
     terms = ("reward_velocity", "reward_drift", "reward_survive", "reward_control", "reward_contact")
     np.testing.assert_allclose(nxt.reward, sum(float(m[k]) for k in terms), rtol=1e-5)
     assert float(nxt.done) == 0.0
+
+
+def test_net_drift_cancels_sway_under_jit_and_vmap():
+    """Swaying left and right at 0.5 m/s drifts nothing; a steady 0.1 m/s drifts 0.1 m/s."""
+    from envs_mjx.base import DRIFT_INFO, net_drift
+
+    def drift_of(velocities):
+        def body(info, v):
+            info, drift = net_drift(info, v, 0.02)
+            return info, drift
+        return jax.lax.scan(body, {k: jnp.zeros(()) for k in DRIFT_INFO}, velocities)[1][-1]
+
+    sway = 0.5 * jnp.tile(jnp.array([1.0, -1.0]), 50)
+    got = jax.jit(jax.vmap(drift_of))(jnp.stack([sway, jnp.full(100, 0.1), jnp.full(100, -0.1)]))
+    np.testing.assert_allclose(got, [0.0, 0.1, 0.1], atol=1e-6)
 
 
 def test_move_ends_when_fallen(scene):

@@ -130,6 +130,10 @@ def test_skill_task_reward(skill_tasks):
     np.testing.assert_allclose(traj["reward"], expected, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(traj["metrics"]["velocity_along"], along, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(traj["metrics"]["velocity_across"], np.abs(traj["qvel"][:, 0]), rtol=1e-5, atol=1e-6)
+    # drift: the net sideways displacement so far per second, not the mean sideways speed
+    steps = np.arange(1, len(traj["qvel"]) + 1)
+    np.testing.assert_allclose(traj["metrics"]["drift_across"], np.abs(np.cumsum(traj["qvel"][:, 0])) / steps,
+                               rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(traj["next_obs"][:, 2:], traj["qvel"])
     assert np.all(traj["done"] == 0)
 

@@ -64,11 +64,11 @@ def test_trial_params_are_task_major():
 
 # ---- checks ---------------------------------------------------------------------------------
 def test_checks_absolute_and_relative():
-    figures = {"eval_mean_velocity_along": 1.2, "eval_mean_velocity_across": 0.3, "eval_episode_fraction": 0.95}
+    figures = {"eval_mean_velocity_along": 1.2, "eval_drift_across": 0.3, "eval_episode_fraction": 0.95}
     ok = ST.check("ant", "up", figures)
     assert [c["passed"] for c in ok] == [True, True, True]
     assert ok[1]["threshold"] == pytest.approx(0.4)  # a third of 1.2
-    bad = ST.check("ant", "up", {"eval_mean_velocity_along": 0.9, "eval_mean_velocity_across": 0.5,
+    bad = ST.check("ant", "up", {"eval_mean_velocity_along": 0.9, "eval_drift_across": 0.5,
                                  "eval_episode_fraction": 0.5})
     assert [c["passed"] for c in bad] == [False, False, False]
     assert ST._score(ok) > ST._score(bad)
@@ -98,7 +98,7 @@ def test_train_skills_one_program_saves_checked_files(tmp_path):
         assert m["training"]["trained_with"] == ["up", "left"]
         assert m["evaluation"]["episodes"] == ST.FINAL_EPISODES
         assert [c["figure"] for c in m["evaluation"]["checks"]] == ["eval_mean_velocity_along",
-                                                                     "eval_mean_velocity_across"]
+                                                                     "eval_drift_across"]
         assert m["evaluation"]["passed"] == all(c["passed"] for c in m["evaluation"]["checks"])
     data = json.loads((tmp_path / "results" / "skills.json").read_text())
     assert set(data["skills"]) == {"pointmass/up", "pointmass/left"}
