@@ -8,8 +8,8 @@ saved with its manifest. What each skill is for is measured by ``CHECKS``, the p
 thresholds:
 
 * ant: mean velocity along its direction at least 1 m/s, net drift across it (sideways
-  displacement over the episode per second) less than a third of that, staying up for at least 90% of its 20 s episodes on average (a
-  fall ends one);
+  displacement over the episode per second) less than a third of that, and up for at least
+  90% of its 20 s episodes on average (a fall ends one);
 * point mass: the same with 0.9 (its top speed is 1);
 * half-cheetah run: mean forward speed at least 5 m/s; jump: the highest point its
   lowest point reaches above the floor, at least 0.25 m (a hurdle's top is 0.23 m); both

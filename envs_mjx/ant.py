@@ -149,7 +149,7 @@ class AntMove(_Ant):
     survive_reward = 0.25
     # The 150-torque ant acting every 0.02 s still learnt to leap and fall under that reward
     # (GPU, 248k env steps: up for 13-22% of its episodes). Two sweeps of the up skill
-    # (results/skills_ant_attempts.md, H and I) chose a gait reward capped at 1.5 m/s, Gym's
+    # (results/skills_ant_attempts.md, I and J) chose a gait reward capped at 1.5 m/s, Gym's
     # leap limit of 1 m and a survive term of 0.1: up for 80% of its episodes at 1.3 m/s.
     STANDARD_REWARD = {"velocity_cap": 1.5, "max_height": 1.0, "survive_reward": 0.1}
 
