@@ -1,8 +1,8 @@
 """A sweep over a skill task's reward weights, every setting in one vmapped program.
 
-A skill task's task parameters include its reward's weights (for the ant: ``survive_reward``
-and ``control_cost`` beside the direction), so a grid of settings trains side by side like
-a family's skills do. Each setting is judged by the skill's own checks
+A skill task's task parameters include its reward's weights (for the ant: ``survive_reward``,
+``control_cost``, ``drift_cost``, ``velocity_cap`` and ``max_height`` beside the direction),
+so a grid of settings trains side by side like a family's skills do. Each setting is judged by the skill's own checks
 (``composer.skill_training.CHECKS``) on a fresh deterministic evaluation of its trained
 policy, and the learning curve of each is kept.
 
@@ -86,8 +86,9 @@ def main(argv=None) -> int:
     kept = [skill_files.Skill({"name": args.skill, "network": {"hidden": list(config.sac.hidden)}},
                               jax.tree.map(lambda x, j=j: np.asarray(x[j]), policies))
             for j in range(len(summary["trials"]))]
-    # Every trial is evaluated afresh on the skill's own task (its default reward weights: the
-    # figures and checks do not depend on them), all in one program, on the same episodes.
+    # Every trial is evaluated afresh on the skill's own task with its default parameters, all
+    # in one program, on the same episodes: the figures do not depend on the reward's weights,
+    # only the fraction up on the default end rule (max_height).
     fresh = skill_training.evaluate_skills(family, kept)
     rows = []
     for i, (name, params) in enumerate(tasks.items()):
@@ -102,7 +103,8 @@ def main(argv=None) -> int:
               "seeds": seeds, "wall_clock_s": wall, "stopped_by_time_limit": summary["stopped_by_time_limit"],
               "config": json.loads(C.dumps(config)), "run_dir": summary["run_dir"], "rows": rows,
               "history": [{"env_steps": h["env_steps"], **{k: h[k] for k in h if k.startswith("eval_mean_velocity")
-                                                           or k in ("eval_episode_length", "eval_episode_fraction")}}
+                                                           or k in ("eval_drift_across", "eval_episode_length",
+                                                                    "eval_episode_fraction")}}
                           for h in _history(summary["run_dir"])]}
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -120,9 +122,9 @@ def _history(run_dir: str) -> list[dict]:
 
 def table(result: dict) -> str:
     lines = [f"# Sweep of {result['env']}/{result['skill']}'s reward weights, one vmapped program",
-             "", f"{result['device']}; {result['env_steps_per_trial']:,} env steps per trial, {result['seeds']} "
-             f"seed(s) per setting, {result['wall_clock_s']:.0f} s in all. Figures: a fresh deterministic "
-             "evaluation (256 episodes) on the skill's own task, and its checks.", "",
+             "", (f"{result['device']}; {result['env_steps_per_trial']:,} env steps per trial, {result['seeds']} "
+                  f"seed(s) per setting, {result['wall_clock_s']:.0f} s in all. Figures: a fresh deterministic "
+                  "evaluation (256 episodes) on the skill's own task, and its checks."), "",
              "| setting | trial | " + " | ".join(c["figure"] for c in result["rows"][0]["trials"][0]["checks"])
              + " | checks met |", "|---|---|" + "---|" * (len(result["rows"][0]["trials"][0]["checks"]) + 1)]
     for row in result["rows"]:
