@@ -9,7 +9,8 @@ thresholds:
 
 * ant: mean velocity along its direction at least 1 m/s, net drift across it (sideways
   displacement over the episode per second) less than a third of that, and up for at least
-  90% of its 20 s episodes on average (a fall ends one);
+  90% of its 20 s episodes on average (a fall ends one; a hop does not, see
+  ``EVALUATION_PARAMS``);
 * point mass: the same with 0.9 (its top speed is 1);
 * half-cheetah run: mean forward speed at least 5 m/s; jump: the highest point its
   lowest point reaches above the floor, at least 0.25 m (a hurdle's top is 0.23 m); both
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import operator
 import pathlib
 import time
@@ -40,6 +42,10 @@ from composer.training import over_trials
 from envs_mjx import registry
 
 FINAL_EPISODES = 256
+# The checks count falls, not hops. The 150-torque ant's training ends an episode at a leap
+# above 1 m (Gym's rule, which keeps SAC from learning to leap), but no scene a composite
+# works in ends there, so the evaluation lets the ant hop and counts only falls.
+EVALUATION_PARAMS = {"ant": {"max_height": math.inf}}
 OPS = {">=": operator.ge, "<": operator.lt, "<=": operator.le}
 
 
@@ -135,7 +141,11 @@ def evaluate_skills(family: str, skills: list, episodes: int = FINAL_EPISODES, s
         template = learner.init(jax.random.key(0))
         states = jax.tree.map(lambda *x: np.stack(x), *[template._replace(policy_params=skills[i].params)
                                                          for i in group])
-        params = jax.tree.map(lambda *x: np.stack(x), *[tasks[names[i]].task_params for i in group]) if together else {}
+        overrides = EVALUATION_PARAMS.get(family, {})
+        params = jax.tree.map(lambda *x: np.stack(x), *[
+            {**tasks[names[i]].task_params,
+             **{k: np.float32(v) for k, v in overrides.items()}}
+            for i in group]) if together else {}
         keys = jax.random.split(jax.random.key(seed), len(group))
         figures = jax.device_get(jax.jit(trials.evaluate)(states, keys, params))
         for k, i in enumerate(group):

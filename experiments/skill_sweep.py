@@ -87,8 +87,8 @@ def main(argv=None) -> int:
                               jax.tree.map(lambda x, j=j: np.asarray(x[j]), policies))
             for j in range(len(summary["trials"]))]
     # Every trial is evaluated afresh on the skill's own task with its default parameters, all
-    # in one program, on the same episodes: the figures do not depend on the reward's weights,
-    # only the fraction up on the default end rule (max_height).
+    # in one program, on the same episodes, with the evaluation's end rule (a fall, not a hop:
+    # skill_training.EVALUATION_PARAMS), so the figures do not depend on the swept weights.
     fresh = skill_training.evaluate_skills(family, kept)
     rows = []
     for i, (name, params) in enumerate(tasks.items()):

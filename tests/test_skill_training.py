@@ -77,6 +77,13 @@ def test_checks_absolute_and_relative():
     assert [c["passed"] for c in run] == [True, False]  # fast, but on its back
 
 
+def test_evaluation_overrides_are_task_parameters():
+    """The evaluation's end rule (a hop is no fall) must name real task parameters of every skill."""
+    for family, overrides in ST.EVALUATION_PARAMS.items():
+        for name in registry.skill_names(family):
+            assert set(overrides) <= set(registry.make_skill_task(family, name).task_param_names), (family, name)
+
+
 def test_every_skill_has_checks():
     for family in registry.known_skill_families():
         for name in registry.skill_names(family):
