@@ -99,13 +99,19 @@ def check(family: str, name: str, figures: dict) -> list[dict]:
     return [c.evaluate(figures) for c in CHECKS.get(family, {}).get(name, ())]
 
 
+def _margin(c: dict) -> float:
+    """How far a check's value clears its threshold, relative to it (negative: short of it)."""
+    margin = (c["value"] - c["threshold"]) / max(abs(c["threshold"]), 1e-6)
+    return margin if c["op"] == ">=" else -margin
+
+
 def _score(checks: list[dict]) -> tuple:
-    """Trials rank by checks passed, then by how far the first check clears its threshold."""
+    """Trials rank by checks passed, then by their worst check's relative margin: the trial
+    nearest to passing what it fails, or surest to pass on fresh episodes (ranking by the
+    first check, speed, kept the ant trial that fell most)."""
     if not checks:
         return (0, 0.0)
-    first = checks[0]
-    margin = first["value"] - first["threshold"]
-    return (sum(c["passed"] for c in checks), margin if first["op"] == ">=" else -margin)
+    return (sum(c["passed"] for c in checks), min(_margin(c) for c in checks))
 
 
 def _tasks(family: str, names: list[str]):

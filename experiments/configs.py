@@ -31,13 +31,13 @@ POINTMASS_SKILLS = Config(
                       buffer_size=100_000, warmup_steps=1000, eval_episodes=32, seeds=2),
 )
 
-# The skills below are sized for one GPU: each family's skills train together, 2 seeds
-# each, in one vmapped program, within the paper's budgets (ant and cheetah 0.25M env
+# The skills below are sized for one GPU: each family's skills train together, several
+# seeds each, in one vmapped program, within the paper's budgets (ant and cheetah 0.25M env
 # steps per skill, pusher 0.1M) and with many gradient updates per env step instead of
-# more env steps (SAC's sample efficiency is what the budget buys). On a CPU pass smaller
-# values, e.g. train.epochs=2.
-# The ant's four skills (up, down, left, right): 64 envs per trial, 2 trials per skill.
-ANT_SKILLS = Config(
+# more env steps (SAC's sample efficiency is what the budget buys). Seeds cost little
+# there: 16 trials of the ant took 184 s on an H100, 8 took 144 s. On a CPU pass smaller
+# values, e.g. train.epochs=2 train.seeds=1.
+GPU_SKILLS = Config(
     env="ant",
     policy="flat",
     sac=SACConfig(batch_size=256, hidden=(256, 256), init_alpha=0.1),
@@ -46,21 +46,30 @@ ANT_SKILLS = Config(
                       checkpoint_every=5),
 )
 
+# The paper's ant (up, down, left, right) acts every 0.02 s, so SAC's 0.99 looks 2 s ahead
+# (Gym's ant, at 0.05 s, 5 s). At 0.995 (4 s) its 16 trials stayed up longer at equal
+# steps: 0.59 +- 0.07 of the episode against 0.48 +- 0.08 and 0.49 +- 0.11 in two runs at
+# 0.99 (H100, 211,840 env steps; results/skills_ant_attempts.md, L and M).
+ANT_SKILLS = dataclasses.replace(GPU_SKILLS, sac=dataclasses.replace(GPU_SKILLS.sac, discount=0.995),
+                                 train=dataclasses.replace(GPU_SKILLS.train, seeds=4))
+
 # The pusher's two skills (push down, push left): the released 128x128 networks, 0.1M steps.
 PUSHER_SKILLS = dataclasses.replace(
-    ANT_SKILLS, env="pusher", sac=dataclasses.replace(ANT_SKILLS.sac, hidden=(128, 128)),
+    GPU_SKILLS, env="pusher", sac=dataclasses.replace(GPU_SKILLS.sac, hidden=(128, 128)),
     # One update per env step: at one per two, push left ended 0.25 from its line after 0.1M
     # steps (CPU, 16 envs); at one per step, 0.09.
-    train=dataclasses.replace(ANT_SKILLS.train, epochs=10, steps_per_epoch=9472, updates_per_step=64,
+    train=dataclasses.replace(GPU_SKILLS.train, epochs=10, steps_per_epoch=9472, updates_per_step=64,
                               buffer_size=100_000),
 )
 
-# The half-cheetah's two skills (run, jump): the ant's sizes.
-CHEETAH_SKILLS = dataclasses.replace(ANT_SKILLS, env="halfcheetah")
+# The half-cheetah's two skills (run, jump). Six seeds: of six trials of run on an H100,
+# four reached 5.85-6.16 m/s and two stayed near 4.4 (211,840 env steps).
+CHEETAH_SKILLS = dataclasses.replace(GPU_SKILLS, env="halfcheetah",
+                                     train=dataclasses.replace(GPU_SKILLS.train, seeds=6))
 
 EXPERIMENTS = {"pointmass": POINTMASS}
-# HIRO's low-torque ant (gear 30): the ant's settings.
-ANT_LOW_TORQUE_SKILLS = dataclasses.replace(ANT_SKILLS, env="ant_low_torque")
+# HIRO's low-torque ant (gear 30) acts every 0.1 s: 0.99 already looks 10 s ahead.
+ANT_LOW_TORQUE_SKILLS = dataclasses.replace(GPU_SKILLS, env="ant_low_torque")
 
 SKILLS = {"pointmass": POINTMASS_SKILLS, "pusher": PUSHER_SKILLS, "ant": ANT_SKILLS,
           "ant_low_torque": ANT_LOW_TORQUE_SKILLS, "halfcheetah": CHEETAH_SKILLS}

@@ -72,6 +72,12 @@ def test_checks_absolute_and_relative():
                                  "eval_episode_fraction": 0.5})
     assert [c["passed"] for c in bad] == [False, False, False]
     assert ST._score(ok) > ST._score(bad)
+    # among trials failing the same check, the one nearest to passing it wins, not the fastest
+    fast = ST.check("ant", "up", {"eval_mean_velocity_along": 1.6, "eval_drift_across": 0.1,
+                                  "eval_episode_fraction": 0.55})
+    steady = ST.check("ant", "up", {"eval_mean_velocity_along": 1.1, "eval_drift_across": 0.1,
+                                    "eval_episode_fraction": 0.85})
+    assert ST._score(steady) > ST._score(fast)
     assert ST.check("pusher", "down", {"eval_distance": 0.05})[0]["passed"]
     run = ST.check("halfcheetah", "run", {"eval_mean_velocity_x": 11.0, "eval_mean_upright": 0.06})
     assert [c["passed"] for c in run] == [True, False]  # fast, but on its back
