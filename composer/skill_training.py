@@ -42,10 +42,11 @@ from composer.training import over_trials
 from envs_mjx import registry
 
 FINAL_EPISODES = 256
-# The checks count falls, not hops. The 150-torque ant's training ends an episode at a leap
-# above 1 m (Gym's rule, which keeps SAC from learning to leap), but no scene a composite
-# works in ends there, so the evaluation lets the ant hop and counts only falls.
-EVALUATION_PARAMS = {"ant": {"max_height": math.inf}}
+# The checks count falls, not hops or tilts. The 150-torque ant's training ends an episode at
+# a leap above 1 m (Gym's rule, which keeps SAC from learning to leap) and may end it at a
+# tilt (min_upright), but no scene a composite works in ends there, so the evaluation lets
+# the ant hop and lean and counts only falls.
+EVALUATION_PARAMS = {"ant": {"max_height": math.inf, "min_upright": 0.0}}
 OPS = {">=": operator.ge, "<": operator.lt, "<=": operator.le}
 
 

@@ -21,6 +21,9 @@ contact term the external contact forces on the ant's bodies, clipped to [-1, 1]
   along the direction (not its speed in any direction) minus half its speed across it,
   plus a survive term (0.25 while the ant has not fallen: torso above 0.2 m and not upside
   down) and the paper's control and contact terms. The episode ends when the ant falls.
+  The 150-torque ant's skills cap the paid velocity at 1.5 m/s, pay 0.1 to survive and end
+  at a leap above 1 m (``AntMove.STANDARD_REWARD``); a tilt cost and an end at a tilt are
+  task parameters too, off by default.
 * ``AntRandomGoal``, ``AntCrossMaze``: the paper's SAC tasks, reward
   -0.3 d² + 0.05 alive - 0.01 ‖a‖² - 0.001 contact; the episode ends at the goal.
 * ``AntMaze``, ``AntPush``, ``AntFall``: HIRO's layouts (cells of 8 m, the ant starting at
@@ -115,12 +118,16 @@ class _Ant(MjxScene):
         return (self._block_start + self._block_slides @ data.qpos).reshape(-1)
 
     # ---- reward terms -----------------------------------------------------------------
+    @staticmethod
+    def upright(data: mjx.Data) -> jax.Array:
+        """The world z of the torso's z axis: 1 level, 0 on its side, -1 upside down."""
+        qx, qy = data.qpos[4], data.qpos[5]
+        return 1.0 - 2.0 * (qx**2 + qy**2)
+
     def alive(self, data: mjx.Data) -> jax.Array:
         """1 while the ant has not fallen: the torso above FALL_HEIGHT and not upside down."""
         height = data.qpos[2] - self.ground
-        _, qx, qy, _ = data.qpos[3], data.qpos[4], data.qpos[5], data.qpos[6]
-        up_z = 1.0 - 2.0 * (qx**2 + qy**2)  # the torso's z axis, in world z
-        return ((height > FALL_HEIGHT) & (up_z > 0.0)).astype(jnp.float32)
+        return ((height > FALL_HEIGHT) & (self.upright(data) > 0.0)).astype(jnp.float32)
 
     def contact_forces(self, data: mjx.Data) -> jax.Array:
         """Σ of squared external contact wrenches on the ant's bodies, each clipped to [-1, 1]."""
@@ -134,7 +141,8 @@ class AntMove(_Ant):
 
     # The direction tells the four skills apart; the reward's weights are parameters too,
     # so a sweep over them trains in one vmapped program (experiments/skill_sweep.py).
-    task_param_names = ("direction", "survive_reward", "control_cost", "drift_cost", "velocity_cap", "max_height")
+    task_param_names = ("direction", "survive_reward", "control_cost", "drift_cost", "velocity_cap", "max_height",
+                        "tilt_cost", "min_upright")
     episode_seconds = 20.0
     velocity_reward = 1.0
     drift_cost = 0.5
@@ -143,6 +151,13 @@ class AntMove(_Ant):
     velocity_cap = math.inf
     # Gym's ant also ends an episode when the torso rises above 1 m (a leap); inf: never.
     max_height = math.inf
+    # The 150-torque ant's skills (attempt L) fall by rolling over, at any time of the
+    # episode: a cost on the torso's tilt, tilt_cost·(1 - upright), and an end of the episode
+    # once upright drops below min_upright (0: upside down, the fall itself) are there to
+    # sweep against that. Like max_height, min_upright is a training rule: skills are
+    # evaluated on falls (composer.skill_training.EVALUATION_PARAMS).
+    tilt_cost = 0.0
+    min_upright = 0.0
     # The skills' reward was not released. With the paper's survive term of 0.05 SAC (the
     # 150-torque ant at 0.1 s per action) learnt to leap forward and fall within a second; with
     # Gym's 1 it learnt to stand still (0.1-0.5 m/s after 110k env steps): 0.25 between.
@@ -169,7 +184,7 @@ class AntMove(_Ant):
         zero = jnp.zeros(())
         metrics = {k: zero for k in ("velocity_along", "velocity_across", "drift_across", "alive", "reward_velocity",
                                      "reward_drift", "reward_survive", "reward_control", "reward_contact",
-                                     "invalid_action", "unstable")}
+                                     "reward_tilt", "upright", "invalid_action", "unstable")}
         return State(data, self.skill_state(data), zero, zero, metrics, {k: zero for k in DRIFT_INFO})
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -180,13 +195,15 @@ class AntMove(_Ant):
         signed_across = velocity[0] * self.direction[1] - velocity[1] * self.direction[0]
         across = jnp.abs(signed_across)
         info, drift = net_drift(state.info, signed_across, self.dt)
-        alive = self.alive(data) * (data.qpos[2] - self.ground < self.max_height)
+        upright = self.upright(data)
+        alive = self.alive(data) * (data.qpos[2] - self.ground < self.max_height) * (upright > self.min_upright)
         terms = {
             "reward_velocity": self.velocity_reward * jnp.minimum(along, self.velocity_cap),
             "reward_drift": -self.drift_cost * across,
             "reward_survive": self.survive_reward * alive,
             "reward_control": -self.control_cost * jnp.sum(action**2),
             "reward_contact": -self.contact_cost * self.contact_forces(data),
+            "reward_tilt": -self.tilt_cost * (1.0 - upright),
         }
         reward = self.unless_unstable(sum(terms.values()), unstable)
         done = jnp.maximum(jnp.maximum(invalid, unstable), 1.0 - alive)
@@ -194,7 +211,8 @@ class AntMove(_Ant):
                    "velocity_along": self.unless_unstable(along, unstable),
                    "velocity_across": self.unless_unstable(across, unstable),
                    "drift_across": self.unless_unstable(drift, unstable),
-                   "alive": self.unless_unstable(alive, unstable), "invalid_action": invalid, "unstable": unstable}
+                   "alive": self.unless_unstable(alive, unstable), "upright": self.unless_unstable(upright, unstable),
+                   "invalid_action": invalid, "unstable": unstable}
         obs = self.unless_unstable(self.skill_state(data), unstable)
         info = {k: self.unless_unstable(v, unstable) for k, v in info.items()}
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)

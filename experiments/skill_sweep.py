@@ -1,8 +1,9 @@
 """A sweep over a skill task's reward weights, every setting in one vmapped program.
 
-A skill task's task parameters include its reward's weights (for the ant: ``survive_reward``,
-``control_cost``, ``drift_cost``, ``velocity_cap`` and ``max_height`` beside the direction),
-so a grid of settings trains side by side like a family's skills do. Each setting is judged by the skill's own checks
+A skill task's task parameters include its reward's weights and end rules (for the ant:
+``survive_reward``, ``control_cost``, ``drift_cost``, ``velocity_cap``, ``tilt_cost``,
+``max_height`` and ``min_upright`` beside the direction), so a grid of settings trains side
+by side like a family's skills do. Each setting is judged by the skill's own checks
 (``composer.skill_training.CHECKS``) on a fresh deterministic evaluation of its trained
 policy, and the learning curve of each is kept.
 

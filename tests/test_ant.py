@@ -195,9 +195,34 @@ def test_move_reward_by_hand(scene):
     np.testing.assert_allclose(m["reward_drift"], -0.5 * abs(vy), rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(m["reward_control"], -0.01 * 8 * 0.25, rtol=1e-5)
     np.testing.assert_allclose(m["reward_survive"], 0.1)  # the 150-torque ant's skill survive term
-    terms = ("reward_velocity", "reward_drift", "reward_survive", "reward_control", "reward_contact")
+    assert float(m["reward_tilt"]) == 0.0  # no tilt cost by default
+    terms = ("reward_velocity", "reward_drift", "reward_survive", "reward_control", "reward_contact", "reward_tilt")
     np.testing.assert_allclose(nxt.reward, sum(float(m[k]) for k in terms), rtol=1e-5)
     assert float(nxt.done) == 0.0
+
+
+def test_tilt_cost_and_min_upright_under_vmap(scene):
+    """A torso tilted 60 degrees (upright 0.5) costs tilt_cost·0.5, and ends the episode only
+    where min_upright is above 0.5; both are task parameters, traced under jit and vmap."""
+    s = scene("ant", "up")
+    state = s.reset(jax.random.key(2))
+    qpos = np.array(state.pipeline_state.qpos)
+    qpos[3:7] = (np.cos(np.pi / 6), np.sin(np.pi / 6), 0.0, 0.0)  # 60 degrees about x
+    qpos[2] = 1.5  # high enough that no leg touches the floor in one step
+    tilted = s.set(state, qpos=qpos)
+    base = s.env.task_params
+    params = jax.tree.map(lambda *x: jnp.stack(x), *[
+        {**base, "tilt_cost": jnp.float32(c), "min_upright": jnp.float32(u), "max_height": jnp.float32(np.inf)}
+        for c, u in ((0.0, 0.0), (2.0, 0.0), (2.0, 0.7))])
+
+    def step(p):
+        n = s.env.with_task_params(p).step(tilted, jnp.zeros(8))
+        return n.metrics["reward_tilt"], n.metrics["upright"], n.done
+
+    cost, upright, done = jax.jit(jax.vmap(step))(params)
+    np.testing.assert_allclose(upright, 0.5, atol=0.02)
+    np.testing.assert_allclose(cost, -2.0 * np.array([0.0, 1.0, 1.0]) * (1 - np.asarray(upright)), rtol=1e-5)
+    np.testing.assert_array_equal(done, [0.0, 0.0, 1.0])
 
 
 def test_net_drift_cancels_sway_under_jit_and_vmap():
