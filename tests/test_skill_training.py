@@ -198,3 +198,17 @@ def test_sweep_grid():
                          (["survive_reward=a"], "comma-separated numbers"), ([], "at least one")):
         with pytest.raises(SystemExit, match=message):
             skill_sweep.parse_grid(bad, task)
+
+
+def test_ant_falls_merges_its_figures(tmp_path):
+    """The fall diagnosis runs on the shipped low-torque skills and keeps the file's other keys."""
+    from experiments import ant_falls
+
+    out = tmp_path / "attempts.json"
+    out.write_text(json.dumps({"attempts": ["kept"]}))
+    args = ["--family", "ant_low_torque", "--skills", "up", "--label", "G", "--episodes", "2", "--out", str(out)]
+    assert ant_falls.main(args) == 0
+    data = json.loads(out.read_text())
+    assert data["attempts"] == ["kept"] and list(data["falls"]["G"]["skills"]) == ["up"]
+    f = data["falls"]["G"]["skills"]["up"]
+    assert 0 <= f["upside_down"] <= f["falls"] <= f["episodes"] == 2 and len(f["detail"]) == f["falls"]
