@@ -131,6 +131,11 @@ def _evaluation(family: str, name: str, figures: dict, episodes: int, **extra) -
     return {**figures, "episodes": episodes, "checks": checks, "passed": all(c["passed"] for c in checks), **extra}
 
 
+def evaluation_params(family: str, task) -> dict:
+    """A skill task's parameters for its evaluation: its own, with the evaluation's end rules."""
+    return {**task.task_params, **{k: np.float32(v) for k, v in EVALUATION_PARAMS.get(family, {}).items()}}
+
+
 def evaluate_skills(family: str, skills: list, episodes: int = FINAL_EPISODES, seed: int = 12345) -> list[dict]:
     """Fresh deterministic episodes of each skill on its own task, all in one program (a name
     may come more than once: several trained versions of one skill)."""
@@ -148,11 +153,8 @@ def evaluate_skills(family: str, skills: list, episodes: int = FINAL_EPISODES, s
         template = learner.init(jax.random.key(0))
         states = jax.tree.map(lambda *x: np.stack(x), *[template._replace(policy_params=skills[i].params)
                                                          for i in group])
-        overrides = EVALUATION_PARAMS.get(family, {})
-        params = jax.tree.map(lambda *x: np.stack(x), *[
-            {**tasks[names[i]].task_params,
-             **{k: np.float32(v) for k, v in overrides.items()}}
-            for i in group]) if together else {}
+        params = jax.tree.map(lambda *x: np.stack(x), *[evaluation_params(family, tasks[names[i]])
+                                                         for i in group]) if together else {}
         keys = jax.random.split(jax.random.key(seed), len(group))
         figures = jax.device_get(jax.jit(trials.evaluate)(states, keys, params))
         for k, i in enumerate(group):

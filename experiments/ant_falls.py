@@ -30,8 +30,7 @@ RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
 
 def falls(family: str, name: str, episodes: int, seed: int) -> dict:
     task = registry.make_skill_task(family, name)
-    overrides = {k: jnp.float32(v) for k, v in skill_training.EVALUATION_PARAMS.get(family, {}).items()}
-    env = task.with_task_params({**task.task_params, **overrides})
+    env = task.with_task_params(skill_training.evaluation_params(family, task))
     with warnings.catch_warnings():  # flagged skills warn on load; their flag is the point here
         warnings.simplefilter("ignore", skill_files.SkillQualityWarning)
         skill = skill_files.load(family, name)

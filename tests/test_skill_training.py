@@ -87,7 +87,10 @@ def test_evaluation_overrides_are_task_parameters():
     """The evaluation's end rule (a hop is no fall) must name real task parameters of every skill."""
     for family, overrides in ST.EVALUATION_PARAMS.items():
         for name in registry.skill_names(family):
-            assert set(overrides) <= set(registry.make_skill_task(family, name).task_param_names), (family, name)
+            task = registry.make_skill_task(family, name)
+            assert set(overrides) <= set(task.task_param_names), (family, name)
+            params = ST.evaluation_params(family, task)
+            assert set(params) == set(task.task_params) and all(params[k] == v for k, v in overrides.items())
 
 
 def test_every_skill_has_checks():
