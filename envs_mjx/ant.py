@@ -184,7 +184,7 @@ class AntMove(_Ant):
         zero = jnp.zeros(())
         metrics = {k: zero for k in ("velocity_along", "velocity_across", "drift_across", "alive", "reward_velocity",
                                      "reward_drift", "reward_survive", "reward_control", "reward_contact",
-                                     "reward_tilt", "upright", "invalid_action", "unstable")}
+                                     "reward_tilt", "up_z", "invalid_action", "unstable")}
         return State(data, self.skill_state(data), zero, zero, metrics, {k: zero for k in DRIFT_INFO})
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -207,11 +207,12 @@ class AntMove(_Ant):
         }
         reward = self.unless_unstable(sum(terms.values()), unstable)
         done = jnp.maximum(jnp.maximum(invalid, unstable), 1.0 - alive)
+        # up_z is the torso's tilt (upright()), not the cheetah's 0/1 "upright" flag.
         metrics = {**state.metrics, **{k: self.unless_unstable(v, unstable) for k, v in terms.items()},
                    "velocity_along": self.unless_unstable(along, unstable),
                    "velocity_across": self.unless_unstable(across, unstable),
                    "drift_across": self.unless_unstable(drift, unstable),
-                   "alive": self.unless_unstable(alive, unstable), "upright": self.unless_unstable(upright, unstable),
+                   "alive": self.unless_unstable(alive, unstable), "up_z": self.unless_unstable(upright, unstable),
                    "invalid_action": invalid, "unstable": unstable}
         obs = self.unless_unstable(self.skill_state(data), unstable)
         info = {k: self.unless_unstable(v, unstable) for k, v in info.items()}

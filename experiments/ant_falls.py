@@ -40,7 +40,7 @@ def falls(family: str, name: str, episodes: int, seed: int) -> dict:
             state, ended = carry
             mean, _ = skill.distribution(state.obs[None, : env.split.skill])
             nxt = env.step(state, jnp.tanh(mean[0]))
-            record = (nxt.pipeline_state.qpos[2] - env.ground, nxt.metrics["upright"], nxt.done * (1 - ended))
+            record = (nxt.pipeline_state.qpos[2] - env.ground, nxt.metrics["up_z"], nxt.done * (1 - ended))
             nxt = jax.tree.map(lambda a, b: jnp.where(ended > 0, a, b), state, nxt)
             return (nxt, jnp.maximum(ended, nxt.done)), record
         return jax.lax.scan(body, (env.reset(key), jnp.zeros(())), None, length=env.episode_length)[1]

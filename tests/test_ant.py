@@ -217,7 +217,7 @@ def test_tilt_cost_and_min_upright_under_vmap(scene):
 
     def step(p):
         n = s.env.with_task_params(p).step(tilted, jnp.zeros(8))
-        return n.metrics["reward_tilt"], n.metrics["upright"], n.done
+        return n.metrics["reward_tilt"], n.metrics["up_z"], n.done
 
     cost, upright, done = jax.jit(jax.vmap(step))(params)
     np.testing.assert_allclose(upright, 0.5, atol=0.02)
