@@ -41,7 +41,7 @@ from mujoco import mjx
 
 from envs_mjx import ant_model
 from envs_mjx.ant_model import Block, Box, Layout
-from envs_mjx.base import DRIFT_INFO, MjxScene, ObservationSplit, State, net_drift
+from envs_mjx.base import DRIFT_INFO, MjxScene, ObservationSplit, State, along_and_across, net_drift
 
 TORQUES = {"standard": 150.0, "low_torque": 30.0}
 # Physics steps per action, by torque limit. Holding the 150-torque ant's action for HIRO's
@@ -191,8 +191,7 @@ class AntMove(_Ant):
         before = state.pipeline_state.qpos[:2]
         data, action, invalid, unstable = self.advance(state.pipeline_state, action)
         velocity = (data.qpos[:2] - before) / self.dt
-        along = jnp.dot(velocity, self.direction)
-        signed_across = velocity[0] * self.direction[1] - velocity[1] * self.direction[0]
+        along, signed_across = along_and_across(velocity, self.direction)
         across = jnp.abs(signed_across)
         info, drift = net_drift(state.info, signed_across, self.dt)
         upright = self.upright(data)

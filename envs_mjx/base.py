@@ -170,6 +170,12 @@ class MjxScene(Env):
         return safe, 1.0 - finite.astype(jnp.float32)
 
 
+def along_and_across(velocity: jax.Array, direction: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """A planar velocity's component along a unit direction, and its signed component across
+    it (positive to the direction's right), as the skill tasks' rewards and drift use them."""
+    return jnp.dot(velocity, direction), velocity[0] * direction[1] - velocity[1] * direction[0]
+
+
 def net_drift(info: dict, across: jax.Array, dt: float) -> tuple[dict, jax.Array]:
     """Tracks a skill task's net drift: |signed displacement across its direction| / time.
 

@@ -15,7 +15,7 @@ import math
 import jax
 import jax.numpy as jnp
 
-from envs_mjx.base import DRIFT_INFO, MjxScene, ObservationSplit, State, load_model, net_drift
+from envs_mjx.base import DRIFT_INFO, MjxScene, ObservationSplit, State, along_and_across, load_model, net_drift
 
 START_VARIANCE = 0.1
 GOAL_DISTANCE = 5.0
@@ -64,8 +64,7 @@ class PointMassMove(_PointMass):
         action, invalid = self.check_action(action)
         data = self.physics_step(state.pipeline_state, action)
         velocity = data.qvel
-        along = jnp.dot(velocity, self.direction)
-        signed_across = velocity[0] * self.direction[1] - velocity[1] * self.direction[0]
+        along, signed_across = along_and_across(velocity, self.direction)
         info, drift = net_drift(state.info, signed_across, self.dt)
         reward = along - self.actuation_cost * jnp.sum(action**2)
         # Update in place: brax's wrappers may have added their own entries.
