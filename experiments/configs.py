@@ -49,7 +49,8 @@ GPU_SKILLS = Config(
 # The paper's ant (up, down, left, right) acts every 0.02 s, so SAC's 0.99 looks 2 s ahead
 # (Gym's ant, at 0.05 s, 5 s). At 0.995 (4 s) its 16 trials stayed up longer at equal
 # steps: 0.59 +- 0.07 of the episode against 0.48 +- 0.08 and 0.49 +- 0.11 in two runs at
-# 0.99 (H100, 211,840 env steps; results/skills_ant_attempts.md, L and M).
+# 0.99 (H100, 211,840 env steps; results/skills_ant_attempts.md, L and M). Run to the end
+# (O, P), the kept skills stayed up 77-90% of their episodes against 65-69% at 0.99.
 ANT_SKILLS = dataclasses.replace(GPU_SKILLS, sac=dataclasses.replace(GPU_SKILLS.sac, discount=0.995),
                                  train=dataclasses.replace(GPU_SKILLS.train, seeds=4))
 
@@ -57,9 +58,11 @@ ANT_SKILLS = dataclasses.replace(GPU_SKILLS, sac=dataclasses.replace(GPU_SKILLS.
 PUSHER_SKILLS = dataclasses.replace(
     GPU_SKILLS, env="pusher", sac=dataclasses.replace(GPU_SKILLS.sac, hidden=(128, 128)),
     # One update per env step: at one per two, push left ended 0.25 from its line after 0.1M
-    # steps (CPU, 16 envs); at one per step, 0.09.
-    train=dataclasses.replace(GPU_SKILLS.train, epochs=10, steps_per_epoch=9472, updates_per_step=64,
-                              buffer_size=100_000),
+    # steps (CPU, 16 envs); at one per step, 0.09. With 64 envs instead of 16 (same steps and
+    # updates) both skills missed their check on an H100: 0.119 and 0.152. The updates, not
+    # the env steps, should set the GPU's time at one update per env step (not yet measured).
+    train=dataclasses.replace(GPU_SKILLS.train, num_envs=16, epochs=10, steps_per_epoch=9472,
+                              updates_per_step=16, warmup_steps=2000, buffer_size=100_000, seeds=4),
 )
 
 # The half-cheetah's two skills (run, jump). Six seeds: of six trials of run on an H100,

@@ -34,6 +34,13 @@ from envs_mjx import registry
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
 
 
+def split_overrides(words: list[str]) -> tuple[list[str], list[str]]:
+    """(grid words, config overrides): argparse hands every word after --grid to it, so a
+    config override written there (a dotted name, section.field=value) is taken back out."""
+    dotted = ["." in w.partition("=")[0] for w in words]
+    return [w for w, d in zip(words, dotted) if not d], [w for w, d in zip(words, dotted) if d]
+
+
 def parse_grid(words: list[str], task) -> dict[str, list[float]]:
     grid = {}
     for word in words:
@@ -66,16 +73,19 @@ def main(argv=None) -> int:
     parser.add_argument("--grid", nargs="+", required=True, help="name=v1,v2 ... (task parameters)")
     parser.add_argument("--time-limit", type=float)
     parser.add_argument("--out", default=str(RESULTS))
-    parser.add_argument("overrides", nargs="*", help="section.field=value, over the family's skill config")
+    parser.add_argument("overrides", nargs="*", help="section.field=value, over the family's skill config "
+                        "(before or after the --grid words)")
     args = parser.parse_args(argv)
     from experiments import configs
 
     family = registry.skill_family(args.env)
     task = registry.make_skill_task(family, args.skill)
-    grid = parse_grid(args.grid, task)
+    grid_words, late_overrides = split_overrides(args.grid)
+    grid = parse_grid(grid_words, task)
     chosen = settings(grid)
     base = configs.SKILLS.get(family, C.Config(env=family, policy="flat"))
-    config = C.validate(C.apply_overrides(dataclasses.replace(base, env=family, policy="flat"), args.overrides))
+    config = C.validate(C.apply_overrides(dataclasses.replace(base, env=family, policy="flat"),
+                                            args.overrides + late_overrides))
     config = dataclasses.replace(config, run_name=f"sweep-{family}-{args.skill}-{time.strftime('%Y%m%d-%H%M%S')}")
     tasks = {label(s): {**task.task_params, **{k: np.float32(v) for k, v in s.items()}} for s in chosen}
     tic = time.time()

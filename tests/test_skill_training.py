@@ -201,6 +201,9 @@ def test_sweep_grid():
                          (["survive_reward=a"], "comma-separated numbers"), ([], "at least one")):
         with pytest.raises(SystemExit, match=message):
             skill_sweep.parse_grid(bad, task)
+    # A config override written after --grid (argparse gives it to --grid) is a config override.
+    assert skill_sweep.split_overrides(["min_upright=0,0.5", "train.seeds=2", "tilt_cost=0.5"]) == (
+        ["min_upright=0,0.5", "tilt_cost=0.5"], ["train.seeds=2"])
 
 
 def test_ant_falls_merges_its_figures(tmp_path):
