@@ -10,6 +10,8 @@ policy, and the learning curve of each is kept.
     python -m experiments.skill_sweep --env ant --skill up \\
         --grid survive_reward=0.25,1 control_cost=0.01,0.5 train.epochs=30
 
+Config overrides (section.field=value) may come before or after the --grid words.
+
 Writes ``<out>/<env>_<skill>_sweep.{json,md}``.
 """
 
@@ -84,8 +86,11 @@ def main(argv=None) -> int:
     grid = parse_grid(grid_words, task)
     chosen = settings(grid)
     base = configs.SKILLS.get(family, C.Config(env=family, policy="flat"))
-    config = C.validate(C.apply_overrides(dataclasses.replace(base, env=family, policy="flat"),
-                                            args.overrides + late_overrides))
+    try:
+        config = C.validate(C.apply_overrides(dataclasses.replace(base, env=family, policy="flat"),
+                                                args.overrides + late_overrides))
+    except C.ConfigError as err:
+        parser.exit(2, f"error: {err}\n")
     config = dataclasses.replace(config, run_name=f"sweep-{family}-{args.skill}-{time.strftime('%Y%m%d-%H%M%S')}")
     tasks = {label(s): {**task.task_params, **{k: np.float32(v) for k, v in s.items()}} for s in chosen}
     tic = time.time()

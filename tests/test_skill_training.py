@@ -204,6 +204,9 @@ def test_sweep_grid():
     # A config override written after --grid (argparse gives it to --grid) is a config override.
     assert skill_sweep.split_overrides(["min_upright=0,0.5", "train.seeds=2", "tilt_cost=0.5"]) == (
         ["min_upright=0,0.5", "tilt_cost=0.5"], ["train.seeds=2"])
+    with pytest.raises(SystemExit) as exit_info:  # and a bad one is refused there, before training
+        skill_sweep.main(["--env", "ant", "--grid", "min_upright=0,0.5", "train.bogus=1"])
+    assert exit_info.value.code == 2
 
 
 def test_ant_falls_merges_its_figures(tmp_path):
