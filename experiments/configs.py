@@ -58,9 +58,11 @@ ANT_SKILLS = dataclasses.replace(GPU_SKILLS, sac=dataclasses.replace(GPU_SKILLS.
 PUSHER_SKILLS = dataclasses.replace(
     GPU_SKILLS, env="pusher", sac=dataclasses.replace(GPU_SKILLS.sac, hidden=(128, 128)),
     # One update per env step: at one per two, push left ended 0.25 from its line after 0.1M
-    # steps (CPU, 16 envs); at one per step, 0.09. With 64 envs instead of 16 (same steps and
-    # updates) both skills missed their check on an H100: 0.119 and 0.152. The updates, not
-    # the env steps, should set the GPU's time at one update per env step (not yet measured).
+    # steps (CPU, 16 envs); at one per step, 0.09. Four seeds: push left's vary widely (this
+    # config on the CPU, last training evaluation: 0.09, 0.13, 0.26 and 1.83 from its line; push
+    # down's 0.05-0.28), and with 64 envs and 2 seeds both skills missed on an H100 (0.119,
+    # 0.152). 16 envs, as the shipped skills were trained; on the GPU the updates, not the env
+    # steps, should set the time at one update per env step (not yet measured there).
     train=dataclasses.replace(GPU_SKILLS.train, num_envs=16, epochs=10, steps_per_epoch=9472,
                               updates_per_step=16, warmup_steps=2000, buffer_size=100_000, seeds=4),
 )
