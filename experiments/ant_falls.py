@@ -39,14 +39,18 @@ def falls(family: str, name: str, episodes: int, seed: int) -> dict:
         def body(carry, _):
             state, ended = carry
             mean, _ = skill.distribution(state.obs[None, : env.split.skill])
-            nxt = env.step(state, jnp.tanh(mean[0]))
-            record = (nxt.pipeline_state.qpos[2] - env.ground, nxt.metrics["up_z"], nxt.done * (1 - ended))
+            action = jnp.tanh(mean[0])
+            nxt = env.step(state, action)
+            # How hard it acts: the 150-torque ant is thrown over by full-range actions far more
+            # often than by small ones (results/skills_ant_attempts.md, random-action table).
+            record = (nxt.pipeline_state.qpos[2] - env.ground, nxt.metrics["up_z"], nxt.done * (1 - ended),
+                      jnp.mean(jnp.abs(action)), jnp.mean(jnp.abs(action) > 0.9), 1 - ended)
             nxt = jax.tree.map(lambda a, b: jnp.where(ended > 0, a, b), state, nxt)
             return (nxt, jnp.maximum(ended, nxt.done)), record
         return jax.lax.scan(body, (env.reset(key), jnp.zeros(())), None, length=env.episode_length)[1]
 
     keys = jax.random.split(jax.random.key(seed), episodes)
-    height, upright, fell = map(np.asarray, jax.jit(jax.vmap(episode))(keys))
+    height, upright, fell, magnitude, saturated, acting = map(np.asarray, jax.jit(jax.vmap(episode))(keys))
     detail = []
     for i in range(episodes):
         steps = np.flatnonzero(fell[i])
@@ -57,7 +61,10 @@ def falls(family: str, name: str, episodes: int, seed: int) -> dict:
     seconds = [d["seconds"] for d in detail]
     return {"episodes": episodes, "falls": len(detail), "upside_down": sum(d["upside_down"] for d in detail),
             "fall_seconds_p10_p50_p90": np.percentile(seconds, [10, 50, 90]).round(2).tolist() if seconds else None,
-            "median_torso_height_m": round(float(np.median(height)), 3), "detail": detail}
+            "median_torso_height_m": round(float(np.median(height)), 3),
+            "mean_abs_action": round(float((magnitude * acting).sum() / acting.sum()), 3),
+            "fraction_of_actions_beyond_0.9": round(float((saturated * acting).sum() / acting.sum()), 3),
+            "detail": detail}
 
 
 def main(argv=None) -> int:
@@ -76,10 +83,12 @@ def main(argv=None) -> int:
     data.setdefault("falls", {})[args.label] = {"family": args.family, "device": jax.devices()[0].device_kind,
                                                 "jax": jax.__version__, "seed": args.seed, "skills": figures}
     skill_files.write_atomic(path, (json.dumps(data, indent=1) + "\n").encode())
-    print("| skill | falls | upside down | fall time p10 / p50 / p90 (s) |\n|---|---|---|---|")
+    print("| skill | falls | upside down | fall time p10 / p50 / p90 (s) | mean abs action | actions beyond 0.9 |\n"
+          "|---|---|---|---|---|---|")
     for name, f in figures.items():
         print(f"| {name} | {f['falls']} of {f['episodes']} | {f['upside_down']} | "
-              f"{' / '.join(f'{x:.1f}' for x in f['fall_seconds_p10_p50_p90'] or [])} |")
+              f"{' / '.join(f'{x:.1f}' for x in f['fall_seconds_p10_p50_p90'] or [])} | {f['mean_abs_action']:.2f} | "
+              f"{f['fraction_of_actions_beyond_0.9']:.2f} |")
     return 0
 
 
