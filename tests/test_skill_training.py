@@ -221,3 +221,4 @@ def test_ant_falls_merges_its_figures(tmp_path):
     assert data["attempts"] == ["kept"] and list(data["falls"]["G"]["skills"]) == ["up"]
     f = data["falls"]["G"]["skills"]["up"]
     assert 0 <= f["upside_down"] <= f["falls"] <= f["episodes"] == 2 and len(f["detail"]) == f["falls"]
+    assert 0 < f["mean_abs_action"] <= 1 and 0 <= f["fraction_of_actions_beyond_0.9"] <= 1
