@@ -166,7 +166,13 @@ class AntMove(_Ant):
     # (GPU, 248k env steps: up for 13-22% of its episodes). Two sweeps of the up skill
     # (results/skills_ant_attempts.md, I and J) chose a gait reward capped at 1.5 m/s, Gym's
     # leap limit of 1 m and a survive term of 0.1: up for 80% of its episodes at 1.3 m/s.
-    STANDARD_REWARD = {"velocity_cap": 1.5, "max_height": 1.0, "survive_reward": 0.1}
+    # Its skills still rolled over (up 77-90% of the episode) acting with about 70 of the 150
+    # torque; a control cost of 0.3 on sum(a^2), with a survive term of 0.5 so that a step
+    # still pays more than a fall, kept its trials up longer in two sweeps and three family
+    # runs (training evaluation 0.72-0.76 of the episode against 0.65-0.66, at 1.05-1.09 m/s
+    # against 1.24; results/skills_ant_attempts.md, Q to T). Under survive 0.1 the same cost
+    # made falling early pay (0.11-0.32 of the episode).
+    STANDARD_REWARD = {"velocity_cap": 1.5, "max_height": 1.0, "survive_reward": 0.5, "control_cost": 0.3}
 
     def __init__(self, direction: str, torque: float = TORQUES["standard"], n_frames: int | None = None):
         if direction not in DIRECTIONS:

@@ -51,8 +51,12 @@ GPU_SKILLS = Config(
 # steps: 0.59 +- 0.07 of the episode against 0.48 +- 0.08 and 0.49 +- 0.11 in two runs at
 # 0.99 (H100, 211,840 env steps; results/skills_ant_attempts.md, L and M). Run to the end
 # (O, P), the kept skills stayed up 77-90% of their episodes against 65-69% at 0.99.
+# Eight seeds: under the ant's reward with its control cost of 0.3 (AntMove.STANDARD_REWARD)
+# trials differ more (training evaluation 0.73 +- 0.16 of the episode up, 1.05 +- 0.22 m/s),
+# and the best of 8 met every check for up, down and right (attempt S, 32 trials, 203 s of
+# training on an H100); left needed the best of 12 more (T).
 ANT_SKILLS = dataclasses.replace(GPU_SKILLS, sac=dataclasses.replace(GPU_SKILLS.sac, discount=0.995),
-                                 train=dataclasses.replace(GPU_SKILLS.train, seeds=4))
+                                 train=dataclasses.replace(GPU_SKILLS.train, seeds=8))
 
 # The pusher's two skills (push down, push left): the released 128x128 networks, 0.1M steps.
 PUSHER_SKILLS = dataclasses.replace(

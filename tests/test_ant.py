@@ -193,8 +193,8 @@ def test_move_reward_by_hand(scene):
     assert s.env.velocity_cap == 1.5 and -vx > 1.5
     np.testing.assert_allclose(m["reward_velocity"], 1.5, rtol=1e-6)
     np.testing.assert_allclose(m["reward_drift"], -0.5 * abs(vy), rtol=1e-4, atol=1e-6)
-    np.testing.assert_allclose(m["reward_control"], -0.01 * 8 * 0.25, rtol=1e-5)
-    np.testing.assert_allclose(m["reward_survive"], 0.1)  # the 150-torque ant's skill survive term
+    np.testing.assert_allclose(m["reward_control"], -0.3 * 8 * 0.25, rtol=1e-5)  # the 150-torque ant's control cost
+    np.testing.assert_allclose(m["reward_survive"], 0.5)  # and its survive term
     assert float(m["reward_tilt"]) == 0.0  # no tilt cost by default
     terms = ("reward_velocity", "reward_drift", "reward_survive", "reward_control", "reward_contact", "reward_tilt")
     np.testing.assert_allclose(nxt.reward, sum(float(m[k]) for k in terms), rtol=1e-5)
@@ -267,7 +267,7 @@ def test_move_ends_when_fallen(scene):
     assert float(s.env.alive(hop.pipeline_state)) == 1.0
     low_torque = registry.make_skill_task("ant_low_torque", "up")
     assert low_torque.max_height == math.inf and low_torque.velocity_cap == math.inf
-    assert low_torque.survive_reward == 0.25
+    assert low_torque.survive_reward == 0.25 and low_torque.control_cost == 0.01
 
 
 # ---- bad input --------------------------------------------------------------------------------
