@@ -1,7 +1,9 @@
 #!/bin/bash
 # Trains skill families on the offline GPU host inside one call of the device tool, each in
-# its own time budget, and leaves under $OUT only what comes back small: each family's skill
-# files, its results and its run's logs (not its checkpoints), tarred as soon as it ends.
+# its own time budget, and leaves under $OUT only what comes back small: one archive per
+# family (its skill files, results, the command's log and its run's logs, not its
+# checkpoints), tarred as soon as it ends, and card.txt. The device returns at most 8 files
+# a call, so nothing else is written there: the log's last lines go to stdout.
 #
 #   experiments/gpu_skills.sh ant:330 halfcheetah:230 -- [overrides for every family]
 #
@@ -20,10 +22,11 @@ for spec in "${families[@]}"; do
   left=$(( END - ($(date +%s) - T0) )); [ "$budget" -gt "$left" ] && budget=$left
   if [ "$budget" -lt 120 ]; then echo "skip $env: $left s left"; continue; fi
   echo "=== $env at $(( $(date +%s) - T0 )) s, budget $budget s"
+  mkdir -p "$work"
   timeout "$budget" python -m composer skills --env "$env" --out "$work/skill_files" --results "$work/results" \
-      --time-limit $(( budget - 110 )) runs_dir="$work/runs" "$@" > "$OUT/$env.log" 2>&1
-  echo "rc=$? for $env after $(( $(date +%s) - T0 )) s" | tee -a "$OUT/$env.log"
-  (cd "$work" && tar czf "$OUT/$env.tgz" skill_files results runs/*/log.jsonl runs/*/summary.json \
+      --time-limit $(( budget - 110 )) runs_dir="$work/runs" "$@" > "$work/command.log" 2>&1
+  echo "rc=$? for $env after $(( $(date +%s) - T0 )) s" | tee -a "$work/command.log"
+  (cd "$work" && tar czf "$OUT/$env.tgz" command.log skill_files results runs/*/log.jsonl runs/*/summary.json \
       runs/*/config.json 2>/dev/null)
-  grep -a 'saved\|Error' "$OUT/$env.log" | tail -6
+  grep -a 'saved\|Error' "$work/command.log" | tail -6
 done
