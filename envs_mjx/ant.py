@@ -171,7 +171,7 @@ class AntMove(_Ant):
     # still pays more than a fall, kept its trials up longer in two sweeps and three family
     # runs (training evaluation 0.72-0.76 of the episode against 0.65-0.66, at 1.05-1.09 m/s
     # against 1.24; results/skills_ant_attempts.md, Q to T). Under survive 0.1 the same cost
-    # made falling early pay (0.11-0.32 of the episode).
+    # made falling early pay (0.11-0.32 of the episode up, in sweep Q).
     STANDARD_REWARD = {"velocity_cap": 1.5, "max_height": 1.0, "survive_reward": 0.5, "control_cost": 0.3}
 
     def __init__(self, direction: str, torque: float = TORQUES["standard"], n_frames: int | None = None):

@@ -65,8 +65,8 @@ PUSHER_SKILLS = dataclasses.replace(
     # steps (CPU, 16 envs); at one per step, 0.09. Four seeds: push left's vary widely (this
     # config on the CPU, last training evaluation: 0.09, 0.13, 0.26 and 1.83 from its line; push
     # down's 0.05-0.28), and with 64 envs and 2 seeds both skills missed on an H100 (0.119,
-    # 0.152). 16 envs, as the shipped skills were trained; on the GPU the updates, not the env
-    # steps, should set the time at one update per env step (not yet measured there).
+    # 0.152). With 16 envs both met on an H100 (0.039, 0.057 from their lines), in 99 s of
+    # training for the 8 trials (results/skills_gpu.md).
     train=dataclasses.replace(GPU_SKILLS.train, num_envs=16, epochs=10, steps_per_epoch=9472,
                               updates_per_step=16, warmup_steps=2000, buffer_size=100_000, seeds=4),
 )
