@@ -62,6 +62,8 @@ def falls(family: str, name: str, episodes: int, seed: int) -> dict:
     return {"episodes": episodes, "falls": len(detail), "upside_down": sum(d["upside_down"] for d in detail),
             "fall_seconds_p10_p50_p90": np.percentile(seconds, [10, 50, 90]).round(2).tolist() if seconds else None,
             "median_torso_height_m": round(float(np.median(height)), 3),
+            # the skills' own check (eval_episode_fraction), on these episodes: steps acted / all
+            "fraction_of_episode_up": round(float(acting.mean()), 3),
             "mean_abs_action": round(float((magnitude * acting).sum() / acting.sum()), 3),
             "fraction_of_actions_beyond_0.9": round(float((saturated * acting).sum() / acting.sum()), 3),
             "detail": detail}
@@ -83,10 +85,10 @@ def main(argv=None) -> int:
     data.setdefault("falls", {})[args.label] = {"family": args.family, "device": jax.devices()[0].device_kind,
                                                 "jax": jax.__version__, "seed": args.seed, "skills": figures}
     skill_files.write_atomic(path, (json.dumps(data, indent=1) + "\n").encode())
-    print("| skill | falls | upside down | fall time p10 / p50 / p90 (s) | mean abs action | actions beyond 0.9 |\n"
-          "|---|---|---|---|---|---|")
+    print("| skill | falls | fraction up | upside down | fall time p10 / p50 / p90 (s) | mean abs action "
+          "| actions beyond 0.9 |\n|---|---|---|---|---|---|---|")
     for name, f in figures.items():
-        print(f"| {name} | {f['falls']} of {f['episodes']} | {f['upside_down']} | "
+        print(f"| {name} | {f['falls']} of {f['episodes']} | {f['fraction_of_episode_up']:.3f} | {f['upside_down']} | "
               f"{' / '.join(f'{x:.1f}' for x in f['fall_seconds_p10_p50_p90'] or [])} | {f['mean_abs_action']:.2f} | "
               f"{f['fraction_of_actions_beyond_0.9']:.2f} |")
     return 0

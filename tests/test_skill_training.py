@@ -222,3 +222,4 @@ def test_ant_falls_merges_its_figures(tmp_path):
     f = data["falls"]["G"]["skills"]["up"]
     assert 0 <= f["upside_down"] <= f["falls"] <= f["episodes"] == 2 and len(f["detail"]) == f["falls"]
     assert 0 < f["mean_abs_action"] <= 1 and 0 <= f["fraction_of_actions_beyond_0.9"] <= 1
+    assert 0 < f["fraction_of_episode_up"] <= 1 and (f["falls"] > 0 or f["fraction_of_episode_up"] == 1)
