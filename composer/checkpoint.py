@@ -2,12 +2,15 @@
 envs, counters and keys), so a killed run resumes exactly where its last epoch ended.
 
 Writes are atomic (orbax writes into a temporary folder and renames it), so a kill
-mid-save leaves the previous checkpoint intact. Typed PRNG keys are stored as their raw
+mid-save leaves the previous checkpoint intact. A checkpoint damaged afterwards (a
+truncated or lost file) is found when it fails to restore: ``restore_newest`` then
+falls back to the next older one and says so. Typed PRNG keys are stored as their raw
 key data and rewrapped on restore.
 """
 
 from __future__ import annotations
 
+import math
 import pathlib
 from typing import Any
 
@@ -31,17 +34,55 @@ def _to_storable(tree) -> dict:
     }
 
 
+def _abstract(tree) -> dict:
+    """What ``_to_storable`` makes of ``tree``, as shapes and dtypes only; ``tree`` may itself
+    be abstract (``jax.eval_shape``'s output), so a state need not be computed to be restored."""
+    leaves = jax.tree.leaves(tree)
+    out = {}
+    for i, x in enumerate(leaves):
+        x = jax.eval_shape(jax.random.key_data, x) if _is_key(x) else x
+        if math.prod(x.shape) > 0:
+            out[str(i)] = jax.ShapeDtypeStruct(tuple(x.shape), np.dtype(x.dtype))
+    return out
+
+
+def _key_impl(template_leaf):
+    try:
+        return jax.random.key_impl(template_leaf)
+    except TypeError:  # an abstract key (ShapeDtypeStruct) carries its implementation in its dtype
+        return template_leaf.dtype._impl
+
+
 def _from_storable(stored: dict, template):
     leaves, treedef = jax.tree.flatten(template)
     out = []
     for i, t in enumerate(leaves):
         if str(i) not in stored:
-            out.append(t)  # zero-size leaf: nothing was stored
+            # zero-size leaf: nothing was stored
+            out.append(jnp.zeros(t.shape, t.dtype) if isinstance(t, jax.ShapeDtypeStruct) else t)
         elif _is_key(t):
-            out.append(jax.random.wrap_key_data(jnp.asarray(stored[str(i)]), impl=jax.random.key_impl(t)))
+            out.append(jax.random.wrap_key_data(jnp.asarray(stored[str(i)]), impl=_key_impl(t)))
         else:
             out.append(jnp.asarray(stored[str(i)]))
     return jax.tree.unflatten(treedef, out)
+
+
+class CheckpointError(RuntimeError):
+    """No checkpoint of a run restores; the message says what is left."""
+
+
+class CheckpointMismatchError(ValueError):
+    """A checkpoint holds a state of other shapes than the config builds."""
+
+
+def _first_line(err: BaseException) -> str:
+    text = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {text[0] if text else ''}"[:300]
+
+
+def leaf_names(tree) -> list[str]:
+    """Readable paths of a tree's leaves, in ``jax.tree.leaves`` order."""
+    return [jax.tree_util.keystr(path) for path, _ in jax.tree_util.tree_flatten_with_path(tree)[0]]
 
 
 class Checkpointer:
@@ -50,7 +91,9 @@ class Checkpointer:
     def __init__(self, directory: str | pathlib.Path, max_to_keep: int = 2):
         self.directory = pathlib.Path(directory).absolute()
         options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, enable_async_checkpointing=False, create=True)
-        self._manager = ocp.CheckpointManager(self.directory, options=options)
+        # Handlers named up front, so reading a checkpoint's metadata needs no restore args.
+        handlers = {"state": ocp.StandardCheckpointHandler(), "meta": ocp.JsonCheckpointHandler()}
+        self._manager = ocp.CheckpointManager(self.directory, options=options, item_handlers=handlers)
 
     def save(self, step: int, state: Any, meta: dict) -> pathlib.Path:
         state = _to_storable(state)
@@ -66,15 +109,69 @@ class Checkpointer:
     def latest_step(self) -> int | None:
         return self._manager.latest_step()
 
+    def steps(self) -> list[int]:
+        """The saved steps, newest first."""
+        return sorted(self._manager.all_steps(), reverse=True)
+
+    def check_fits(self, template: Any, step: int) -> None:
+        """Refuses a checkpoint whose stored shapes differ from ``template``'s, naming the first
+        leaf that differs, before anything is read. Unreadable metadata is left to ``restore``."""
+        try:
+            stored = self._manager.item_metadata(step)["state"].tree
+        except Exception:  # noqa: BLE001 - a damaged checkpoint; restore() names the problem
+            return
+        expected = _abstract(template)
+        names = dict(zip(map(str, range(len(jax.tree.leaves(template)))), leaf_names(template)))
+        for key in sorted(set(stored) | set(expected), key=int):
+            want, have = expected.get(key), stored.get(key)
+            if want is None or have is None or tuple(have.shape) != want.shape or np.dtype(have.dtype) != want.dtype:
+                describe = lambda x: "nothing" if x is None else f"{tuple(x.shape)} {np.dtype(x.dtype)}"  # noqa: E731
+                raise CheckpointMismatchError(
+                    f"checkpoint {self.path(step)} does not fit this config: the training state's "
+                    f"{names.get(key, 'leaf ' + key)} is stored as {describe(have)}, the config makes {describe(want)}")
+
     def restore(self, template: Any, step: int | None = None) -> tuple[Any, dict]:
         step = self.latest_step() if step is None else step
         if step is None:
             raise FileNotFoundError(f"no checkpoint in {self.directory}")
-        abstract = {k: jax.ShapeDtypeStruct(v.shape, v.dtype) for k, v in _to_storable(template).items()}
+        abstract = _abstract(template)
         out = self._manager.restore(
             step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore())
         )
         return _from_storable(out["state"], template), out["meta"]
+
+    def restore_newest(self, template: Any, log=print) -> tuple[Any, dict, int]:
+        """The newest checkpoint that restores: (state, meta, step). A damaged one is named in
+        one line and skipped; where none restores, ``CheckpointError`` says which failed how.
+        A checkpoint of other shapes (``CheckpointMismatchError``) is a config problem and is
+        raised at once, as every older one would fail the same way."""
+        failures = []
+        for step in self.steps():
+            self.check_fits(template, step)
+            try:
+                state, meta = self.restore(template, step)
+            except Exception as err:  # noqa: BLE001 - orbax and tensorstore raise many kinds
+                failures.append((step, _first_line(err)))
+                log(f"checkpoint {self.path(step)} does not restore ({failures[-1][1]}); trying an older one")
+                continue
+            return state, meta, step
+        if not failures:
+            raise FileNotFoundError(f"no checkpoint in {self.directory}")
+        raise CheckpointError(f"no checkpoint in {self.directory} restores: "
+                              + "; ".join(f"{s}: {why}" for s, why in failures))
+
+    def set_aside(self, step: int, folder: str | pathlib.Path) -> pathlib.Path:
+        """Moves a damaged checkpoint out of the manager's way (a later save of the same step
+        would refuse it) into ``folder``, kept for inspection rather than deleted."""
+        folder = pathlib.Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        dest = folder / str(step)
+        n = 1
+        while dest.exists():
+            dest, n = folder / f"{step}.{n}", n + 1
+        self.path(step).rename(dest)
+        self._manager.reload()
+        return dest
 
     def close(self) -> None:
         self._manager.close()

@@ -4,6 +4,7 @@
     composer train --resume runs/pointmass-composite-20261212-101500
     composer skills --env pointmass
     composer skills --env pointmass --evaluate-only    # re-measure the shipped skills
+    composer report runs/pointmass-composite-20261212-101500   # its report.html
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import json
 import sys
 
 from composer import config as C
+from composer.checkpoint import CheckpointError, CheckpointMismatchError
 from composer.skills import SkillError
 from envs_mjx.registry import UnknownSceneError, known_scenes, known_skill_families, skill_family
 
@@ -48,9 +50,14 @@ def main(argv=None) -> int:
                         help="evaluate the shipped skills afresh and record them in skills.json, without training")
     skills.add_argument("overrides", nargs="*")
     sub.add_parser("scenes", help="list the scenes")
+    from composer import report
+
+    report.add_arguments(sub.add_parser("report", help="write a run folder's HTML page (report.html)"))
     args = parser.parse_args(argv)
 
     try:
+        if args.command == "report":
+            return report.command(args)
         if args.command == "scenes":
             for name in known_scenes():
                 print(f"{name:28s} skills: {skill_family(name)}")
@@ -85,7 +92,8 @@ def main(argv=None) -> int:
             skill_training.train_skills(args.env, dataclasses.replace(config, env=args.env), names=args.only,
                                         out_dir=args.out, results=args.results, time_limit_s=args.time_limit)
             return 0
-    except (C.ConfigError, UnknownSceneError, SkillError, FileExistsError, FileNotFoundError) as err:
+    except (C.ConfigError, UnknownSceneError, SkillError, FileExistsError, FileNotFoundError, CheckpointError,
+            CheckpointMismatchError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except RuntimeError as err:  # non-finite losses

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import typing
 from dataclasses import dataclass, field
 from typing import Optional
@@ -85,10 +86,57 @@ class Config:
     train: TrainConfig = field(default_factory=TrainConfig)
     runs_dir: str = "runs"
     run_name: Optional[str] = None
+    tensorboard: bool = True  # a TensorBoard log in the run folder, beside log.jsonl
+
+
+# The env-step counter is an int32 on the device.
+MAX_ENV_STEPS = 2**31 - 1
+# train.seed and train.seed + EVAL_SEED_OFFSET must both be valid key seeds.
+EVAL_SEED_OFFSET = 1_000_003
+MAX_SEED = 2**31 - 1 - EVAL_SEED_OFFSET
+
+
+def _fields(obj, prefix: str = ""):
+    """(dotted name, value, type hint) of every leaf field of a config, sections expanded."""
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        value, name = getattr(obj, f.name), prefix + f.name
+        if dataclasses.is_dataclass(value):
+            yield from _fields(value, name + ".")
+        else:
+            yield name, value, hints[f.name]
+
+
+def _fits(value, hint) -> bool:
+    """Whether ``value`` is of the field's type (an int passes for a float, a bool never for a number)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is typing.Union and type(None) in args:
+        return value is None or _fits(value, next(a for a in args if a is not type(None)))
+    if origin is tuple:
+        return isinstance(value, tuple) and all(_fits(v, args[0]) for v in value)
+    if hint is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, hint)
+
+
+def _type_name(hint) -> str:
+    return getattr(hint, "__name__", None) or str(hint).replace("typing.", "")
 
 
 def validate(config: Config) -> Config:
-    """Refuses values that cannot train; returns the config unchanged when all is well."""
+    """Refuses values that cannot train; returns the config unchanged when all is well.
+
+    Every field must have its declared type (a config.json edited by hand may not), every
+    float must be finite, and every number must lie in its range.
+    """
+    for name, value, hint in _fields(config):
+        if not _fits(value, hint):
+            raise ConfigError(f"{name}={value!r}: expected a value of type {_type_name(hint)}")
+        numbers = value if isinstance(value, tuple) else (value,)
+        if any(isinstance(v, float) and not math.isfinite(v) for v in numbers):
+            raise ConfigError(f"{name} must be a finite number, got {value}")
     t, s, c = config.train, config.sac, config.composite
     positive = {
         "sac.batch_size": s.batch_size,
@@ -115,6 +163,8 @@ def validate(config: Config) -> Config:
         raise ConfigError(f"sac.discount must be in [0, 1], got {s.discount}")
     if not 0.0 < s.tau <= 1.0:
         raise ConfigError(f"sac.tau must be in (0, 1], got {s.tau}")
+    if not 0 <= t.seed <= MAX_SEED:
+        raise ConfigError(f"train.seed must be in [0, {MAX_SEED}], got {t.seed}")
     if t.buffer_size < s.batch_size:
         raise ConfigError(f"train.buffer_size ({t.buffer_size}) is smaller than one batch (sac.batch_size={s.batch_size})")
     if t.warmup_steps < 0:
@@ -125,6 +175,10 @@ def validate(config: Config) -> Config:
         raise ConfigError(f"train.steps_per_epoch ({t.steps_per_epoch}) must be at least train.num_envs ({t.num_envs})")
     if max(t.warmup_steps, t.num_envs) > t.buffer_size:
         raise ConfigError(f"train.buffer_size ({t.buffer_size}) must hold the warm-up ({t.warmup_steps} steps)")
+    total = t.warmup_steps + t.num_envs + t.epochs * t.steps_per_epoch
+    if total > MAX_ENV_STEPS:
+        raise ConfigError(f"train.epochs x train.steps_per_epoch + train.warmup_steps ({total:,}) must be at most "
+                          f"{MAX_ENV_STEPS:,} env steps per trial (the device counts them in int32)")
     for name, value in (("train.num_envs", t.num_envs), ("sac.batch_size", s.batch_size),
                         ("train.eval_episodes", t.eval_episodes)):
         if value % t.devices:
@@ -135,9 +189,51 @@ def validate(config: Config) -> Config:
         raise ConfigError(f"composite.variant {c.variant!r} is not one of: {', '.join(VARIANTS)}")
     if config.policy not in POLICIES:
         raise ConfigError(f"policy {config.policy!r} is not one of: {', '.join(POLICIES)}")
-    if any(w <= 0 for w in s.hidden + c.decoder_layers):
-        raise ConfigError("layer widths must be positive")
+    for name, widths in (("sac.hidden", s.hidden), ("composite.decoder_layers", c.decoder_layers)):
+        if not widths or any(w <= 0 for w in widths):
+            raise ConfigError(f"{name} must be one or more positive layer widths, got {widths}")
+    if config.skills is not None and not config.skills:
+        raise ConfigError("skills must name at least one skill, or be none for all of the scene's skills")
     return config
+
+
+# ---- resuming ---------------------------------------------------------------------------
+
+# Fields a resumed run cannot change, with what they fix. Everything else (epochs, learning
+# rate, batch size, updates per step, evaluation, ...) may change between sittings.
+FIXED_ON_RESUME = {
+    "env": "the scene",
+    "policy": "the policy",
+    "skills": "the composed skills",
+    "skill_dir": "the composed skills",
+    "sac.hidden": "the networks' shapes",
+    "sac.value_network": "the networks the state holds",
+    "composite.architecture": "the networks' shapes",
+    "composite.variant": "the policy",
+    "composite.lstm_units": "the networks' shapes",
+    "composite.decoder_layers": "the networks' shapes",
+    "composite.attention_units": "the networks' shapes",
+    "train.num_envs": "the env and replay shapes",
+    "train.buffer_size": "the replay's shape",
+    "train.seeds": "the number of trials",
+    "train.seed": "the run's random streams",
+    "runs_dir": "the run's folder",
+    "run_name": "the run's folder",
+}
+
+
+def check_resume(saved: Config, config: Config) -> None:
+    """Refuses a resumed config that changes what the saved state was built for."""
+    before = {name: value for name, value, _ in _fields(saved)}
+    for name, value, _ in _fields(config):
+        if name in FIXED_ON_RESUME and before[name] != value:
+            raise ConfigError(f"cannot resume with {name}={_show(value)}: the run was trained with "
+                              f"{name}={_show(before[name])}, which sets {FIXED_ON_RESUME[name]}; "
+                              f"start a new run to change it")
+
+
+def _show(value) -> str:
+    return ",".join(map(str, value)) if isinstance(value, tuple) else str(value)
 
 
 # ---- overrides ------------------------------------------------------------------------
@@ -203,6 +299,8 @@ def to_dict(config) -> dict:
 
 def from_dict(data: dict, cls=Config):
     """The config saved by ``to_dict``; a key it does not know is an error, not a default."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"expected a mapping of {cls.__name__} fields, got {type(data).__name__} {data!r}")
     hints = typing.get_type_hints(cls)
     unknown = sorted(set(data) - {f.name for f in dataclasses.fields(cls)})
     if unknown:

@@ -13,10 +13,12 @@ over the trials (seeds). Layout of a run folder::
 from __future__ import annotations
 
 import json
+import os
 import pathlib
 import shutil
 import sys
 import time
+from typing import Any, NamedTuple
 
 import jax
 import numpy as np
@@ -25,6 +27,7 @@ from composer import plots, replay
 from composer import config as C
 from composer import skills as skill_files
 from composer.checkpoint import Checkpointer
+from composer.tensorboard_log import TensorBoard
 from composer.parallel import DataParallel
 from composer.policies import composite_policy, flat_policy
 from composer.sac import make_learner
@@ -65,9 +68,48 @@ def _host(tree):
     return jax.tree.map(lambda x: np.asarray(x).tolist(), jax.device_get(tree))
 
 
-def _prepare_dir(config: C.Config, resume: str | None, overwrite: bool) -> pathlib.Path:
-    if resume is not None:  # run() has already read its config.json
-        return pathlib.Path(resume)
+def _write_atomic(path: pathlib.Path, text: str) -> None:
+    """Replaces ``path`` with ``text`` in one rename, so a kill leaves the old file or the new one."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _append_log(path: pathlib.Path, record: dict) -> None:
+    with open(path, "a") as f:
+        f.write(json.dumps(record) + "\n")
+
+
+def _read_log(path: pathlib.Path, epochs: int, log=print) -> list[dict]:
+    """The first ``epochs`` records of a run's log. A line cut short by a kill, or lines lost,
+    end the history there (with one line saying so): the resumed run redoes nothing, but its
+    curves miss those epochs."""
+    history = []
+    lines = path.read_text().splitlines() if path.exists() else []
+    for line in lines[:epochs]:
+        try:
+            history.append(json.loads(line))
+        except json.JSONDecodeError:
+            break
+    if len(history) < epochs:
+        log(f"{path} holds {len(history)} whole line(s) for the checkpoint's {epochs} epochs; "
+            f"the learning curves will miss the rest")
+    return history
+
+
+def read_run_config(run_dir: str | pathlib.Path) -> C.Config:
+    """A run folder's saved config; refuses a folder that is not a run, or a damaged config.json."""
+    path = pathlib.Path(run_dir) / "config.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{run_dir} has no config.json: not a run folder")
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise C.ConfigError(f"{path} is not valid JSON ({err.msg}, line {err.lineno}); fix or restore it") from None
+    return C.from_dict(data)
+
+
+def _new_run_dir(config: C.Config, overwrite: bool) -> pathlib.Path:
     name = config.run_name or f"{config.env}-{config.policy}-{time.strftime('%Y%m%d-%H%M%S')}"
     run_dir = pathlib.Path(config.runs_dir) / name
     if run_dir.exists():
@@ -76,8 +118,49 @@ def _prepare_dir(config: C.Config, resume: str | None, overwrite: bool) -> pathl
                                  f"pick another run_name=..., or pass --overwrite to replace it")
         shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True)
-    (run_dir / "config.json").write_text(C.dumps(config) + "\n")
+    _write_atomic(run_dir / "config.json", C.dumps(config) + "\n")
     return run_dir
+
+
+def _refuse_existing(config: C.Config, overwrite: bool) -> None:
+    """Refuses a new run whose folder exists, before anything is compiled."""
+    if config.run_name and not overwrite and (pathlib.Path(config.runs_dir) / config.run_name).exists():
+        _new_run_dir(config, overwrite)  # raises RunExistsError
+
+
+class RestoredRun(NamedTuple):
+    """A run folder's newest good checkpoint with everything built to use it."""
+
+    config: C.Config
+    env: Any
+    skill_set: Any
+    learner: Any
+    trainer: Any
+    train_state: Any  # trial-stacked: leading axis = trials
+    params: dict  # each trial's task parameters
+    labels: list[str]
+    epoch: int
+
+
+def load_run(run_dir: str | pathlib.Path, log=print) -> RestoredRun:
+    """Rebuilds a run from its folder and restores its newest checkpoint that restores, only
+    reading the folder: for evaluating, rendering or reporting a trained policy."""
+    run_dir = pathlib.Path(run_dir)
+    config = C.validate(read_run_config(run_dir))
+    env, skill_set, learner, trainer = build(config)
+    tasks_path = run_dir / "tasks.json"
+    params, labels = trial_params(json.loads(tasks_path.read_text()) if tasks_path.exists() else None,
+                                  config.train.seeds)
+    t = config.train
+    trials = over_trials(env, learner, t, config.sac.batch_size, DataParallel(t.devices))
+    # Shapes only: restoring needs no warm-up of the envs.
+    template = jax.eval_shape(trials.init, jax.random.split(jax.random.key(t.seed), len(labels)), params)
+    checkpointer = Checkpointer(run_dir / "checkpoints")
+    try:
+        ts, meta, _ = checkpointer.restore_newest(template, log)
+    finally:
+        checkpointer.close()
+    return RestoredRun(config, env, skill_set, learner, trainer, ts, params, labels, int(meta["epoch"]))
 
 
 def run(config: C.Config, resume: str | None = None, overwrite: bool = False, scene=None, progress: bool = True,
@@ -94,45 +177,54 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     trial ``i`` is task ``i // seeds``. ``time_limit_s`` stops after the first epoch that
     ends past it (the summary says so), for jobs that must fit a time slot.
     """
-    if resume is not None:
-        config_path = pathlib.Path(resume) / "config.json"
-        if not config_path.exists():
-            raise FileNotFoundError(f"cannot resume {resume}: it has no config.json")
-        saved = C.from_dict(json.loads(config_path.read_text()))
+    saved = None
+    if resume is not None:  # nothing in the run folder is written until its checkpoint has restored
+        run_dir = pathlib.Path(resume)
+        saved = read_run_config(run_dir)
         config = C.validate(C.apply_overrides(saved, list(overrides)))
+        C.check_resume(saved, config)
+    else:
+        _refuse_existing(config, overwrite)
     env, skill_set, learner, trainer = build(config, scene)
-    if resume is not None and config != saved:  # recorded only once the new config has built
-        config_path.write_text(C.dumps(config) + "\n")
-        log(f"resuming with changed config: {' '.join(overrides)}")
-    run_dir = _prepare_dir(config, resume, overwrite)
-    tasks_path = run_dir / "tasks.json"
-    if resume is not None and tasks_path.exists():
-        tasks = json.loads(tasks_path.read_text())
-    elif tasks is not None:
-        tasks_path.write_text(json.dumps({k: _host(v) for k, v in tasks.items()}) + "\n")
     t = config.train
+    if resume is not None and (run_dir / "tasks.json").exists():
+        tasks = json.loads((run_dir / "tasks.json").read_text())
     params, labels = trial_params(tasks, t.seeds)
     trials = over_trials(env, learner, t, config.sac.batch_size, DataParallel(t.devices))
     keys = jax.random.split(jax.random.key(t.seed), len(labels))
-    eval_keys = jax.random.split(jax.random.key(t.seed + 1_000_003), len(labels))
+    eval_keys = jax.random.split(jax.random.key(t.seed + C.EVAL_SEED_OFFSET), len(labels))
     init = jax.jit(trials.init)
     epoch_fn = jax.jit(trials.epoch)
     eval_fn = jax.jit(trials.evaluate)
 
+    ts = init(keys, params)
+    history, start = [], 0
+    if resume is not None:
+        checkpointer = Checkpointer(run_dir / "checkpoints")
+        if checkpointer.steps():
+            ts, meta, step = checkpointer.restore_newest(ts, log)
+            for damaged in [s for s in checkpointer.steps() if s > step]:
+                log(f"set aside the damaged checkpoint {damaged} as "
+                    f"{checkpointer.set_aside(damaged, run_dir / 'damaged_checkpoints')}")
+            start = int(meta["epoch"])
+            history = _read_log(run_dir / "log.jsonl", start, log)
+        if config != saved:  # recorded only once the new config has built and the state restored
+            _write_atomic(run_dir / "config.json", C.dumps(config) + "\n")
+            log(f"resuming with changed config: {' '.join(overrides)}")
+        log(f"resumed from epoch {start}")
+    else:  # an --overwrite replaces the old folder only once the new run has built and started
+        run_dir = _new_run_dir(config, overwrite)
+        checkpointer = Checkpointer(run_dir / "checkpoints")
+        if tasks is not None:
+            _write_atomic(run_dir / "tasks.json", json.dumps({k: _host(v) for k, v in tasks.items()}) + "\n")
     log(f"run folder: {run_dir}  (device: {device_name()}{f' x {t.devices}' if t.devices > 1 else ''}, "
         f"jax {jax.__version__})")
-    ts = init(keys, params)
     log(f"replay: {t.buffer_size:,} transitions per trial x {len(labels)} trials = "
         f"{replay.nbytes(ts.buffer) / 2**20:.1f} MiB on {jax.devices()[0].platform}")
-    checkpointer = Checkpointer(run_dir / "checkpoints")
-    history, start = [], 0
-    if resume is not None and checkpointer.latest_step() is not None:
-        ts, meta = checkpointer.restore(ts)
-        start = int(meta["epoch"])
-        history = [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()][:start]
-        log(f"resumed from epoch {start}")
     # Lines past the checkpoint (a kill between logging and saving) are dropped, not repeated.
-    (run_dir / "log.jsonl").write_text("".join(json.dumps(h) + "\n" for h in history))
+    _write_atomic(run_dir / "log.jsonl", "".join(json.dumps(h) + "\n" for h in history))
+    board = (TensorBoard(run_dir / "tensorboard", labels, purge_step=history[-1]["env_steps"] + 1 if history else 0)
+             if config.tensorboard else None)
 
     bar = _progress(range(start, t.epochs), progress)
     started = time.time()
@@ -157,8 +249,9 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
         record.update(_host(metrics))
         record.update(_host(evaluation))
         history.append(record)
-        with open(run_dir / "log.jsonl", "a") as f:
-            f.write(json.dumps(record) + "\n")
+        _append_log(run_dir / "log.jsonl", record)
+        if board is not None:
+            board.write(record)
         out_of_time = time_limit_s is not None and time.time() - started > time_limit_s and e + 1 < t.epochs
         if out_of_time or (e + 1) % t.checkpoint_every == 0 or e + 1 == t.epochs:
             checkpointer.save(e + 1, ts, {"epoch": e + 1})
@@ -167,11 +260,13 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
             log(f"time limit of {time_limit_s:.0f} s reached after epoch {e + 1} of {t.epochs}; stopping")
             break
     checkpointer.close()
+    if board is not None:
+        board.close()
 
     summary = summarize(config, history, time.time() - started)
     summary["trials"] = labels
     summary["stopped_by_time_limit"] = len(history) < t.epochs
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    _write_atomic(run_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
     if history:
         plots.learning_curve(history, run_dir / "learning_curve.png",
                              keys=[k for k in ("eval_success", "eval_normalized_distance", "eval_return")
