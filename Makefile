@@ -8,7 +8,12 @@ EXTRAS ?= test
 # Compiled XLA programs are cached outside the clone, so a second run skips the compiles.
 export JAX_COMPILATION_CACHE_DIR ?= $(HOME)/.cache/composer/jax
 
-.PHONY: install train skills test bench reproduce ablations clean
+# Debian packages beyond Python's: headless rendering for `composer video` (EGL through Mesa on
+# a machine without a GPU; NVIDIA's driver brings its own) and the browser that the report's test
+# looks at the page with. `make system-deps` installs the missing ones (as root).
+SYSTEM_PACKAGES ?= libegl1 libegl-mesa0 libgl1-mesa-dri chromium
+
+.PHONY: install system-deps train skills test report bench reproduce ablations clean
 
 install: $(VENV)/.installed
 
@@ -18,14 +23,25 @@ $(VENV)/.installed: pyproject.toml
 	$(VENV)/bin/pip install -q -e '.[$(EXTRAS)]'
 	touch $@
 
+system-deps:  ## the Debian packages above, where missing
+	@missing=$$(for p in $(SYSTEM_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" != 0 ]; then echo "missing system packages; run: sudo apt-get install $$missing" >&2; exit 1; fi; \
+	  echo "installing $$missing"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	fi
+
 train: install  ## make train ENV=pointmass ARGS="train.seeds=5"
 	$(PY) -m composer train --env $(ENV) $(ARGS)
 
 skills: install  ## retrain and save a scene's skills
 	$(PY) -m composer skills --env $(ENV) $(ARGS)
 
-test: install
+test: install system-deps
 	$(PY) -m pytest tests -q $(ARGS)
+
+report: install  ## make report RUN=runs/<name>: the run's report.html (and its video.gif first, with VIDEO=1)
+	$(if $(VIDEO),$(PY) -m composer video $(RUN) &&) $(PY) -m composer report $(RUN)
 
 bench: install  ## scene and training throughput, JSON and tables under results/ (GPU sizes; ARGS=--quick on a CPU)
 	$(PY) -m composer.bench $(ARGS)

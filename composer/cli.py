@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 
 from composer import config as C
@@ -39,6 +40,9 @@ def main(argv=None) -> int:
     train.add_argument("--overwrite", action="store_true", help="replace an existing run folder of the same name")
     train.add_argument("--no-progress", action="store_true")
     train.add_argument("--results", help="also write the summary (without the state) to this JSON file")
+    train.add_argument("--time-limit", type=float, metavar="SECONDS",
+                       help="checkpoint and stop after the first epoch that ends past this many seconds of "
+                            "training; continue later with --resume (for runs longer than one sitting)")
     train.add_argument("overrides", nargs="*", help="section.field=value")
     skills = sub.add_parser("skills", help="train and save a scene's skills")
     skills.add_argument("--env", default="pointmass")
@@ -56,6 +60,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     try:
+        limit = getattr(args, "time_limit", None)
+        if limit is not None and not (math.isfinite(limit) and limit > 0):
+            raise C.ConfigError(f"--time-limit must be a positive number of seconds, got {limit}")
         if args.command == "report":
             return report.command(args)
         if args.command == "scenes":
@@ -69,11 +76,12 @@ def main(argv=None) -> int:
 
             if args.resume:  # the run folder's own config, with the overrides applied
                 summary = runner.run(None, resume=args.resume, overrides=tuple(args.overrides),
-                                     progress=not args.no_progress)
+                                     progress=not args.no_progress, time_limit_s=args.time_limit)
             else:
                 base = _experiment(args.env, configs.EXPERIMENTS, known_scenes())
                 config = C.validate(C.apply_overrides(base, args.overrides))
-                summary = runner.run(config, overwrite=args.overwrite, progress=not args.no_progress)
+                summary = runner.run(config, overwrite=args.overwrite, progress=not args.no_progress,
+                                     time_limit_s=args.time_limit)
             summary.pop("final_state")
             print(json.dumps({k: v for k, v in summary.items() if k != "versions"}, indent=2))
             if args.results:

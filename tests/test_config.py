@@ -194,3 +194,60 @@ def test_cli_scenes(capsys):
     assert {k.strip(): v for k, v in listed.items()}["ant_fall_low_torque"] == "ant_low_torque"
     assert {k.strip(): v for k, v in listed.items()}["halfcheetah_hurdle"] == "halfcheetah"
     assert len(lines) == len(registry.known_scenes())
+
+
+# ---- every value typed, finite and in range ---------------------------------------------
+
+
+def _float_fields():
+    return [(name, hint) for name, _, hint in C._fields(C.Config()) if hint is float or hint == C.Optional[float]]
+
+
+@pytest.mark.parametrize("bad", [float("inf"), float("-inf"), float("nan")])
+def test_every_float_field_must_be_finite(bad):
+    names = [name for name, _ in _float_fields()]
+    assert {"sac.learning_rate", "sac.discount", "sac.tau", "sac.reward_scale", "sac.init_alpha",
+            "sac.target_entropy", "composite.temperature"} <= set(names)
+    for name in names:
+        with pytest.raises(C.ConfigError, match=rf"^{name} must be a finite number"):
+            C.validate(C.apply_overrides(C.Config(), [f"{name}={bad}"]))
+
+
+@pytest.mark.parametrize("field,value,pattern", [
+    ("sac", {"batch_size": "16"}, r"sac.batch_size='16': expected a value of type int"),
+    ("sac", {"batch_size": True}, r"sac.batch_size=True: expected a value of type int"),
+    ("sac", {"learning_rate": "fast"}, r"sac.learning_rate='fast': expected a value of type float"),
+    ("sac", {"learn_alpha": 1}, r"sac.learn_alpha=1: expected a value of type bool"),
+    ("sac", {"hidden": [16, 1.5]}, r"sac.hidden=\(16, 1.5\): expected a value of type tuple"),
+    ("train", {"episode_length": 2.5}, r"train.episode_length=2.5: expected a value of type Optional"),
+    (None, {"env": 3}, r"env=3: expected a value of type str"),
+    ("train", {"seed": -1}, r"train.seed must be in \[0, "),
+    ("train", {"seed": 2**31}, r"train.seed must be in \[0, "),
+    ("train", {"epochs": 10**7, "steps_per_epoch": 10**3}, r"must be at most 2,147,483,647 env steps per trial"),
+    (None, {"skills": []}, r"skills must name at least one skill"),
+    ("sac", {"hidden": []}, r"sac.hidden must be one or more positive layer widths"),
+])
+def test_validate_refuses_hand_edited_configs(field, value, pattern):
+    """A config.json edited by hand reaches from_dict with any JSON value; validate names it."""
+    data = {field: value} if field else value
+    with pytest.raises(C.ConfigError, match=pattern):
+        C.validate(C.from_dict(data))
+
+
+def test_from_dict_refuses_a_section_that_is_not_a_mapping():
+    with pytest.raises(C.ConfigError, match="expected a mapping of SACConfig fields, got int 3"):
+        C.from_dict({"sac": 3})
+
+
+def test_check_resume_allows_training_knobs_and_refuses_what_fixes_the_state():
+    saved = C.Config()
+    for word in ("train.epochs=40", "sac.learning_rate=1e-3", "sac.batch_size=64", "train.updates_per_step=4",
+                 "train.eval_episodes=10", "composite.temperature=1.0", "train.devices=1", "tensorboard=false"):
+        C.check_resume(saved, C.apply_overrides(saved, [word]))  # accepted
+    for name in C.FIXED_ON_RESUME:
+        value = {"env": "ant_push", "policy": "flat", "skills": "up", "skill_dir": "/elsewhere",
+                 "sac.hidden": "8", "sac.value_network": "true", "composite.architecture": "no_brnn",
+                 "composite.variant": "released", "composite.decoder_layers": "8", "runs_dir": "elsewhere",
+                 "run_name": "other"}.get(name, "7")
+        with pytest.raises(C.ConfigError, match=rf"^cannot resume with {name}=.*: the run was trained with {name}="):
+            C.check_resume(saved, C.apply_overrides(saved, [f"{name}={value}"]))

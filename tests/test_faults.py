@@ -202,6 +202,7 @@ BAD_INPUTS = [
     ("resume: config.json with an unknown field", RESUME, lambda d: _edit_config(d, "train", "epochz", 3),
      "unknown TrainConfig field(s) epochz"),
     ("resume: every checkpoint damaged", RESUME, _truncate_checkpoints, "restores: 8: ValueError: OUT_OF_RANGE"),
+    ("negative time limit", NEW + ["--time-limit", "-5"], None, "--time-limit must be a positive number of seconds"),
     ("report of a folder that is no run", ["report", "{runs}"], None, "config.json"),
 ]
 

@@ -7,6 +7,7 @@ import json
 import re
 import shutil
 
+import jax
 import numpy as np
 import pytest
 
@@ -187,3 +188,89 @@ def test_direct_architecture_composite_run(tmp_path):
     assert set(summary["final"]) == EXPECTED_EVAL
     assert (tmp_path / "direct" / "summary.json").exists() and (tmp_path / "direct" / "learning_curve.png").exists()
     assert not (tmp_path / "direct" / "attention.png").exists()
+
+
+def _tensorboard_scalars(folder) -> dict:
+    """{tag: {step: value}} from a folder's tfevents files (TFRecord framing around Event protos)."""
+    import struct
+
+    from tensorboardX.proto.event_pb2 import Event
+
+    scalars = {}
+    for path in sorted(folder.glob("events.out.tfevents.*")):
+        data, at = path.read_bytes(), 0
+        while at < len(data):
+            (length,) = struct.unpack("<Q", data[at:at + 8])
+            event = Event.FromString(data[at + 12:at + 12 + length])
+            at += 12 + length + 4
+            for value in event.summary.value:
+                scalars.setdefault(value.tag, {})[event.step] = value.simple_value
+    return scalars
+
+
+def test_tensorboard_log_holds_every_seeds_curves(first_run):
+    config, run_dir, _, _ = first_run
+    log = _log(run_dir)
+    for seed in range(config.train.seeds):
+        scalars = _tensorboard_scalars(run_dir / "tensorboard" / f"seed{seed}")
+        for record in log:
+            step = record["env_steps"]
+            for key in ("eval_return", "q_loss", "alpha", "eval_success"):
+                assert scalars[key][step] == pytest.approx(record[key][seed], rel=1e-6)
+            assert scalars["seconds"][step] == pytest.approx(record["seconds"])
+        assert "epoch" not in scalars and "first_nonfinite_step" not in scalars
+
+
+def test_resume_falls_back_past_a_damaged_checkpoint(first_run, tmp_path):
+    """The newest checkpoint has a truncated data file: the resume names it in one line, sets
+    it aside (kept, not deleted) and continues from the one before, redoing the same epoch."""
+    _, original, _, _ = first_run
+    run_dir = _copy_run(original, tmp_path / "damaged", train={"epochs": 3})
+    data = max((p for p in (run_dir / "checkpoints" / "2" / "state").rglob("*") if p.is_file()),
+               key=lambda p: p.stat().st_size)
+    data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
+    summary, logged = _run(None, resume=str(run_dir))
+    complaint = [line for line in logged if "does not restore" in line]
+    assert len(complaint) == 1 and "checkpoints/2" in complaint[0] and "\n" not in complaint[0]
+    assert any("resumed from epoch 1" in line for line in logged)
+    assert (run_dir / "damaged_checkpoints" / "2" / "state").is_dir()
+    assert sorted(p.name for p in (run_dir / "checkpoints").iterdir() if p.name.isdigit()) == ["2", "3"]
+    log = _log(run_dir)
+    assert [r["epoch"] for r in log] == [1, 2, 3] and summary["epochs"] == 3
+    untimed = lambda r: {k: v for k, v in r.items() if k not in ("seconds", "env_steps_per_s")}  # noqa: E731
+    assert untimed(log[1]) == untimed(_log(original)[1])  # the redone epoch is the same epoch
+
+
+def test_load_run_restores_the_newest_good_checkpoint_without_writing(first_run):
+    config, run_dir, summary, _ = first_run
+    before = _snapshot(run_dir)
+    restored = runner.load_run(run_dir, log=lambda *_: None)
+    assert restored.config == config and restored.epoch == 2 and restored.labels == ["seed0", "seed1"]
+    final = summary["final_state"]
+    for a, b in zip(jax.tree.leaves(restored.train_state.learner), jax.tree.leaves(final.learner)):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
+    assert _snapshot(run_dir) == before
+
+
+def test_resume_refuses_a_changed_shape_naming_the_saved_value(first_run, tmp_path):
+    _, original, _, _ = first_run
+    run_dir = _copy_run(original, tmp_path / "reshaped")
+    before = _snapshot(run_dir)
+    with pytest.raises(C.ConfigError, match=r"cannot resume with sac.hidden=64,64: the run was trained with "
+                                            r"sac.hidden=16,16"):
+        _run(None, resume=str(run_dir), overrides=("sac.hidden=64,64",))
+    assert _snapshot(run_dir) == before
+
+
+def test_checkpoint_of_other_shapes_is_named_before_reading(first_run, tmp_path):
+    """A config.json edited by hand to another width gets past the override check; the
+    checkpoint's own shapes then refuse it, naming the leaf, and nothing is written."""
+    from composer.checkpoint import CheckpointMismatchError
+
+    _, original, _, _ = first_run
+    run_dir = _copy_run(original, tmp_path / "edited", sac={"hidden": [8, 8]})
+    before = _snapshot(run_dir)
+    with pytest.raises(CheckpointMismatchError, match=r"policy_params.*kernel.. is stored as \(2, 16, 4\) float32, "
+                                                      r"the config makes \(2, 8, 4\) float32"):
+        _run(None, resume=str(run_dir))
+    assert _snapshot(run_dir) == before
