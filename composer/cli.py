@@ -4,6 +4,7 @@
     composer train --resume runs/pointmass-composite-20261212-101500
     composer skills --env pointmass
     composer skills --env pointmass --evaluate-only    # re-measure the shipped skills
+    composer video runs/pointmass-composite-20261212-101500    # its video.gif
     composer report runs/pointmass-composite-20261212-101500   # its report.html
 """
 
@@ -54,9 +55,10 @@ def main(argv=None) -> int:
                         help="evaluate the shipped skills afresh and record them in skills.json, without training")
     skills.add_argument("overrides", nargs="*")
     sub.add_parser("scenes", help="list the scenes")
-    from composer import report
+    from composer import render, report
 
     report.add_arguments(sub.add_parser("report", help="write a run folder's HTML page (report.html)"))
+    render.add_arguments(sub.add_parser("video", help="write a run's evaluation video (RUN/video.gif)"))
     args = parser.parse_args(argv)
 
     try:
@@ -65,6 +67,8 @@ def main(argv=None) -> int:
             raise C.ConfigError(f"--time-limit must be a positive number of seconds, got {limit}")
         if args.command == "report":
             return report.command(args)
+        if args.command == "video":
+            return render.command(args)
         if args.command == "scenes":
             for name in known_scenes():
                 print(f"{name:28s} skills: {skill_family(name)}")
