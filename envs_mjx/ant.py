@@ -220,7 +220,9 @@ class AntMove(_Ant):
                    "alive": self.unless_unstable(alive, unstable), "up_z": self.unless_unstable(upright, unstable),
                    "invalid_action": invalid, "unstable": unstable}
         obs = self.unless_unstable(self.skill_state(data), unstable)
-        info = {k: self.unless_unstable(v, unstable) for k, v in info.items()}
+        # Only the scene's own entries: under brax's wrappers info also holds theirs (step
+        # counters, the evaluator's eval_metrics dict), which are not ours to zero.
+        info = {**info, **{k: self.unless_unstable(info[k], unstable) for k in DRIFT_INFO}}
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
 
 

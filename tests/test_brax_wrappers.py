@@ -1,0 +1,36 @@
+"""Every scene and skill task under the wrappers brax's trainers put around an environment.
+
+tests/test_brax_trainers.py runs brax's PPO and SAC end to end, on a few scenes (each pair
+compiles its own MJX programs: all of them would take about 25 minutes on CI's two cores).
+The failures brax's wrappers brought out so far were of the trace-time kind (the ant skill
+tasks zeroed every entry of ``state.info``, the evaluator's dict of metrics included, and
+crashed in ``zeros_like``), so here every scene and skill task is traced, not compiled,
+through ``brax.envs.wrappers.training.wrap`` (episode limit, auto-reset, vmap) and the
+``EvalWrapper`` that both trainers evaluate with: reset, then a step, shapes only.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import pytest
+from brax.envs.wrappers import training as brax_wrappers
+
+from envs_mjx import registry
+
+ENVS = [(scene, None) for scene in registry.known_scenes()] + [
+    (family, skill) for family, tasks in registry.SKILL_TASKS.items() for skill in tasks]
+
+
+@pytest.mark.parametrize("scene,skill", ENVS, ids=[s + (f"/{k}" if k else "") for s, k in ENVS])
+def test_scene_traces_under_brax_training_wrappers(scene, skill):
+    env = registry.make_skill_task(scene, skill) if skill else registry.make(scene)
+    wrapped = brax_wrappers.EvalWrapper(brax_wrappers.wrap(env, episode_length=2, action_repeat=1))
+    envs = 2
+    state = jax.eval_shape(wrapped.reset, jax.random.split(jax.random.PRNGKey(0), envs))
+    action = jax.ShapeDtypeStruct((envs, env.action_size), jnp.float32)
+    after = jax.eval_shape(wrapped.step, state, action)
+    assert after.obs.shape == (envs, env.observation_size) and after.reward.shape == (envs,)
+    # the evaluator's own entry comes back with its structure intact
+    assert jax.tree.structure(after.info["eval_metrics"]) == jax.tree.structure(state.info["eval_metrics"])
+    assert set(after.metrics) == set(state.metrics)
