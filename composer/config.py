@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import pathlib
 import typing
 from dataclasses import dataclass, field
 from typing import Optional
@@ -319,6 +320,14 @@ def from_dict(data: dict, cls=Config):
             value = tuple(value)
         kwargs[f.name] = value
     return cls(**kwargs)
+
+
+def read_json(path) -> dict:
+    """A saved config file's JSON (``config.json``); a damaged one is a one-line ConfigError."""
+    try:
+        return json.loads(pathlib.Path(path).read_text())
+    except json.JSONDecodeError as err:
+        raise ConfigError(f"{path} is not valid JSON ({err.msg}, line {err.lineno}); fix or restore it") from None
 
 
 def dumps(config: Config) -> str:

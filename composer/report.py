@@ -113,12 +113,9 @@ def read_run(run_dir) -> dict:
         raise FileNotFoundError(f"{run_dir} is not a run folder: no such folder")
     if not (run_dir / "config.json").is_file():
         raise FileNotFoundError(f"{run_dir} is not a run folder: it has no config.json")
-    try:
-        config = json.loads((run_dir / "config.json").read_text())
-    except json.JSONDecodeError as err:
-        from composer.config import ConfigError
+    from composer.config import read_json  # the config module imports no jax
 
-        raise ConfigError(f"{run_dir / 'config.json'} is not valid JSON ({err.msg}, line {err.lineno})") from None
+    config = read_json(run_dir / "config.json")
     log, skipped = [], 0
     if (run_dir / "log.jsonl").is_file():
         for line in (run_dir / "log.jsonl").read_text().splitlines():

@@ -102,11 +102,7 @@ def read_run_config(run_dir: str | pathlib.Path) -> C.Config:
     path = pathlib.Path(run_dir) / "config.json"
     if not path.exists():
         raise FileNotFoundError(f"{run_dir} has no config.json: not a run folder")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise C.ConfigError(f"{path} is not valid JSON ({err.msg}, line {err.lineno}); fix or restore it") from None
-    return C.from_dict(data)
+    return C.from_dict(C.read_json(path))
 
 
 def _new_run_dir(config: C.Config, overwrite: bool) -> pathlib.Path:
