@@ -20,6 +20,7 @@ ARCHITECTURES = ("attention", "no_attention", "no_brnn", "no_attention_no_brnn")
 WEIGHTED_ARCHITECTURES = ("attention", "no_brnn")
 VARIANTS = ("paper", "released")
 POLICIES = ("composite", "flat")
+SKILL_CACHE = ("auto", "on", "off")
 
 
 class ConfigError(ValueError):
@@ -70,6 +71,12 @@ class TrainConfig:
     seed: int = 0
     episode_length: Optional[int] = None  # None: the scene's own
     checkpoint_every: int = 1  # epochs between checkpoints (the last epoch is always saved)
+    # The composite's frozen skill outputs (means and log-stds at s and at s') kept in the
+    # replay at insert time, so that no update runs the skills: "on", "off", or "auto", which
+    # a run resolves when it starts (and records): on where the skills then run on fewer rows
+    # per env step (num_envs at insert) than the updates would run them on (2 x batch x
+    # updates_per_step). The replay grows by 4 x skills x action size floats per transition.
+    cache_skill_outputs: str = "auto"
     # Devices (GPUs) of this host to split the envs, replay and batches over (data
     # parallel); num_envs, sac.batch_size and eval_episodes must divide evenly. Results
     # match a one-device run of the same config up to float rounding.
@@ -186,6 +193,8 @@ def validate(config: Config) -> Config:
             raise ConfigError(f"{name} ({value}) must split evenly over train.devices={t.devices}")
     if c.architecture not in ARCHITECTURES:
         raise ConfigError(f"composite.architecture {c.architecture!r} is not one of: {', '.join(ARCHITECTURES)}")
+    if t.cache_skill_outputs not in SKILL_CACHE:
+        raise ConfigError(f"train.cache_skill_outputs {t.cache_skill_outputs!r} is not one of: {', '.join(SKILL_CACHE)}")
     if c.variant not in VARIANTS:
         raise ConfigError(f"composite.variant {c.variant!r} is not one of: {', '.join(VARIANTS)}")
     if config.policy not in POLICIES:
@@ -216,11 +225,24 @@ FIXED_ON_RESUME = {
     "composite.attention_units": "the networks' shapes",
     "train.num_envs": "the env and replay shapes",
     "train.buffer_size": "the replay's shape",
+    "train.cache_skill_outputs": "the replay's contents",
     "train.seeds": "the number of trials",
     "train.seed": "the run's random streams",
     "runs_dir": "the run's folder",
     "run_name": "the run's folder",
 }
+
+
+def resolve(config: Config) -> Config:
+    """``config`` with its "auto" choices made (see ``TrainConfig.cache_skill_outputs``)."""
+    t = config.train
+    if t.cache_skill_outputs != "auto":
+        return config
+    try:
+        cheaper = config.policy == "composite" and t.num_envs < 2 * config.sac.batch_size * t.updates_per_step
+    except TypeError:  # a value of the wrong type, which validate names
+        return config
+    return dataclasses.replace(config, train=dataclasses.replace(t, cache_skill_outputs="on" if cheaper else "off"))
 
 
 def check_resume(saved: Config, config: Config) -> None:

@@ -72,27 +72,64 @@ class ValueNetwork(nn.Module):
 
 
 class BiLSTMEncoder(nn.Module):
-    """Bidirectional LSTM scanned over the skills' axis.
+    """Bidirectional LSTM over the skills' axis, both directions fused into one module.
 
-    Returns the per-skill forward and backward states (B, N, H) and the last state of
-    each direction (B, H): the forward pass ends at the last skill, the backward at the
-    first.
+    Input x: (B, N, E), N skills (static). Returns ``(forward, backward, last_forward,
+    last_backward)``: the per-skill states (B, N, H) of each direction, where
+    ``forward[:, i]`` has read skills 0..i and ``backward[:, i]`` skills N-1..i, and the
+    last state of each direction (B, H): ``forward[:, -1]`` and ``backward[:, 0]``.
+
+    Each direction is a standard LSTM (as flax's ``LSTMCell``): gates
+    ``z = x W_in + h W_h + b`` split as (i, f, g, o), ``c' = sig(f) c + sig(i) tanh(g)``,
+    ``h' = sig(o) tanh(c')``, zero initial carry. Params: ``input_kernel`` (E, 2, 4H),
+    ``recurrent_kernel`` (2, H, 4H), ``bias`` (2, 4H); index 0 is the forward direction,
+    1 the backward one, and the last axis holds the gates in order i, f, g, o.
     """
 
     units: int = 128
 
     @nn.compact
     def __call__(self, x):
-        # Recurrent kernels start lecun-normal, not flax's orthogonal default: a batched QR
-        # under vmap (trials initialised side by side) deadlocked XLA:CPU (jax 0.10, 2 cores).
-        cell = lambda name: nn.OptimizedLSTMCell(  # noqa: E731
-            self.units, recurrent_kernel_init=nn.initializers.lecun_normal(), name=name
+        # Fused for speed on a GPU, where the encoder (and its backward pass) was a long
+        # chain of small kernel launches: one matmul projects every skill for both
+        # directions, then each unrolled step advances both directions (forward on skill
+        # t, backward on skill N-1-t) with one batched matmul, so half the sequential
+        # steps of two separate passes and a fraction of the kernel launches.
+        # Recurrent kernels start lecun-normal, not orthogonal: a batched QR under vmap
+        # (trials initialised side by side) deadlocked XLA:CPU (jax 0.10, 2 cores). The
+        # direction axis is a batch axis for the fan-in, so each direction's kernel is
+        # scaled as one cell's would be (std 1/sqrt(E) and 1/sqrt(H)).
+        batch, n, features = x.shape
+        hidden = self.units
+        w_in = self.param(
+            "input_kernel",
+            nn.initializers.lecun_normal(in_axis=0, out_axis=-1, batch_axis=1),
+            (features, 2, 4 * hidden),
         )
-        # The scan over skills is unrolled (the count is small and static): a GPU runs a
-        # rolled loop one short iteration at a time, each with its own kernel launches.
-        n = x.shape[-2]
-        forward = nn.RNN(cell("forward_cell"), unroll=n, name="forward")(x)
-        backward = nn.RNN(cell("backward_cell"), reverse=True, keep_order=True, unroll=n, name="backward")(x)
+        w_h = self.param(
+            "recurrent_kernel",
+            nn.initializers.lecun_normal(in_axis=-2, out_axis=-1, batch_axis=0),
+            (2, hidden, 4 * hidden),
+        )
+        bias = self.param("bias", nn.initializers.zeros_init(), (2, 4 * hidden))
+        # (B*N, E) @ (E, 2*4H), bias folded in once: (B, N, 2, 4H).
+        proj = (x.reshape(batch * n, features) @ w_in.reshape(features, 8 * hidden) + bias.reshape(-1)).reshape(
+            batch, n, 2, 4 * hidden
+        )
+        # Step t reads skill t forward and skill N-1-t backward: (N, 2, B, 4H).
+        steps = jnp.stack([proj[:, :, 0], proj[:, ::-1, 1]], axis=0).transpose(2, 0, 1, 3)
+        hs = []
+        h = c = None
+        for t in range(n):
+            z = steps[t] if t == 0 else steps[t] + jnp.einsum("dbh,dhk->dbk", h, w_h)
+            i, f, g, o = jnp.split(z, 4, axis=-1)
+            ig = jax.nn.sigmoid(i) * jnp.tanh(g)
+            # zero initial carry: the first step has no recurrent term and c = i * g
+            c = ig if t == 0 else jax.nn.sigmoid(f) * c + ig
+            h = jax.nn.sigmoid(o) * jnp.tanh(c)
+            hs.append(h)
+        states = jnp.stack(hs, axis=2)  # (2, B, N, H); the backward row in step order
+        forward, backward = states[0], states[1, :, ::-1]
         return forward, backward, forward[:, -1], backward[:, 0]
 
 

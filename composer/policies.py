@@ -1,8 +1,11 @@
 """Policies as three pure functions: ``init``, ``sample`` (acting and learning) and ``mode``.
 
-``sample(params, obs, key) -> (action, log_prob, info)`` draws a reparameterised action
-and the log-density a learner uses; ``mode(params, obs) -> (action, info)`` is the
-deterministic action for evaluation. ``info`` carries the composite's weights.
+``sample(params, obs, key, features=None) -> (action, log_prob, info)`` draws a
+reparameterised action and the log-density a learner uses; ``mode(params, obs,
+features=None) -> (action, info)`` is the deterministic action for evaluation. ``info``
+carries the composite's weights. ``features(obs)`` (``None`` for a flat policy) is the
+frozen, parameter-free part of the composite's computation, the skills' distributions:
+passed back as ``features``, it is not recomputed (the replay can store it).
 """
 
 from __future__ import annotations
@@ -22,12 +25,18 @@ class Policy(NamedTuple):
     init: Callable
     sample: Callable
     mode: Callable
+    features: Callable | None = None
 
 
-def sample_each(policy: Policy, params, obs: jax.Array, keys: jax.Array):
+def sample_each(policy: Policy, params, obs: jax.Array, keys: jax.Array, features=None):
     """``policy.sample`` with one key per row of ``obs``: the noise a row gets does not depend
-    on the rows batched with it, so a batch split over devices draws what it draws whole."""
-    out = jax.vmap(lambda o, k: policy.sample(params, o[None], k))(obs, keys)
+    on the rows batched with it, so a batch split over devices draws what it draws whole.
+    ``features``: ``policy.features(obs)`` already computed, or ``None`` (or ``()``)."""
+    if features is None or not jax.tree.leaves(features):
+        out = jax.vmap(lambda o, k: policy.sample(params, o[None], k))(obs, keys)
+    else:
+        one = lambda f: jax.tree.map(lambda x: x[None], f)  # noqa: E731
+        out = jax.vmap(lambda o, f, k: policy.sample(params, o[None], k, one(f)))(obs, features, keys)
     return jax.tree.map(lambda x: x[:, 0], out)
 
 
@@ -38,12 +47,12 @@ def flat_policy(action_size: int, hidden=(256, 256)) -> Policy:
     def init(key, obs):
         return net.init(key, obs)
 
-    def sample(params, obs, key):
+    def sample(params, obs, key, features=None):
         mean, log_std = net.apply(params, obs)
         action, log_prob = D.tanh_gaussian_sample(key, mean, log_std)
         return action, log_prob, {}
 
-    def mode(params, obs):
+    def mode(params, obs, features=None):
         mean, _ = net.apply(params, obs)
         return jnp.tanh(mean), {}
 
@@ -80,9 +89,15 @@ def composite_policy(skills: SkillSet, skill_obs_size: int, config: CompositeCon
     released = config.variant == "released"
     temperature = config.temperature
 
-    def skill_dists(obs):
+    @jax.named_scope("skills")
+    def features(obs):
+        """The skills' (means, log-stds), (..., N, A) each: frozen, so the replay may keep them."""
         return skills.distributions(obs[..., :skill_obs_size])
 
+    def skill_dists(obs, cached=None):
+        return features(obs) if cached is None else cached
+
+    @jax.named_scope("composite_network")
     def apply(params, obs, encodings):
         flat_obs, restore = flatten_batch(obs, 1)
         flat_enc, _ = flatten_batch(encodings, 2)
@@ -96,14 +111,14 @@ def composite_policy(skills: SkillSet, skill_obs_size: int, config: CompositeCon
         return jnp.concatenate([means, log_stds], axis=-1)
 
     def init(key, obs):
-        means, log_stds = skill_dists(obs)
+        means, log_stds = features(obs)
         flat_obs, _ = flatten_batch(obs, 1)
         flat_enc, _ = flatten_batch(encode(means, log_stds, None), 2)
         return net.init(key, flat_obs, flat_enc)
 
-    def sample(params, obs, key):
+    def sample(params, obs, key, cached=None):
         skill_key, weight_key, action_key = jax.random.split(key, 3)
-        means, log_stds = skill_dists(obs)
+        means, log_stds = skill_dists(obs, cached)
         encodings = encode(means, log_stds, skill_key)
         out = apply(params, obs, encodings)
         if not weighted:
@@ -119,8 +134,8 @@ def composite_policy(skills: SkillSet, skill_obs_size: int, config: CompositeCon
         action, log_prob = D.tanh_gaussian_sample(action_key, mean, log_std)
         return action, log_prob, {"weights": weights}
 
-    def mode(params, obs):
-        means, log_stds = skill_dists(obs)
+    def mode(params, obs, cached=None):
+        means, log_stds = skill_dists(obs, cached)
         encodings = encode(means, log_stds, None)
         out = apply(params, obs, encodings)
         if not weighted:
@@ -131,4 +146,4 @@ def composite_policy(skills: SkillSet, skill_obs_size: int, config: CompositeCon
         mean, _ = D.weighted_gaussian_sum(weights, means, log_stds)
         return jnp.tanh(mean), {"weights": weights}
 
-    return Policy(init, sample, mode)
+    return Policy(init, sample, mode, features)

@@ -45,7 +45,7 @@ class RunExistsError(FileExistsError):
 
 def build(config: C.Config, scene=None):
     """Scene, skills, policy, learner and trainer for ``config``; refuses bad input first."""
-    C.validate(config)
+    config = C.resolve(C.validate(config))
     env = scene if scene is not None else registry.make(config.env)
     skill_set = None
     if config.policy == "composite":
@@ -142,7 +142,7 @@ def load_run(run_dir: str | pathlib.Path, log=print) -> RestoredRun:
     """Rebuilds a run from its folder and restores its newest checkpoint that restores, only
     reading the folder: for evaluating, rendering or reporting a trained policy."""
     run_dir = pathlib.Path(run_dir)
-    config = C.validate(read_run_config(run_dir))
+    config = C.resolve(C.validate(read_run_config(run_dir)))
     env, skill_set, learner, trainer = build(config)
     tasks_path = run_dir / "tasks.json"
     params, labels = trial_params(json.loads(tasks_path.read_text()) if tasks_path.exists() else None,
@@ -177,10 +177,12 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     if resume is not None:  # nothing in the run folder is written until its checkpoint has restored
         run_dir = pathlib.Path(resume)
         saved = read_run_config(run_dir)
-        config = C.validate(C.apply_overrides(saved, list(overrides)))
+        config = C.resolve(C.validate(C.apply_overrides(saved, list(overrides))))
+        saved = C.resolve(saved)  # (a run saved before a choice was recorded)
         C.check_resume(saved, config)
     else:
         _refuse_existing(config, overwrite)
+        config = C.resolve(C.validate(config))  # the run's config.json records the choices made
     env, skill_set, learner, trainer = build(config, scene)
     t = config.train
     if resume is not None and (run_dir / "tasks.json").exists():
@@ -190,7 +192,7 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     keys = jax.random.split(jax.random.key(t.seed), len(labels))
     eval_keys = jax.random.split(jax.random.key(t.seed + C.EVAL_SEED_OFFSET), len(labels))
     init = jax.jit(trials.init)
-    epoch_fn = jax.jit(trials.epoch)
+    epoch_fn = jax.jit(trials.epoch, donate_argnums=0)  # the replay is updated in place, not copied
     eval_fn = jax.jit(trials.evaluate)
 
     ts = init(keys, params)

@@ -66,10 +66,17 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
     vec_steps = config.steps_per_epoch // n
     warmup_vec_steps = math.ceil(config.warmup_steps / n)
     obs_size, action_size = env.observation_size, env.action_size
+    # "auto" is resolved with the rest of the config (config.resolve); here it means off.
+    features = learner.features if config.cache_skill_outputs == "on" else None
 
-    def transition(state, action, next_state) -> Transition:
+    def transition(state, action, next_state, obs_features=None) -> Transition:
         terminal = next_state.done * (1.0 - next_state.info["truncation"])
-        return Transition(state.obs, action, next_state.reward, 1.0 - terminal, next_state.info["next_obs"])
+        out = Transition(state.obs, action, next_state.reward, 1.0 - terminal, next_state.info["next_obs"])
+        if features is None:
+            return out
+        with jax.named_scope("skill_cache"):
+            return out._replace(obs_features=features(state.obs) if obs_features is None else obs_features,
+                                next_obs_features=features(out.next_obs))
 
     def init(key) -> TrainState:
         k_learner, k_env, k_warm, key = jax.random.split(key, 4)
@@ -78,6 +85,10 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
         example = Transition(
             jnp.zeros(obs_size), jnp.zeros(action_size), jnp.zeros(()), jnp.zeros(()), jnp.zeros(obs_size)
         )
+        if features is not None:
+            one = jax.tree.map(lambda x: jnp.zeros(x.shape[1:], x.dtype),
+                               jax.eval_shape(features, jnp.zeros((1, obs_size))))
+            example = example._replace(obs_features=one, next_obs_features=one)
         buffer = replay.init(example, rows * n_local, n_local)
 
         def random_step(carry, k):
@@ -94,15 +105,23 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
 
     def epoch(ts: TrainState):
         def vec_step(ts: TrainState, _):
+            # (the named scopes label the kernels in a profile: experiments/profile_update.py)
             key, k_act, k_update = jax.random.split(ts.key, 3)
-            action = learner.act(ts.learner, ts.env_state.obs, keys_for(k_act, n, dp))
-            next_state = step_all(ts.env_state, action)
-            buffer = replay.insert(ts.buffer, transition(ts.env_state, action, next_state))
+            with jax.named_scope("act"):
+                # with the cache on, the skills run once on obs, for acting and for the replay
+                obs_features = features(ts.env_state.obs) if features is not None else None
+                action = learner.act(ts.learner, ts.env_state.obs, keys_for(k_act, n, dp), obs_features)
+            with jax.named_scope("env_step"):
+                next_state = step_all(ts.env_state, action)
+            with jax.named_scope("replay_insert"):
+                buffer = replay.insert(ts.buffer, transition(ts.env_state, action, next_state, obs_features))
 
             def one_update(learner_state, k):
-                k_sample, k_loss = jax.random.split(k)
-                batch = replay.sample(buffer, k_sample, batch_size, dp.axis_name, dp.devices)
-                learner_state, metrics = learner.update(learner_state, batch, keys_for(k_loss, batch_size, dp))
+                with jax.named_scope("replay_sample"):
+                    k_sample, k_loss = jax.random.split(k)
+                    batch = replay.sample(buffer, k_sample, batch_size, dp.axis_name, dp.devices)
+                    loss_keys = keys_for(k_loss, batch_size, dp)
+                learner_state, metrics = learner.update(learner_state, batch, loss_keys)
                 finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(v)) for v in jax.tree.leaves(metrics)]))
                 return learner_state, (metrics, finite)
 

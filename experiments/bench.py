@@ -1,16 +1,32 @@
-"""Training throughput: our SAC (flat and composite) against brax's own SAC, side by side.
+"""Training throughput on the scenes that matter: our SAC (composite and flat) on Ant Random
+Goal and HalfCheetah Hurdle beside brax's own SAC on brax's ``ant``, side by side.
 
-All three train on the same scene (our MJX point mass; brax's SAC runs it through brax's
-own wrappers) with the same number of envs, batch and gradient updates per env step, in
-one process, so the ratios hold even where absolute speeds drift between machines. Times
-are steady state: each trainer runs once to compile and warm up before it is timed.
+Every trainer runs at the same settings (envs, batch 256, gradient updates per vectorised
+env step) in one process, so the ratios hold even where absolute speeds drift between
+machines and calls. Figures are steady state: the epoch program is compiled (its compile
+time recorded), run once to warm up, then the median of ``--repeats`` epochs is reported.
+brax's figure is its own ``training/sps``, which times its training epochs alone (not its
+evaluations), median over its epochs after the first.
 
-    python -m experiments.bench [--quick] [--out results]
+    python -m experiments.bench                                  # the sweep below, results/bench_train.*
+    python -m experiments.bench --settings 128x32,4096x1 --trainers composite:ant_random_goal,brax:ant
+    python -m experiments.bench --variant cached=sac.skill_cache=on   # also time a config variant
+    python -m experiments.bench --quick                          # tiny, a CPU smoke run
+
+``--append`` adds this call to those already recorded (each call is one table: ratios are
+taken within a call only); ``--time-limit`` stops starting rows after that many seconds,
+so a call stays under the device's 10 minutes and the next call continues with the rows
+left (``--resume`` skips rows this file's newest call already holds).
+
+Peak memory of our rows is XLA's figure for the compiled epoch (arguments, outputs and
+temporaries less what is donated); brax's trainer does not expose its programs, so its
+rows have none.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import statistics
@@ -22,9 +38,15 @@ import jax.numpy as jnp
 
 from composer import config as C
 from composer import runner
-from envs_mjx import registry
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
+TRAINERS = ("composite:ant_random_goal", "flat:ant_random_goal", "brax:ant",
+            "composite:halfcheetah_hurdle", "flat:halfcheetah_hurdle")
+# (num_envs, gradient updates per vectorised env step); 128 x 32 is one update per 4 env steps,
+# the setting Table 1's probe trained with.
+SWEEP = ((128, 1), (128, 8), (128, 32), (1024, 1), (1024, 8), (4096, 1), (4096, 8), (16384, 1))
+BATCH = 256
+LABEL = ""  # --label: marks rows of another checkout of the code (PYTHONPATH) measured in the same call
 
 
 def _ensure_device_put_replicated():
@@ -36,92 +58,202 @@ def _ensure_device_put_replicated():
         jax.device_put_replicated = device_put_replicated
 
 
-def time_ours(policy: str, num_envs: int, updates: int, vec_steps: int, batch: int, repeats: int) -> dict:
-    scene = registry.make("pointmass") if policy == "composite" else registry.make_skill_task("pointmass", "up")
+def bench_config(policy: str, scene: str, num_envs: int, updates: int, vec_steps: int, overrides=()) -> C.Config:
     config = C.Config(
-        env="pointmass", policy=policy,
-        sac=C.SACConfig(batch_size=batch),
+        env=scene, policy=policy, sac=C.SACConfig(batch_size=BATCH),
         train=C.TrainConfig(num_envs=num_envs, steps_per_epoch=num_envs * vec_steps, updates_per_step=updates,
-                            buffer_size=max(100_000, 4 * num_envs * vec_steps), warmup_steps=max(batch, num_envs),
-                            eval_episodes=16, seeds=1),
+                            buffer_size=max(1_000_000, 2 * num_envs * vec_steps),
+                            warmup_steps=max(BATCH, num_envs), eval_episodes=16, seeds=1),
     )
-    _, _, _, trainer = runner.build(config, scene)
+    return C.apply_overrides(config, list(overrides))
+
+
+def _memory(compiled) -> int | None:
+    try:
+        m = compiled.memory_analysis()
+        return int(m.argument_size_in_bytes + m.output_size_in_bytes - m.alias_size_in_bytes + m.temp_size_in_bytes)
+    except Exception:  # not every backend reports it
+        return None
+
+
+def time_ours(policy: str, scene: str, num_envs: int, updates: int, vec_steps: int, repeats: int,
+              variant: str = "", overrides=()) -> dict:
+    config = bench_config(policy, scene, num_envs, updates, vec_steps, overrides)
+    _, _, _, trainer = runner.build(config)
     ts = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), 1))
-    epoch = jax.jit(jax.vmap(trainer.epoch))
     tic = time.perf_counter()
-    ts, m = epoch(ts)
+    compiled = jax.jit(jax.vmap(trainer.epoch), donate_argnums=0).lower(ts).compile()
+    compile_s = time.perf_counter() - tic
+    tic = time.perf_counter()
+    ts, m = compiled(ts)
     jax.block_until_ready(m)
-    first = time.perf_counter() - tic
+    warm_s = time.perf_counter() - tic
     times = []
     for _ in range(repeats):
         tic = time.perf_counter()
-        ts, m = epoch(ts)
+        ts, m = compiled(ts)
         jax.block_until_ready(m)
         times.append(time.perf_counter() - tic)
     t = statistics.median(times)
-    return {"trainer": f"composer SAC ({policy})", "num_envs": num_envs, "updates_per_env_step": updates,
-            "batch": batch, "first_call_s": first, "median_epoch_s": t, "epoch_times_s": times,
-            "env_steps_per_s": num_envs * vec_steps / t, "updates_per_s": vec_steps * updates / t}
+    label = f"composer SAC ({policy}{', ' + variant if variant else ''}){' ' + LABEL if LABEL else ''}"
+    return {"trainer": label, "scene": scene, "policy": policy, "variant": variant, "overrides": list(overrides),
+            "num_envs": num_envs, "updates_per_vec_step": updates, "batch": BATCH, "compile_s": compile_s,
+            "first_epoch_s": warm_s, "median_epoch_s": t, "epoch_times_s": times,
+            "env_steps_per_s": num_envs * vec_steps / t, "updates_per_s": vec_steps * updates / t,
+            "peak_memory_bytes": _memory(compiled)}
 
 
-def time_brax(num_envs: int, updates: int, vec_steps: int, batch: int, repeats: int) -> dict:
+def time_brax(scene: str, num_envs: int, updates: int, vec_steps: int, repeats: int) -> dict:
     _ensure_device_put_replicated()
+    from brax import envs as brax_envs
     from brax.training.agents.sac import train as brax_sac
 
-    scene = registry.make_skill_task("pointmass", "up")
-    stamps = []
+    env = brax_envs.get_environment(scene, backend="mjx")
     interval = num_envs * vec_steps
-    brax_sac.train(
-        environment=scene, num_timesteps=interval * (repeats + 1), episode_length=scene.episode_length,
-        num_envs=num_envs, batch_size=batch, grad_updates_per_step=updates, min_replay_size=max(batch, num_envs),
-        max_replay_size=max(100_000, 4 * interval), num_evals=repeats + 2, num_eval_envs=16,
+    seen = []
+    tic = time.perf_counter()
+    prefill = max(BATCH, num_envs)
+    brax_sac.train(  # repeats + 1 training epochs of vec_steps each, after the prefill
+        environment=env, num_timesteps=prefill + interval * (repeats + 1), episode_length=1000,
+        num_envs=num_envs, batch_size=BATCH, grad_updates_per_step=updates, min_replay_size=prefill,
+        max_replay_size=max(1_000_000, 2 * interval), num_evals=repeats + 2, num_eval_envs=16,
         learning_rate=3e-4, discounting=0.99,
-        progress_fn=lambda steps, metrics: stamps.append((steps, time.perf_counter())),
+        progress_fn=lambda steps, metrics: seen.append((steps, float(metrics.get("training/sps", float("nan"))),
+                                                        time.perf_counter() - tic)),
     )
-    rates = [(s1 - s0) / (t1 - t0) for (s0, t0), (s1, t1) in zip(stamps[1:], stamps[2:])]
+    rates = [sps for _, sps, _ in seen[2:]]  # seen[0]: the evaluation before training; seen[1]: compiles
     rate = statistics.median(rates)
-    return {"trainer": "brax SAC (flat)", "num_envs": num_envs, "updates_per_env_step": updates, "batch": batch,
-            "interval_env_steps_per_s": rates, "env_steps_per_s": rate,
-            "updates_per_s": rate / num_envs * updates,
-            "note": "brax's rate per evaluation interval includes its 16-env evaluation"}
+    return {"trainer": "brax SAC (flat)", "scene": f"brax {scene} (mjx)", "policy": "flat", "variant": "",
+            "num_envs": num_envs, "updates_per_vec_step": updates, "batch": BATCH,
+            "first_epoch_s": seen[1][2] - seen[0][2] if len(seen) > 1 else None,
+            "epoch_env_steps_per_s": rates, "env_steps_per_s": rate, "updates_per_s": rate / num_envs * updates,
+            "peak_memory_bytes": None}
+
+
+def _key(row: dict) -> tuple:
+    return (row["trainer"], row["scene"], row["num_envs"], row["updates_per_vec_step"])
+
+
+def table(call: dict) -> str:
+    """One call's rows, each with its ratio to brax's SAC at the same setting in the same call."""
+    rows = call["rows"]
+    brax = {(r["num_envs"], r["updates_per_vec_step"]): r["env_steps_per_s"]
+            for r in rows if r["trainer"].startswith("brax")}
+    lines = [f"## {call['device']}, {call['started']} (jax {call['versions']['jax']}, brax {call['versions']['brax']}"
+             f", commit {call.get('commit', '?')})", "",
+             "| trainer | scene | envs | updates / vec step | env steps/s | × brax | updates/s | compile | memory |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (r["num_envs"], r["updates_per_vec_step"], r["scene"], r["trainer"])):
+        ref = brax.get((r["num_envs"], r["updates_per_vec_step"]))
+        ratio = f"{r['env_steps_per_s'] / ref:.2f}×" if ref else "—"
+        mem = f"{r['peak_memory_bytes'] / 2**30:.2f} GiB" if r.get("peak_memory_bytes") else "—"
+        comp = f"{r['compile_s']:.1f} s" if r.get("compile_s") is not None else "—"
+        lines.append(f"| {r['trainer']} | {r['scene']} | {r['num_envs']:,} | {r['updates_per_vec_step']} | "
+                     f"{r['env_steps_per_s']:,.0f} | {ratio} | {r['updates_per_s']:,.0f} | {comp} | {mem} |")
+    return "\n".join(lines)
+
+
+def write(calls: list[dict], out: pathlib.Path) -> None:
+    text = json.dumps({"calls": calls}, indent=2) + "\n"
+    tmp = out.with_suffix(".json.tmp")
+    tmp.write_text(text)
+    tmp.replace(out.with_suffix(".json"))
+    head = ["# Training throughput: composer SAC against brax's SAC", "",
+            "Steady state, batch 256, one trial. Ratios are within one call (same card, same process). Our "
+            "compile is the epoch program's; our memory is XLA's figure for it. brax's rate is its "
+            "`training/sps` (training epochs only). Made by `python -m experiments.bench`.", ""]
+    body = "\n\n".join(table(c) for c in reversed(calls))
+    md = out.with_suffix(".md")
+    md.with_suffix(".md.tmp").write_text("\n".join(head) + body + "\n")
+    md.with_suffix(".md.tmp").replace(md)
+
+
+def _parse_settings(text: str) -> list[tuple[int, int]]:
+    try:
+        settings = [tuple(int(x) for x in item.split("x")) for item in text.split(",")]
+    except ValueError:
+        settings = []
+    if not settings or any(len(s) != 2 or min(s) < 1 for s in settings):
+        raise SystemExit(f"error: --settings must be comma-separated ENVSxUPDATES, e.g. 128x32,4096x1; got {text!r}")
+    return settings
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser()
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="tiny sizes, for a CPU smoke run")
     parser.add_argument("--out", default=str(RESULTS))
-    parser.add_argument("--skip-brax", action="store_true")
+    parser.add_argument("--settings", default=",".join(f"{n}x{u}" for n, u in SWEEP))
+    parser.add_argument("--trainers", default=",".join(TRAINERS), help=f"comma-separated, of {', '.join(TRAINERS)}")
+    parser.add_argument("--variant", action="append", default=[],
+                        help="NAME=override[,override]: also time our composite with these config overrides")
+    parser.add_argument("--vec-steps", type=int, default=50, help="vectorised env steps per timed epoch")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--time-limit", type=float, default=float("inf"), help="start no row after this many s")
+    parser.add_argument("--append", action="store_true", help="keep the calls already in the results file")
+    parser.add_argument("--resume", action="store_true", help="continue the file's newest call, skipping its rows")
+    parser.add_argument("--label", default="", help="appended to our rows' names (e.g. the commit measured)")
     args = parser.parse_args(argv)
-    if args.quick:
-        settings, vec_steps, repeats = [(16, 2)], 10, 2
-    else:
-        settings, vec_steps, repeats = [(128, 8), (1024, 1), (4096, 1)], 200, 3
-    rows = []
-    for num_envs, updates in settings:
-        for policy in ("flat", "composite"):
-            rows.append(time_ours(policy, num_envs, updates, vec_steps, 256, repeats))
-            print(json.dumps(rows[-1]), flush=True)
-        if not args.skip_brax:
-            rows.append(time_brax(num_envs, updates, vec_steps, 256, repeats))
-            print(json.dumps(rows[-1]), flush=True)
-    import brax
-    import mujoco
+    global LABEL
+    LABEL = args.label
+    settings = _parse_settings("16x2" if args.quick else args.settings)
+    trainers = args.trainers.split(",")
+    unknown = [t for t in trainers if t not in TRAINERS]
+    if unknown:
+        raise SystemExit(f"error: unknown trainer(s) {', '.join(unknown)}; known: {', '.join(TRAINERS)}")
+    variants = []
+    for item in args.variant:
+        name, _, overrides = item.partition("=")
+        if not name or not overrides:
+            raise SystemExit(f"error: --variant must be NAME=override[,override], got {item!r}")
+        variants.append((name, overrides.split(",")))
+        C.apply_overrides(bench_config("composite", "ant_random_goal", 16, 1, 2), variants[-1][1])  # refuse early
+    vec_steps, repeats = (4, 3) if args.quick else (args.vec_steps, args.repeats)
 
-    result = {"device": jax.devices()[0].device_kind, "platform": jax.devices()[0].platform,
-              "versions": {"jax": jax.__version__, "mujoco": mujoco.__version__, "brax": brax.__version__},
-              "scene": "pointmass (flat: pointmass_up; composite: multi-goal over the 4 shipped skills)",
-              "rows": rows}
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    name = "bench_train_quick" if args.quick else "bench_train"
-    (out / f"{name}.json").write_text(json.dumps(result, indent=2) + "\n")
-    lines = [f"# Training throughput on {result['device']} (jax {jax.__version__}, brax {brax.__version__})", "",
-             "| trainer | envs | updates/env step | env steps/s | updates/s |", "|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['trainer']} | {r['num_envs']} | {r['updates_per_env_step']} | "
-                     f"{r['env_steps_per_s']:,.0f} | {r['updates_per_s']:,.0f} |")
-    (out / f"{name}.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    import subprocess
+
+    import brax
+
+    out = pathlib.Path(args.out) / ("bench_train_quick" if args.quick else "bench_train")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    calls = []
+    if (args.append or args.resume) and out.with_suffix(".json").exists():
+        calls = json.loads(out.with_suffix(".json").read_text()).get("calls", [])
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    if args.resume and calls:
+        call = calls.pop()
+    else:
+        call = {"device": runner.device_name(), "started": time.strftime("%Y-%m-%d %H:%M"), "commit": commit or "?",
+                "versions": {"jax": jax.__version__, "brax": brax.__version__}, "vec_steps": vec_steps,
+                "repeats": repeats, "rows": []}
+    done = {_key(r) for r in call["rows"]}
+    start = time.time()
+    jobs = []
+    for num_envs, updates in settings:
+        for trainer in trainers:
+            policy, scene = trainer.split(":")
+            if policy == "brax":
+                jobs.append((("brax SAC (flat)", f"brax {scene} (mjx)", num_envs, updates),
+                             lambda s=scene, n=num_envs, u=updates: time_brax(s, n, u, vec_steps, repeats)))
+                continue
+            jobs.append(((f"composer SAC ({policy}){' ' + LABEL if LABEL else ''}", scene, num_envs, updates),
+                         lambda p=policy, s=scene, n=num_envs, u=updates: time_ours(p, s, n, u, vec_steps, repeats)))
+            if policy == "composite":
+                for name, overrides in variants:
+                    jobs.append(((f"composer SAC ({policy}, {name})", scene, num_envs, updates),
+                                 lambda s=scene, n=num_envs, u=updates, v=name, o=overrides:
+                                 time_ours("composite", s, n, u, vec_steps, repeats, v, o)))
+    for key, job in jobs:
+        if key in done:
+            continue
+        if time.time() - start > args.time_limit:
+            print(f"time limit: not started {key}", flush=True)
+            continue
+        row = job()
+        call["rows"].append(row)
+        print(json.dumps({k: v for k, v in row.items() if k not in ("epoch_times_s", "epoch_env_steps_per_s")}),
+              flush=True)
+        write(calls + [call], out)
+    print(table(call))
     return 0
 
 

@@ -85,8 +85,8 @@ def test_composite_network_shapes(architecture, n_skills):
     if architecture in ("attention", "no_attention"):
         # two 8-wide LSTM directions; the decoder reads [obs, last forward, last backward]
         enc_params = params["params"]["encoder"]
-        assert enc_params["forward_cell"]["hi"]["kernel"].shape == (8, 8)
-        assert enc_params["backward_cell"]["ii"]["kernel"].shape == (2 * ACT, 8)
+        assert enc_params["recurrent_kernel"].shape == (2, 8, 4 * 8)
+        assert enc_params["input_kernel"].shape == (2 * ACT, 2, 4 * 8)
         assert params["params"]["decoder"]["Dense_0"]["kernel"].shape == (OBS + 16, 16)
 
 

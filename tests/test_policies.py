@@ -168,7 +168,7 @@ def test_composite_policy_under_jit_and_vmap(composite_factory):
     jax.tree.map(close, mode_b, jax.tree.map(lambda *x: jnp.stack(x), *mode_s))
     g = grads["params"]
     assert float(jnp.abs(g["W"]["kernel"]).max()) > 0, "the action must be differentiable w.r.t. the attention"
-    assert float(jnp.abs(g["encoder"]["forward_cell"]["hi"]["kernel"]).max()) > 0
+    assert float(jnp.abs(g["encoder"]["recurrent_kernel"]).max()) > 0
 
 
 def _fake_skill(name, obs_size, action_size, hidden=(8,), key=0):

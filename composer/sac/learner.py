@@ -68,8 +68,8 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
             steps=jnp.zeros((), jnp.int32),
         )
 
-    def act(state: SACState, obs, keys):
-        return sample_each(policy, state.policy_params, obs, keys)[0]
+    def act(state: SACState, obs, keys, features=None):
+        return sample_each(policy, state.policy_params, obs, keys, features)[0]
 
     def act_deterministic(state: SACState, obs):
         return policy.mode(state.policy_params, obs)
@@ -77,6 +77,7 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
     def mean(tree):
         return tree if axis_name is None else jax.lax.pmean(tree, axis_name)
 
+    @jax.named_scope("optimizer")
     def step(params, opt_state, grads):
         updates, opt_state = optimizer.update(mean(grads), opt_state, params)
         return optax.apply_updates(params, updates), opt_state
@@ -86,10 +87,12 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
         alpha = jnp.exp(state.log_alpha)
         metrics = {}
 
-        (q_loss, q_info), q_grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
-            state.q_params, state.target_q_params, state.policy_params, alpha, batch, k_critic, nets,
-            config.discount, config.reward_scale, state.target_v_params,
-        )
+        # (the named scopes label the kernels in a profile: experiments/profile_update.py)
+        with jax.named_scope("critic"):
+            (q_loss, q_info), q_grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
+                state.q_params, state.target_q_params, state.policy_params, alpha, batch, k_critic, nets,
+                config.discount, config.reward_scale, state.target_v_params,
+            )
         q_params, q_opt = step(state.q_params, state.q_opt, q_grads)
         metrics.update(q_loss=q_loss, **q_info)
 
@@ -102,21 +105,25 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
             target_v = polyak(target_v, v_params, config.tau)
             metrics.update(v_loss=v_loss, **v_info)
 
-        (pi_loss, pi_info), pi_grads = jax.value_and_grad(losses.actor_loss, has_aux=True)(
-            state.policy_params, q_params, alpha, batch, k_actor, nets
-        )
+        with jax.named_scope("actor"):
+            (pi_loss, pi_info), pi_grads = jax.value_and_grad(losses.actor_loss, has_aux=True)(
+                state.policy_params, q_params, alpha, batch, k_actor, nets
+            )
         policy_params, policy_opt = step(state.policy_params, state.policy_opt, pi_grads)
         metrics.update(policy_loss=pi_loss, **pi_info)
 
         log_alpha, alpha_opt = state.log_alpha, state.alpha_opt
         if config.learn_alpha:
-            a_loss, a_grad = jax.value_and_grad(losses.alpha_loss)(log_alpha, pi_info["log_prob"], target_entropy)
-            log_alpha, alpha_opt = step(log_alpha, alpha_opt, a_grad)
+            with jax.named_scope("alpha"):
+                a_loss, a_grad = jax.value_and_grad(losses.alpha_loss)(log_alpha, pi_info["log_prob"],
+                                                                       target_entropy)
+                log_alpha, alpha_opt = step(log_alpha, alpha_opt, a_grad)
             metrics.update(alpha_loss=a_loss)
         metrics.update(alpha=jnp.exp(log_alpha))
 
         # Without a value network the critics bootstrap from their own targets.
-        target_q = polyak(state.target_q_params, q_params, config.tau) if nets.value is None else q_params
+        with jax.named_scope("targets"):
+            target_q = polyak(state.target_q_params, q_params, config.tau) if nets.value is None else q_params
         new_state = state._replace(
             policy_params=policy_params, q_params=q_params, target_q_params=target_q, v_params=v_params,
             target_v_params=target_v, log_alpha=log_alpha, policy_opt=policy_opt, q_opt=q_opt, v_opt=v_opt,
@@ -124,4 +131,4 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
         )
         return new_state, mean(metrics)
 
-    return Learner(init=init, act=act, act_deterministic=act_deterministic, update=update)
+    return Learner(init=init, act=act, act_deterministic=act_deterministic, update=update, features=policy.features)

@@ -2,7 +2,9 @@
 
 Twin Q with target critics by default; with a value network (paper Appendix A.1) the
 critics bootstrap from the target V and V regresses on min Q - alpha log pi. ``keys``
-holds one PRNG key per transition of the batch (see ``policies.sample_each``).
+holds one PRNG key per transition of the batch (see ``policies.sample_each``). Where the
+replay stored the policy's features (the composite's skill outputs) the batch carries them
+and the policy reads them instead of running the frozen skills again.
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ def critic_loss(q_params, target_q_params, policy_params, alpha, batch: Transiti
     if nets.value is not None:
         next_value = nets.value.apply(target_v_params, batch.next_obs)
     else:
-        next_action, next_log_prob, _ = sample_each(nets.policy, policy_params, batch.next_obs, keys)
+        next_action, next_log_prob, _ = sample_each(nets.policy, policy_params, batch.next_obs, keys,
+                                                    batch.next_obs_features)
         next_q = nets.critic.apply(target_q_params, batch.next_obs, next_action)
         next_value = jnp.min(next_q, axis=0) - alpha * next_log_prob
     target = reward_scale * batch.reward + discount * batch.discount * next_value
@@ -30,7 +33,7 @@ def critic_loss(q_params, target_q_params, policy_params, alpha, batch: Transiti
 
 
 def value_loss(v_params, q_params, policy_params, alpha, batch: Transition, keys, nets: SACNetworks):
-    action, log_prob, _ = sample_each(nets.policy, policy_params, batch.obs, keys)
+    action, log_prob, _ = sample_each(nets.policy, policy_params, batch.obs, keys, batch.obs_features)
     q = jnp.min(nets.critic.apply(q_params, batch.obs, action), axis=0)
     target = jax.lax.stop_gradient(q - alpha * log_prob)
     v = nets.value.apply(v_params, batch.obs)
@@ -38,7 +41,7 @@ def value_loss(v_params, q_params, policy_params, alpha, batch: Transition, keys
 
 
 def actor_loss(policy_params, q_params, alpha, batch: Transition, keys, nets: SACNetworks):
-    action, log_prob, _ = sample_each(nets.policy, policy_params, batch.obs, keys)
+    action, log_prob, _ = sample_each(nets.policy, policy_params, batch.obs, keys, batch.obs_features)
     q = jnp.min(nets.critic.apply(q_params, batch.obs, action), axis=0)
     loss = jnp.mean(alpha * log_prob - q)
     return loss, {"log_prob": jnp.mean(log_prob)}

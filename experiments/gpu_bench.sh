@@ -1,0 +1,21 @@
+#!/bin/bash
+# One call of the device tool for the training benchmark and the update profile, on the
+# offline GPU host (PYTHONPATH set as in ../shared/gpu/README.md). Results go to $OUT (at most
+# 4 files: card.txt, command.log, bench_train.{json,md} and profile_<scene>.json), and
+# results/bench_train.json is continued if it came along in the working tree (--resume).
+#
+#   experiments/gpu_bench.sh profile ant_random_goal
+#   experiments/gpu_bench.sh bench --settings 128x32,4096x1 --time-limit 400 [--resume]
+set -u
+OUT=${OUT:?set OUT to the folder that comes back}
+what=$1; shift
+nvidia-smi --query-gpu=name --format=csv,noheader > "$OUT/card.txt" 2>/dev/null || echo cpu > "$OUT/card.txt"
+python -c "import jax, mujoco, brax; print('jax', jax.__version__, 'mujoco', mujoco.__version__, 'brax', brax.__version__)" >> "$OUT/card.txt"
+case $what in
+  profile) python -m experiments.profile_update --scene "$1" --out "$OUT" >> "$OUT/command.log" 2>&1 ;;
+  bench) cp results/bench_train.json "$OUT/" 2>/dev/null
+         python -m experiments.bench --out "$OUT" "$@" >> "$OUT/command.log" 2>&1 ;;
+  *) echo "unknown: $what (profile or bench)"; exit 2 ;;
+esac
+echo "rc=$?" >> "$OUT/command.log"
+tail -30 "$OUT/command.log"
