@@ -150,6 +150,8 @@ def table(call: dict) -> str:
         comp = f"{r['compile_s']:.1f} s" if r.get("compile_s") is not None else "—"
         lines.append(f"| {r['trainer']} | {r['scene']} | {r['num_envs']:,} | {r['updates_per_vec_step']} | "
                      f"{r['env_steps_per_s']:,.0f} | {ratio} | {r['updates_per_s']:,.0f} | {comp} | {mem} |")
+    if call.get("note"):
+        lines += ["", call["note"]]
     return "\n".join(lines)
 
 

@@ -1,0 +1,67 @@
+"""The training benchmark's table and files, and the profile's kernel labels (no timing here:
+that is `make bench` on the GPU host)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from experiments import bench, profile_update
+
+
+def _row(trainer, n, u, rate, **extra):
+    return {"trainer": trainer, "scene": "s", "num_envs": n, "updates_per_vec_step": u, "env_steps_per_s": rate,
+            "updates_per_s": rate / n * u, **extra}
+
+
+def _call(rows, **extra):
+    return {"device": "test card", "started": "today", "commit": "abc", "versions": {"jax": "j", "brax": "b"},
+            "rows": rows, **extra}
+
+
+def test_ratios_are_against_brax_at_the_same_setting_of_the_same_call():
+    call = _call([_row("brax SAC (flat)", 128, 32, 20_000.0), _row("brax SAC (flat)", 4096, 1, 1e6),
+                  _row("composer SAC (composite)", 128, 32, 10_000.0, compile_s=30.0, peak_memory_bytes=2**30),
+                  _row("composer SAC (composite)", 4096, 1, 3e6), _row("composer SAC (flat)", 1024, 1, 5e5)],
+                 note="a note")
+    text = bench.table(call)
+    assert "| composer SAC (composite) | s | 128 | 32 | 10,000 | 0.50× | 2,500 | 30.0 s | 1.00 GiB |" in text
+    assert "| composer SAC (composite) | s | 4,096 | 1 | 3,000,000 | 3.00× |" in text
+    assert "| composer SAC (flat) | s | 1,024 | 1 | 500,000 | — |" in text  # no brax row at that setting
+    assert "test card" in text and text.rstrip().endswith("a note")
+
+
+def test_write_keeps_every_call_newest_first_and_leaves_no_temporary(tmp_path):
+    out = tmp_path / "bench_train"
+    calls = [_call([_row("brax SAC (flat)", 16, 2, 1.0)], started="first"),
+             _call([_row("brax SAC (flat)", 16, 2, 2.0)], started="second")]
+    bench.write(calls, out)
+    assert json.loads(out.with_suffix(".json").read_text())["calls"] == calls
+    md = out.with_suffix(".md").read_text()
+    assert md.index("second") < md.index("first")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bench_train.json", "bench_train.md"]
+
+
+@pytest.mark.parametrize("text", ["128", "128x0", "axb", ""])
+def test_bad_settings_are_refused_in_one_line(text):
+    with pytest.raises(SystemExit, match="--settings must be comma-separated ENVSxUPDATES"):
+        bench._parse_settings(text)
+
+
+def test_settings_parse():
+    assert bench._parse_settings("128x32,4096x1") == [(128, 32), (4096, 1)]
+
+
+def test_kernels_are_labelled_by_where_and_which_network():
+    assert profile_update._scope_of("jit(epoch)/while/body/actor/jvp(composite_network)/dot_general") \
+        == "actor/composite_network"
+    assert profile_update._scope_of("jit(epoch)/while/body/critic/transpose(jvp(skills))/add") == "critic/skills"
+    assert profile_update._scope_of("jit(epoch)/while/body/env_step/mul") == "env_step"
+    assert profile_update._scope_of("jit(epoch)/while/body/optimizer/sqrt") == "other/optimizer"
+    assert profile_update._scope_of("jit(epoch)/while/body/actor_like/add") == "other"  # whole names only
+    hlo = ('%fusion.3 = f32[256,512]{1,0} fusion(%p0, %p1), kind=kCustom, calls=%fused.3, '
+           'metadata={op_name="jit(run)/while/body/critic/dot_general" source_file="x.py"}\n'
+           '  ROOT %add.1 = f32[8]{0} add(%a, %b), metadata={op_name="jit(run)/act/add"}\n'
+           '  %copy.2 = f32[8]{0} copy(%a)\n')
+    assert profile_update._op_scopes(hlo) == {"fusion.3": "critic", "add.1": "act"}
