@@ -181,16 +181,22 @@ class CheetahHurdle(_Cheetah):
         back_x = self.back_foot_x(data)
         zero = jnp.zeros(())
         names = ("reward_distance", "reward_hurdles", "reward_goal", "reward_vertical", "reward_forward",
-                 "reward_collision", "distance", "hurdles_ahead", "success", "collision", "invalid_action",
-                 "unstable")
-        return State(data, self._obs(data, back_x), zero, zero, {k: zero for k in names}, {})
+                 "reward_collision", "hurdles_ahead", "success", "collision", "invalid_action", "unstable")
+        distance = self.goal_distance(data)
+        metrics = {**{k: zero for k in names}, "distance": distance}
+        # initial_distance: the paper's metric is the final distance over this (training.evaluate)
+        return State(data, self._obs(data, back_x), zero, zero, metrics, {"initial_distance": distance})
+
+    def goal_distance(self, data) -> jax.Array:
+        """The torso's distance to the goal (12, 0.5) in the cheetah's plane."""
+        torso = jnp.stack([data.qpos[0], START_HEIGHT + data.qpos[1]])
+        return jnp.linalg.norm(torso - self._goal)
 
     def step(self, state: State, action: jax.Array) -> State:
         before = state.pipeline_state.qpos
         data, action, invalid, unstable = self.advance(state.pipeline_state, action)
         velocity = (data.qpos[:2] - before[:2]) / self.dt
-        torso = jnp.stack([data.qpos[0], START_HEIGHT + data.qpos[1]])
-        distance = jnp.linalg.norm(torso - self._goal)
+        distance = self.goal_distance(data)
         success = (distance < GOAL_RADIUS).astype(jnp.float32)
         back_x = self.back_foot_x(data)
         ahead = jnp.sum(self._counted > back_x).astype(jnp.float32)

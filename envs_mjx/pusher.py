@@ -56,9 +56,12 @@ class _Pusher(MjxScene):
         data = self.physics_reset(jnp.concatenate([joints, puck]), jnp.zeros(self.mj_model.nv))
         goal = self.goal_for(puck)
         zero = jnp.zeros(())
-        metrics = {k: zero for k in ("reward_goal", "reward_arm", "reward_control", "distance", "success",
+        distance = self.goal_distance(puck, goal)
+        metrics = {k: zero for k in ("reward_goal", "reward_arm", "reward_control", "success",
                                      "puck_x", "puck_y", "invalid_action", "unstable")}
-        return State(data, self._obs(data, goal), zero, zero, metrics, {"goal": goal})
+        metrics["distance"] = distance
+        # initial_distance: the paper's metric is the final distance over this (training.evaluate)
+        return State(data, self._obs(data, goal), zero, zero, metrics, {"goal": goal, "initial_distance": distance})
 
     def step(self, state: State, action: jax.Array) -> State:
         data, action, invalid, unstable = self.advance(state.pipeline_state, action)

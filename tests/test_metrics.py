@@ -1,0 +1,36 @@
+"""The paper's metric on every composition scene: final distance over initial distance."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+from composer import config as C
+from composer.policies import flat_policy
+from composer.sac import make_learner
+from composer.training import make_train
+from envs_mjx import registry
+
+SCENES = ("pusher", "halfcheetah_hurdle", "ant_random_goal", "ant_cross_maze", "pointmass")
+
+
+@pytest.mark.parametrize("name", ["pusher", "halfcheetah_hurdle"])
+def test_the_start_records_its_distance_to_the_target(name):
+    scene = registry.make(name)
+    state = jax.jit(scene.reset)(jax.random.key(0))
+    assert float(state.info["initial_distance"]) > 0.1
+    np.testing.assert_allclose(state.info["initial_distance"], state.metrics["distance"])
+    after = jax.jit(scene.step)(state, jax.numpy.zeros(scene.action_size))
+    np.testing.assert_allclose(after.info["initial_distance"], state.info["initial_distance"])  # kept
+
+
+@pytest.mark.parametrize("name", SCENES)
+def test_evaluation_reports_the_normalized_distance_and_success(name):
+    scene = registry.make(name)
+    learner = make_learner(flat_policy(scene.action_size, (4,)), scene.observation_size, scene.action_size,
+                           C.SACConfig(hidden=(4,)))
+    trainer = make_train(scene, learner, C.TrainConfig(num_envs=2, eval_episodes=2, episode_length=3,
+                                                       cache_skill_outputs="off"), batch_size=2)
+    out = jax.eval_shape(trainer.evaluate, jax.eval_shape(learner.init, jax.random.key(0)), jax.random.key(1))
+    assert "eval_normalized_distance" in out and "eval_success" in out
