@@ -349,7 +349,7 @@ def depict_attention(env, trainer, ts, skill_names, path, episodes: int = 32):
             continue
         seen.append(goals[ep])
         steps = int(np.asarray(traj["alive"])[:, ep].sum())
-        xy = np.asarray(traj["obs"])[: steps + 1, ep, :2]
+        xy = np.asarray(env.path_xy(np.asarray(traj["obs"])[: steps + 1, ep]))
         paths.append({"xy": xy, "weights": np.asarray(traj["policy"]["weights"])[:steps, ep]})
     cost = lambda X, Y: np.min([np.hypot(X - g[0], Y - g[1]) for g in np.asarray(env.goals)], axis=0)  # noqa: E731
     return plots.attention_paths(paths, skill_names, path, goals=np.asarray(env.goals), position_cost=cost)

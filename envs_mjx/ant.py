@@ -247,6 +247,10 @@ class _GoalTask(_Ant):
     def _position(self, data):
         return data.qpos[: self.goal_dims]
 
+    def path_xy(self, obs):
+        # the task part starts with the torso's position (see _obs); the skill part has none
+        return obs[..., self.split.skill : self.split.skill + 2]
+
     def _obs(self, data, goal):
         return jnp.concatenate([self.skill_state(data), self._position(data), goal, self.block_positions(data)])
 

@@ -150,6 +150,10 @@ class MjxScene(Env):
         finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
         return data, action, invalid, 1.0 - finite.astype(jnp.float32)
 
+    def path_xy(self, obs: jax.Array) -> jax.Array:
+        """Where in the plane an observation puts the agent (..., 2): what pictures draw as its path."""
+        raise NotImplementedError(f"{type(self).__name__} does not say where its observations put the agent")
+
     @staticmethod
     def unless_unstable(x: jax.Array, unstable: jax.Array) -> jax.Array:
         return jnp.where(unstable > 0, jnp.zeros_like(x), x)

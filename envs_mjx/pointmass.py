@@ -100,6 +100,9 @@ class PointMassMultiGoal(_PointMass):
     def _obs(self, data, goal):
         return jnp.concatenate([self.skill_state(data), goal])
 
+    def path_xy(self, obs):
+        return obs[..., :2]  # the skill state starts with the position
+
     def step(self, state: State, action: jax.Array) -> State:
         action, invalid = self.check_action(action)
         goal = state.info["goal"]

@@ -34,3 +34,16 @@ def test_evaluation_reports_the_normalized_distance_and_success(name):
                                                        cache_skill_outputs="off"), batch_size=2)
     out = jax.eval_shape(trainer.evaluate, jax.eval_shape(learner.init, jax.random.key(0)), jax.random.key(1))
     assert "eval_normalized_distance" in out and "eval_success" in out
+
+
+@pytest.mark.parametrize("name", ["ant_cross_maze", "ant_random_goal", "pointmass"])
+def test_the_drawn_path_is_where_the_agent_is(name):
+    """The attention picture draws ``path_xy(obs)``: the torso's xy for the ant (not obs[:2],
+    its height and a quaternion entry), the position for the point mass."""
+    scene = registry.make(name)
+    state = jax.jit(scene.reset)(jax.random.key(0))
+    step = jax.jit(scene.step)
+    for k in jax.random.split(jax.random.key(1), 12):
+        state = step(state, jax.random.uniform(k, (scene.action_size,), minval=-1, maxval=1))
+    np.testing.assert_allclose(scene.path_xy(state.obs), state.pipeline_state.qpos[:2], atol=1e-6)
+    assert float(np.abs(state.pipeline_state.qpos[:2]).max()) > 1e-3  # it moved: the check can tell
