@@ -1,0 +1,137 @@
+"""Can the shipped skills solve a composition task at all? Hand-set weights, no learning.
+
+On Ant Random Goal and Ant Cross Maze each step weights the four ant skills by how well
+their direction points from the torso to the target (w = softmax(k cos(angle)), k = 8;
+in the Cross Maze the target is the next corridor waypoint), on Pusher the two push skills
+by how far the puck still is from the goal along each one's axis, and on HalfCheetah Hurdle
+run and jump by whether a hurdle is near. The action is the paper variant's deterministic
+composite, tanh(sum_i w_i mu_i). What this reaches is what the composite policy could reach
+by learning the weights alone: if it fails, the skills, not the learner, are what limits.
+
+    python -m experiments.oracle_weights --scene ant_random_goal [--episodes 8]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from composer import skills as skill_files
+from envs_mjx import ant, registry
+
+SHARPNESS = 8.0
+
+
+def _ant_weights(names, cross_maze: bool):
+    directions = jnp.array([ant.DIRECTIONS[n] for n in names])
+
+    def weights(scene, obs):
+        xy, goal = scene.path_xy(obs), obs[..., scene.split.skill + 2: scene.split.skill + 4]
+        target = goal
+        if cross_maze:  # from the west arm, through the hub at (6, 0), unless the goal is straight ahead
+            target = jnp.where((goal[..., :1] > 9.0) | (xy[..., :1] > 5.5), goal, jnp.array([6.0, 0.0]))
+        to = target - xy
+        cos = (to @ directions.T) / jnp.maximum(jnp.linalg.norm(to, axis=-1, keepdims=True), 1e-6)
+        return jax.nn.softmax(SHARPNESS * cos, axis=-1)
+
+    return weights
+
+
+def _pusher_weights(names):
+    def weights(scene, obs):
+        puck = obs[..., 8:10]  # qpos[3:5] in the observation (see envs_mjx/pusher.py _obs)
+        need = jnp.maximum(puck + 1.0, 0.0)  # how far above / right of the goal (-1, -1)
+        by_name = {"down": need[..., 1], "left": need[..., 0]}
+        score = jnp.stack([by_name[n] for n in names], axis=-1)
+        return jax.nn.softmax(SHARPNESS * score, axis=-1)
+
+    return weights
+
+
+def _constant_weights(first: float):
+    def weights(scene, obs):
+        return jnp.broadcast_to(jnp.array([first, 1.0 - first]), obs.shape[:-1] + (2,))
+
+    return weights
+
+
+def _switching_weights(names, first: str, switch_at: float):
+    """Pusher: skill ``first`` alone until the puck has moved past ``switch_at`` along its
+    axis, then the other one."""
+    one_hot = jnp.array([n == first for n in names], jnp.float32)
+
+    def weights(scene, obs):
+        puck = obs[..., 8:10]
+        done_first = (puck[..., {"down": 1, "left": 0}[first]] < switch_at)[..., None]
+        return jnp.where(done_first, 1.0 - one_hot, one_hot)
+
+    return weights
+
+
+def run(scene_name: str, episodes: int, weights: str = "pointing") -> dict:
+    scene = registry.make(scene_name)
+    family = registry.skill_family(scene_name)
+    names = registry.skill_names(family)
+    skill_set = skill_files.load_set(family, names)
+    if family == "ant":
+        weigh = _ant_weights(names, scene_name.startswith("ant_cross_maze"))
+    elif family == "pusher" and weights.startswith("constant="):
+        weigh = _constant_weights(float(weights.split("=")[1]))
+    elif family == "pusher" and weights.split("=")[0] in ("down_then_left", "left_then_down"):
+        weigh = _switching_weights(names, weights.split("_")[0], float(weights.split("=")[1]))
+    elif family == "pusher":
+        weigh = _pusher_weights(names)
+    else:
+        raise SystemExit(f"error: no hand-set weights for {scene_name}; known: ant_random_goal, ant_cross_maze, pusher")
+
+    def act(obs):
+        means, _ = skill_set.distributions(obs[..., : scene.split.skill])
+        w = weigh(scene, obs)
+        return jnp.tanh(jnp.sum(w[..., None] * means, axis=-2)), w
+
+    @jax.jit
+    def rollout(keys):
+        state = jax.vmap(scene.reset)(keys)
+
+        def step(state, _):
+            action, w = act(state.obs)
+            nxt = jax.vmap(scene.step)(state, action)
+            return nxt, (nxt.metrics["distance"], w)
+
+        final, (dist, w) = jax.lax.scan(step, state, None, length=scene.episode_length)
+        return final, dist, w
+
+    final, dist, w = jax.device_get(rollout(jax.random.split(jax.random.key(0), episodes)))
+    normalized = np.asarray(final.metrics["distance"]) / np.asarray(final.info["initial_distance"])
+    best = np.min(np.asarray(dist), axis=0) / np.asarray(final.info["initial_distance"])
+    out = {"scene": scene_name, "weights": weights, "skills": names, "episodes": episodes, "steps": int(scene.episode_length),
+           "final_normalized_distance": {"mean": float(normalized.mean()), "std": float(normalized.std()),
+                                         "per_episode": normalized.round(3).tolist()},
+           "closest_normalized_distance": {"mean": float(best.mean()), "per_episode": best.round(3).tolist()},
+           "mean_weights": np.asarray(w).mean(axis=(0, 1)).round(3).tolist(), "device": jax.devices()[0].device_kind}
+    if "success" in final.metrics:
+        out["final_success"] = float(np.mean(final.metrics["success"]))
+    if hasattr(final.pipeline_state, "xpos"):
+        out["torso_height_final"] = np.asarray(final.pipeline_state.qpos[:, 2]).round(2).tolist()
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scene", default="ant_random_goal")
+    parser.add_argument("--episodes", type=int, default=8)
+    parser.add_argument("--weights", default="pointing",
+                        help="pointing (default); for Pusher also constant=W (W on the first skill) or "
+                             "down_then_left=X, left_then_down=X (the first skill until the puck passes X along its axis)")
+    args = parser.parse_args(argv)
+    print(json.dumps(run(args.scene, args.episodes, args.weights), indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
