@@ -56,7 +56,7 @@ def first_run(tmp_path_factory):
 def test_run_folder_layout(first_run):
     config, run_dir, summary, logged = first_run
     assert summary["run_dir"] == str(run_dir)
-    assert C.from_dict(json.loads((run_dir / "config.json").read_text())) == config
+    assert C.from_dict(json.loads((run_dir / "config.json").read_text())) == C.resolve(config)  # with its choices made
     log = _log(run_dir)
     assert [r["epoch"] for r in log] == [1, 2]
     t = config.train
@@ -245,7 +245,7 @@ def test_load_run_restores_the_newest_good_checkpoint_without_writing(first_run)
     config, run_dir, summary, _ = first_run
     before = _snapshot(run_dir)
     restored = runner.load_run(run_dir, log=lambda *_: None)
-    assert restored.config == config and restored.epoch == 2 and restored.labels == ["seed0", "seed1"]
+    assert restored.config == C.resolve(config) and restored.epoch == 2 and restored.labels == ["seed0", "seed1"]
     final = summary["final_state"]
     for a, b in zip(jax.tree.leaves(restored.train_state.learner), jax.tree.leaves(final.learner)):
         assert np.array_equal(np.asarray(a), np.asarray(b))
