@@ -43,6 +43,13 @@ class RunExistsError(FileExistsError):
     pass
 
 
+def make_policy(config: C.Config, env, skill_set=None):
+    """The composite over ``skill_set`` or, with ``config.policy == "flat"``, a flat policy."""
+    if config.policy == "composite":
+        return composite_policy(skill_set, env.split.skill, config.composite)
+    return flat_policy(env.action_size, config.sac.hidden)
+
+
 def build(config: C.Config, scene=None):
     """Scene, skills, policy, learner and trainer for ``config``; refuses bad input first."""
     config = C.resolve(C.validate(config))
@@ -53,9 +60,7 @@ def build(config: C.Config, scene=None):
         names = config.skills or tuple(registry.skill_names(family))
         skill_set = skill_files.load_set(family, names, config.skill_dir)
         skill_set.check_scene(config.env, env.split.skill, env.action_size)
-        policy = composite_policy(skill_set, env.split.skill, config.composite)
-    else:
-        policy = flat_policy(env.action_size, config.sac.hidden)
+    policy = make_policy(config, env, skill_set)
     dp = DataParallel(config.train.devices)
     if dp.devices > 1:
         dp.mesh()  # refuses more devices than this host has, before anything is written

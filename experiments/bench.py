@@ -46,7 +46,6 @@ TRAINERS = ("composite:ant_random_goal", "flat:ant_random_goal", "brax:ant",
 # the setting Table 1's probe trained with.
 SWEEP = ((128, 1), (128, 8), (128, 32), (1024, 1), (1024, 8), (4096, 1), (4096, 8), (16384, 1))
 BATCH = 256
-LABEL = ""  # --label: marks rows of another checkout of the code (PYTHONPATH) measured in the same call
 
 
 def _ensure_device_put_replicated():
@@ -76,8 +75,13 @@ def _memory(compiled) -> int | None:
         return None
 
 
+def our_label(policy: str, variant: str = "", label: str = "") -> str:
+    """A row's trainer name; ``label`` marks rows of another checkout (PYTHONPATH) in the same call."""
+    return f"composer SAC ({policy}{', ' + variant if variant else ''}){' ' + label if label else ''}"
+
+
 def time_ours(policy: str, scene: str, num_envs: int, updates: int, vec_steps: int, repeats: int,
-              variant: str = "", overrides=()) -> dict:
+              variant: str = "", overrides=(), label: str = "") -> dict:
     config = bench_config(policy, scene, num_envs, updates, vec_steps, overrides)
     _, _, _, trainer = runner.build(config)
     ts = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), 1))
@@ -95,8 +99,8 @@ def time_ours(policy: str, scene: str, num_envs: int, updates: int, vec_steps: i
         jax.block_until_ready(m)
         times.append(time.perf_counter() - tic)
     t = statistics.median(times)
-    label = f"composer SAC ({policy}{', ' + variant if variant else ''}){' ' + LABEL if LABEL else ''}"
-    return {"trainer": label, "scene": scene, "policy": policy, "variant": variant, "overrides": list(overrides),
+    return {"trainer": our_label(policy, variant, label), "scene": scene, "policy": policy, "variant": variant,
+            "overrides": list(overrides),
             "num_envs": num_envs, "updates_per_vec_step": updates, "batch": BATCH, "compile_s": compile_s,
             "first_epoch_s": warm_s, "median_epoch_s": t, "epoch_times_s": times,
             "env_steps_per_s": num_envs * vec_steps / t, "updates_per_s": vec_steps * updates / t,
@@ -195,8 +199,6 @@ def main(argv=None) -> int:
     parser.add_argument("--resume", action="store_true", help="continue the file's newest call, skipping its rows")
     parser.add_argument("--label", default="", help="appended to our rows' names (e.g. the commit measured)")
     args = parser.parse_args(argv)
-    global LABEL
-    LABEL = args.label
     settings = _parse_settings("16x2" if args.quick else args.settings)
     trainers = args.trainers.split(",")
     unknown = [t for t in trainers if t not in TRAINERS]
@@ -237,13 +239,14 @@ def main(argv=None) -> int:
                 jobs.append((("brax SAC (flat)", f"brax {scene} (mjx)", num_envs, updates),
                              lambda s=scene, n=num_envs, u=updates: time_brax(s, n, u, vec_steps, repeats)))
                 continue
-            jobs.append(((f"composer SAC ({policy}){' ' + LABEL if LABEL else ''}", scene, num_envs, updates),
-                         lambda p=policy, s=scene, n=num_envs, u=updates: time_ours(p, s, n, u, vec_steps, repeats)))
+            jobs.append(((our_label(policy, label=args.label), scene, num_envs, updates),
+                         lambda p=policy, s=scene, n=num_envs, u=updates:
+                         time_ours(p, s, n, u, vec_steps, repeats, label=args.label)))
             if policy == "composite":
                 for name, overrides in variants:
-                    jobs.append(((f"composer SAC ({policy}, {name})", scene, num_envs, updates),
+                    jobs.append(((our_label(policy, name, args.label), scene, num_envs, updates),
                                  lambda s=scene, n=num_envs, u=updates, v=name, o=overrides:
-                                 time_ours("composite", s, n, u, vec_steps, repeats, v, o)))
+                                 time_ours("composite", s, n, u, vec_steps, repeats, v, o, args.label)))
     for key, job in jobs:
         if key in done:
             continue

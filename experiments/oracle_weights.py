@@ -25,6 +25,7 @@ from composer import skills as skill_files
 from envs_mjx import ant, registry
 
 SHARPNESS = 8.0
+PUCK = slice(8, 10)  # the puck's xy in Pusher's observation (qpos[3:5]; see envs_mjx/pusher.py _obs)
 
 
 def _ant_weights(names, cross_maze: bool):
@@ -44,7 +45,7 @@ def _ant_weights(names, cross_maze: bool):
 
 def _pusher_weights(names):
     def weights(scene, obs):
-        puck = obs[..., 8:10]  # qpos[3:5] in the observation (see envs_mjx/pusher.py _obs)
+        puck = obs[..., PUCK]
         need = jnp.maximum(puck + 1.0, 0.0)  # how far above / right of the goal (-1, -1)
         by_name = {"down": need[..., 1], "left": need[..., 0]}
         score = jnp.stack([by_name[n] for n in names], axis=-1)
@@ -66,7 +67,7 @@ def _switching_weights(names, first: str, switch_at: float):
     one_hot = jnp.array([n == first for n in names], jnp.float32)
 
     def weights(scene, obs):
-        puck = obs[..., 8:10]
+        puck = obs[..., PUCK]
         done_first = (puck[..., {"down": 1, "left": 0}[first]] < switch_at)[..., None]
         return jnp.where(done_first, 1.0 - one_hot, one_hot)
 
@@ -116,7 +117,7 @@ def run(scene_name: str, episodes: int, weights: str = "pointing") -> dict:
            "mean_weights": np.asarray(w).mean(axis=(0, 1)).round(3).tolist(), "device": jax.devices()[0].device_kind}
     if "success" in final.metrics:
         out["final_success"] = float(np.mean(final.metrics["success"]))
-    if hasattr(final.pipeline_state, "xpos"):
+    if family == "ant":
         out["torso_height_final"] = np.asarray(final.pipeline_state.qpos[:, 2]).round(2).tolist()
     return out
 

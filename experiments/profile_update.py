@@ -41,8 +41,6 @@ from composer.sac import losses
 from composer.sac.networks import make_networks
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
-# The scopes the trace is summed by, outermost first (see composer/sac/learner.py and policies.py).
-
 
 
 def _timed(fn, *args, repeats: int = 5):
@@ -85,20 +83,19 @@ def _chain(piece, iters: int, feeds_itself: bool = False):
     return jax.jit(run)
 
 
-def build(scene: str, policy: str, num_envs: int, batch: int, quick: bool):
-    config = C.Config(env=scene, policy=policy, sac=C.SACConfig(batch_size=batch, reward_scale=5.0),
-                      train=C.TrainConfig(num_envs=num_envs, steps_per_epoch=num_envs * (4 if quick else 50),
-                                          updates_per_step=1, buffer_size=max(10 * num_envs, 100_000),
-                                          warmup_steps=max(batch, num_envs), eval_episodes=num_envs, seeds=1))
-    env, skill_set, learner, trainer = runner.build(config)
-    return config, env, skill_set, learner, trainer
+def make_config(scene: str, policy: str, num_envs: int, batch: int, quick: bool) -> C.Config:
+    return C.Config(env=scene, policy=policy, sac=C.SACConfig(batch_size=batch, reward_scale=5.0),
+                    train=C.TrainConfig(num_envs=num_envs, steps_per_epoch=num_envs * (4 if quick else 50),
+                                        updates_per_step=1, buffer_size=max(10 * num_envs, 100_000),
+                                        warmup_steps=max(batch, num_envs), eval_episodes=num_envs, seeds=1))
 
 
 def pieces(scene: str, policy: str, num_envs: int, batch: int, iters: int, quick: bool) -> dict:
-    config, env, skill_set, learner, trainer = build(scene, policy, num_envs, batch, quick)
+    config = make_config(scene, policy, num_envs, batch, quick)
+    env, skill_set, learner, trainer = runner.build(config)
     ts = jax.jit(trainer.init)(jax.random.key(0))
     state = ts.learner
-    nets = make_networks(learner_policy(learner, config, env, skill_set), config.sac.hidden, False)
+    nets = make_networks(runner.make_policy(config, env, skill_set), config.sac.hidden, False)
     batch_t = replay.sample(ts.buffer, jax.random.key(1), batch)
     keys = jax.random.split(jax.random.key(2), batch)
     alpha = jnp.exp(state.log_alpha)
@@ -135,14 +132,6 @@ def pieces(scene: str, policy: str, num_envs: int, batch: int, iters: int, quick
     return out
 
 
-def learner_policy(learner, config, env, skill_set):
-    from composer.policies import composite_policy, flat_policy
-
-    if skill_set is not None:
-        return composite_policy(skill_set, env.split.skill, config.composite)
-    return flat_policy(env.action_size, config.sac.hidden)
-
-
 # A kernel is labelled by its HLO op's name stack: the outer scope (where in the training
 # step) and the inner one (which network), e.g. "critic/composite_network" is the composite's
 # forward pass at s' for the critic's target.
@@ -170,7 +159,7 @@ def trace(scene: str, policy: str, num_envs: int, updates: int, vec_steps: int, 
     """Kernel time per scope over one training epoch (``vec_steps`` env steps of ``num_envs``
     envs, ``updates`` updates each), from a device trace. Run with XLA's command buffers
     off (``XLA_FLAGS=--xla_gpu_enable_command_buffer=``) so each kernel names its HLO op."""
-    config = C.apply_overrides(build(scene, policy, num_envs, batch, quick)[0],
+    config = C.apply_overrides(make_config(scene, policy, num_envs, batch, quick),
                                [f"train.updates_per_step={updates}", f"train.steps_per_epoch={num_envs * vec_steps}"])
     _, _, _, trainer = runner.build(config)
     ts = jax.jit(trainer.init)(jax.random.key(0))

@@ -49,6 +49,11 @@ def test_bad_settings_are_refused_in_one_line(text):
         bench._parse_settings(text)
 
 
+def test_row_names_carry_the_variant_and_the_checkout():
+    assert bench.our_label("composite") == "composer SAC (composite)"
+    assert bench.our_label("composite", "nocache", "eb1ba61") == "composer SAC (composite, nocache) eb1ba61"
+
+
 def test_settings_parse():
     assert bench._parse_settings("128x32,4096x1") == [(128, 32), (4096, 1)]
 
