@@ -222,13 +222,14 @@ def test_tensorboard_log_holds_every_seeds_curves(first_run):
 
 
 def test_resume_falls_back_past_a_damaged_checkpoint(first_run, tmp_path):
-    """The newest checkpoint has a truncated data file: the resume names it in one line, sets
+    """The newest checkpoint has truncated data files: the resume names it in one line, sets
     it aside (kept, not deleted) and continues from the one before, redoing the same epoch."""
     _, original, _, _ = first_run
     run_dir = _copy_run(original, tmp_path / "damaged", train={"epochs": 3})
-    data = max((p for p in (run_dir / "checkpoints" / "2" / "state").rglob("*") if p.is_file()),
-               key=lambda p: p.stat().st_size)
-    data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
+    # Every file of its state is cut in half: which of orbax's files a restore reads varies
+    # between machines (one CI run truncated only the largest, an unread one, and it restored).
+    for data in (p for p in (run_dir / "checkpoints" / "2" / "state").rglob("*") if p.is_file()):
+        data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
     summary, logged = _run(None, resume=str(run_dir))
     complaint = [line for line in logged if "does not restore" in line]
     assert len(complaint) == 1 and "checkpoints/2" in complaint[0] and "\n" not in complaint[0]
