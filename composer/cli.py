@@ -19,11 +19,13 @@ import sys
 from composer import config as C
 from composer.checkpoint import CheckpointError, CheckpointMismatchError
 from composer.skills import SkillError
-from envs_mjx.registry import UnknownSceneError, known_scenes, known_skill_families, skill_family
+from envs_mjx.registry import UnknownSceneError, canonical, known_scenes, known_skill_families, skill_family
 
 
 def _experiment(env: str, table: dict, known: list[str], **defaults) -> C.Config:
-    """The tuned config for ``env``, or the paper's defaults for a scene that has none yet."""
+    """The tuned config for ``env`` (or the scene it is another name for: ``antpush`` is
+    ``ant_push``), or the paper's defaults for a scene that has none yet."""
+    env = canonical(env)
     if env in table:
         return table[env]
     if env in known:

@@ -21,6 +21,9 @@ WEIGHTED_ARCHITECTURES = ("attention", "no_brnn")
 VARIANTS = ("paper", "released")
 POLICIES = ("composite", "flat")
 SKILL_CACHE = ("auto", "on", "off")
+LEARNERS = ("sac", "td3", "hiro")
+TD3_LOSSES = ("huber", "squared")
+GOAL_SPACES = ("xy",)
 
 
 class ConfigError(ValueError):
@@ -42,6 +45,52 @@ class SACConfig:
     target_entropy: Optional[float] = None  # None: minus the action size
     # The paper's Appendix A.1 variant: a separate V network with a target, Q bootstraps from V'.
     value_network: bool = False
+
+
+@dataclass(frozen=True)
+class TD3Config:
+    """TD3 (Fujimoto et al. 2018) as HIRO's reference code runs it at both of its levels
+    (FACTS.md): 300-300 actor and twin critics, Adam at 1e-4 (actor) and 1e-3 (critics),
+    the actor and the targets updated every second step, target-policy noise 0.2 clipped
+    at 0.5, a Huber TD loss. The paper's Table 3 gives HIRO's minibatch as 128 (HIRO's code
+    100). Actions are in [-1, 1]; ``exploration_noise`` is the std of the Gaussian added while
+    collecting, in those units (TD3's paper: 0.1 of the range; HIRO's low level: 1 of its
+    ant's ±30, i.e. 1/30)."""
+
+    actor_learning_rate: float = 1e-4
+    critic_learning_rate: float = 1e-3
+    discount: float = 0.99
+    tau: float = 0.005
+    batch_size: int = 128
+    hidden: tuple[int, ...] = (300, 300)
+    policy_delay: int = 2  # critic steps per actor and target step
+    target_noise: float = 0.2
+    target_noise_clip: float = 0.5
+    exploration_noise: float = 0.1
+    # "huber": the TD error's Huber loss with delta 1 (HIRO's code); "squared": 0.5 x its square (TD3's paper).
+    loss: str = "huber"
+    reward_scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class HIROConfig:
+    """HIRO (Nachum et al. 2018) with TD3 (``td3``) at both levels; the low level is
+    ``Config.policy``: the composite over the frozen skills (the paper's Algorithm 2) or a
+    flat policy (standard HIRO). Defaults: HIRO's reference code (FACTS.md)."""
+
+    # The high level proposes a goal every this many seconds of the scene: HIRO's 10 steps
+    # of 0.1 s. Set in seconds, like the episode limits, so the paper's ant (0.02 s per
+    # action) decides every 50 steps and HIRO's low-torque ant every 10.
+    high_level_seconds: float = 1.0
+    # What a goal is: "xy", the agent's position in the plane relative to where it is
+    # (the scene's path_xy), as HIRO's xy variant.
+    goal_space: str = "xy"
+    goal_range: float = 10.0  # goals lie in [-range, range] per dimension (HIRO: ±10 for xy)
+    goal_noise: float = 1.0  # std of the high level's exploration noise, in goal units (HIRO: 1)
+    high_reward_scale: float = 0.1  # the high level learns from 0.1 x the env's rewards summed over its steps
+    # Off-policy correction: relabel each replayed goal with the most likely of this many
+    # candidates (the original, the achieved displacement, and draws around it); 1 turns it off.
+    correction_candidates: int = 10
 
 
 @dataclass(frozen=True)
@@ -86,10 +135,14 @@ class TrainConfig:
 @dataclass(frozen=True)
 class Config:
     env: str = "pointmass"
+    # "sac"; "td3"; "hiro": two levels of TD3, ``policy`` the low level's
+    learner: str = "sac"
     policy: str = "composite"
     skills: Optional[tuple[str, ...]] = None  # None: all of the scene's skills, in its order
     skill_dir: Optional[str] = None  # None: the skills shipped with the package
     sac: SACConfig = field(default_factory=SACConfig)
+    td3: TD3Config = field(default_factory=TD3Config)
+    hiro: HIROConfig = field(default_factory=HIROConfig)
     composite: CompositeConfig = field(default_factory=CompositeConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     runs_dir: str = "runs"
@@ -145,9 +198,19 @@ def validate(config: Config) -> Config:
         numbers = value if isinstance(value, tuple) else (value,)
         if any(isinstance(v, float) and not math.isfinite(v) for v in numbers):
             raise ConfigError(f"{name} must be a finite number, got {value}")
-    t, s, c = config.train, config.sac, config.composite
+    t, s, c, d, h = config.train, config.sac, config.composite, config.td3, config.hiro
+    if config.learner not in LEARNERS:
+        raise ConfigError(f"learner {config.learner!r} is not one of: {', '.join(LEARNERS)}")
     positive = {
         "sac.batch_size": s.batch_size,
+        "td3.batch_size": d.batch_size,
+        "td3.actor_learning_rate": d.actor_learning_rate,
+        "td3.critic_learning_rate": d.critic_learning_rate,
+        "td3.policy_delay": d.policy_delay,
+        "td3.reward_scale": d.reward_scale,
+        "hiro.high_level_seconds": h.high_level_seconds,
+        "hiro.goal_range": h.goal_range,
+        "hiro.correction_candidates": h.correction_candidates,
         "sac.learning_rate": s.learning_rate,
         "sac.init_alpha": s.init_alpha,
         "sac.reward_scale": s.reward_scale,
@@ -167,14 +230,29 @@ def validate(config: Config) -> Config:
     for name, value in positive.items():
         if not value > 0:
             raise ConfigError(f"{name} must be > 0, got {value}")
-    if not 0.0 <= s.discount <= 1.0:
-        raise ConfigError(f"sac.discount must be in [0, 1], got {s.discount}")
-    if not 0.0 < s.tau <= 1.0:
-        raise ConfigError(f"sac.tau must be in (0, 1], got {s.tau}")
+    for section, cfg in (("sac", s), ("td3", d)):
+        if not 0.0 <= cfg.discount <= 1.0:
+            raise ConfigError(f"{section}.discount must be in [0, 1], got {cfg.discount}")
+        if not 0.0 < cfg.tau <= 1.0:
+            raise ConfigError(f"{section}.tau must be in (0, 1], got {cfg.tau}")
+    for name, value in (("td3.target_noise", d.target_noise), ("td3.target_noise_clip", d.target_noise_clip),
+                        ("td3.exploration_noise", d.exploration_noise), ("hiro.goal_noise", h.goal_noise),
+                        ("hiro.high_reward_scale", h.high_reward_scale)):
+        if value < 0:
+            raise ConfigError(f"{name} must be >= 0, got {value}")
+    if d.loss not in TD3_LOSSES:
+        raise ConfigError(f"td3.loss {d.loss!r} is not one of: {', '.join(TD3_LOSSES)}")
+    if h.goal_space not in GOAL_SPACES:
+        raise ConfigError(f"hiro.goal_space {h.goal_space!r} is not one of: {', '.join(GOAL_SPACES)}")
+    if config.learner == "hiro" and t.devices > 1:
+        raise ConfigError("learner hiro runs on one device (train.devices=1): its goal relabelling reads "
+                          "whole c-step segments of the replay, which data parallelism splits by env")
+    batch = batch_size(config)
     if not 0 <= t.seed <= MAX_SEED:
         raise ConfigError(f"train.seed must be in [0, {MAX_SEED}], got {t.seed}")
-    if t.buffer_size < s.batch_size:
-        raise ConfigError(f"train.buffer_size ({t.buffer_size}) is smaller than one batch (sac.batch_size={s.batch_size})")
+    if t.buffer_size < batch:
+        raise ConfigError(f"train.buffer_size ({t.buffer_size}) is smaller than one batch "
+                          f"({batch_section(config)}.batch_size={batch})")
     if t.warmup_steps < 0:
         raise ConfigError(f"train.warmup_steps must be >= 0, got {t.warmup_steps}")
     if t.episode_length is not None and t.episode_length <= 0:
@@ -187,7 +265,7 @@ def validate(config: Config) -> Config:
     if total > MAX_ENV_STEPS:
         raise ConfigError(f"train.epochs x train.steps_per_epoch + train.warmup_steps ({total:,}) must be at most "
                           f"{MAX_ENV_STEPS:,} env steps per trial (the device counts them in int32)")
-    for name, value in (("train.num_envs", t.num_envs), ("sac.batch_size", s.batch_size),
+    for name, value in (("train.num_envs", t.num_envs), (f"{batch_section(config)}.batch_size", batch),
                         ("train.eval_episodes", t.eval_episodes)):
         if value % t.devices:
             raise ConfigError(f"{name} ({value}) must split evenly over train.devices={t.devices}")
@@ -199,12 +277,28 @@ def validate(config: Config) -> Config:
         raise ConfigError(f"composite.variant {c.variant!r} is not one of: {', '.join(VARIANTS)}")
     if config.policy not in POLICIES:
         raise ConfigError(f"policy {config.policy!r} is not one of: {', '.join(POLICIES)}")
-    for name, widths in (("sac.hidden", s.hidden), ("composite.decoder_layers", c.decoder_layers)):
+    for name, widths in (("sac.hidden", s.hidden), ("td3.hidden", d.hidden), ("composite.decoder_layers", c.decoder_layers)):
         if not widths or any(w <= 0 for w in widths):
             raise ConfigError(f"{name} must be one or more positive layer widths, got {widths}")
     if config.skills is not None and not config.skills:
         raise ConfigError("skills must name at least one skill, or be none for all of the scene's skills")
     return config
+
+
+def batch_section(config: Config) -> str:
+    """The config section whose batch size and networks the learner uses: SAC's, or TD3's
+    (for TD3 and for both of HIRO's levels)."""
+    return "sac" if config.learner == "sac" else "td3"
+
+
+def batch_size(config: Config) -> int:
+    """The learner's minibatch size (``sac.batch_size`` or ``td3.batch_size``)."""
+    return getattr(config, batch_section(config)).batch_size
+
+
+def hidden(config: Config) -> tuple[int, ...]:
+    """The learner's MLP widths (a flat policy's and the critics')."""
+    return getattr(config, batch_section(config)).hidden
 
 
 # ---- resuming ---------------------------------------------------------------------------
@@ -218,6 +312,9 @@ FIXED_ON_RESUME = {
     "skill_dir": "the composed skills",
     "sac.hidden": "the networks' shapes",
     "sac.value_network": "the networks the state holds",
+    "learner": "the learner and its state",
+    "td3.hidden": "the networks' shapes",
+    "hiro.goal_space": "the goals' shape",
     "composite.architecture": "the networks' shapes",
     "composite.variant": "the policy",
     "composite.lstm_units": "the networks' shapes",
@@ -239,7 +336,7 @@ def resolve(config: Config) -> Config:
     if t.cache_skill_outputs != "auto":
         return config
     try:
-        cheaper = config.policy == "composite" and t.num_envs < 2 * config.sac.batch_size * t.updates_per_step
+        cheaper = config.policy == "composite" and t.num_envs < 2 * batch_size(config) * t.updates_per_step
     except TypeError:  # a value of the wrong type, which validate names
         return config
     return dataclasses.replace(config, train=dataclasses.replace(t, cache_skill_outputs="on" if cheaper else "off"))

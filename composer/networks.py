@@ -16,6 +16,11 @@ from composer.config import ARCHITECTURES
 from composer.distributions import clip_log_std
 
 
+def polyak(target, online, tau: float):
+    """Target parameters moved a fraction ``tau`` towards the online ones."""
+    return jax.tree.map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
+
+
 class MLP(nn.Module):
     layers: Sequence[int]
     activate_last: bool = False

@@ -37,6 +37,8 @@ import mujoco
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from composer.types import act_evaluating, start_memory
+
 EGL_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri"
 OSMESA_PACKAGES = "libosmesa6"
 DEFAULT_WIDTH, DEFAULT_HEIGHT = 640, 360  # the whole frame, panel included
@@ -172,8 +174,8 @@ def rollout_program(env, learner, episode_length: int):
         state = jax.vmap(env.reset)(keys)
 
         def step(carry, _):
-            state, alive = carry
-            action, info = learner.act_deterministic(learner_state, state.obs)
+            state, alive, memory = carry
+            action, info, memory = act_evaluating(learner, learner_state, state.obs, memory)
             nxt = jax.vmap(env.step)(state, action)
             live = alive > 0
             nxt = jax.tree.map(lambda new, old: jnp.where(live.reshape(live.shape + (1,) * (new.ndim - 1)), new, old),
@@ -182,9 +184,10 @@ def rollout_program(env, learner, episode_length: int):
                    "alive": alive, "metrics": _scalar_metrics(nxt.metrics)}
             if "weights" in info:
                 out["weights"] = info["weights"]
-            return (nxt, alive * (1.0 - nxt.done)), out
+            return (nxt, alive * (1.0 - nxt.done), memory), out
 
-        (_, _), steps = jax.lax.scan(step, (state, jnp.ones(keys.shape[0])), None, length=episode_length)
+        start = (state, jnp.ones(keys.shape[0]), start_memory(learner, keys.shape[0]))
+        (_, _, _), steps = jax.lax.scan(step, start, None, length=episode_length)
         first = {"qpos": state.pipeline_state.qpos, "qvel": state.pipeline_state.qvel,
                  "metrics": _scalar_metrics(state.metrics)}
         if "goal" in state.info:
@@ -327,7 +330,12 @@ def view_for(env, width: int, height: int) -> View:
     def body(name):
         return int(model.body(name).id)
 
-    if isinstance(env, pointmass._PointMass):
+    if isinstance(env, pointmass.PointMassMaze):  # the whole maze, walls included
+        lo = np.min([b.lower()[:2] for b in env.walls], axis=0)
+        hi = np.max([b.upper()[:2] for b in env.walls], axis=0)
+        view = _overhead((lo[0], hi[0], lo[1], hi[1]), aspect, fovy, trail=body("mass"), trail_z=-0.05,
+                         floor_z=-0.15, trail_rgba=(0.85, 0.35, 0.1, 0.9))
+    elif isinstance(env, pointmass._PointMass):
         goals = np.asarray(getattr(env, "goals", [pointmass.DIAGONAL_GOALS[0]]))  # a skill task: as far
         r = float(np.abs(goals).max()) + pointmass.SUCCESS_RADIUS + 0.5
         view = _overhead((-r, r, -r, r), aspect, fovy, trail=body("mass"), trail_z=-0.05, floor_z=-0.15,
@@ -373,7 +381,12 @@ def goal_markers(env, goal, view: View) -> list[tuple]:
     disc = cyl = mujoco.mjtGeom.mjGEOM_CYLINDER
     ball = mujoco.mjtGeom.mjGEOM_SPHERE
     out = []
-    if isinstance(env, pointmass._PointMass):
+    if isinstance(env, pointmass.PointMassMaze):  # the episode's goal, as for the ant's tasks
+        if goal is not None:
+            g = np.asarray(goal, float)
+            out.append((disc, (float(env.success_radius), 0.01, 0), (g[0], g[1], -0.12), eye, (*GOAL_RGBA, 0.55)))
+            out.append((ball, (max(0.05, 3 * px),) * 3, (g[0], g[1], -0.1), eye, (*GOAL_RGBA, 1.0)))
+    elif isinstance(env, pointmass._PointMass):
         goals = np.asarray(getattr(env, "goals", np.zeros((0, 2))))
         for g in goals:
             current = goal is not None and np.allclose(g, np.asarray(goal)[:2])

@@ -88,3 +88,27 @@ def sample(buffer: ReplayBuffer, key: jax.Array, batch_size: int, axis_name: str
         return jax.lax.psum_scatter(picked, axis_name, scatter_dimension=0, tiled=True)
 
     return jax.tree.map(share, buffer.data)
+
+
+def sample_slots(buffer: ReplayBuffer, key: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
+    """``n`` (row, env column) slots drawn uniformly, with replacement, from the filled ones
+    (on one device: the draws ``sample`` makes)."""
+    k_row, k_env = jax.random.split(key)
+    row = jax.random.randint(k_row, (n,), 0, jnp.maximum(buffer.size, 1))
+    env = jax.random.randint(k_env, (n,), 0, columns(buffer))
+    return row, env
+
+
+def window(buffer: ReplayBuffer, start: jax.Array, env: jax.Array, length: int) -> tuple[Any, jax.Array]:
+    """The ``length`` consecutive items of env column ``env`` from row ``start`` on (one
+    vectorised step after another), for each of the ``n`` (start, env) pairs: ``(items with
+    leading axes (n, length), written (n, length))``. ``written`` is False for the rows not
+    yet written since ``start`` (past the newest row, where the buffer holds older data or
+    nothing); a caller that needs one episode's steps checks that itself."""
+    total = rows(buffer)
+    offsets = jnp.arange(length)
+    at = (start[:, None] + offsets) % total
+    # Age order of the rows: 0 is the oldest held, size - 1 the newest.
+    rank = (start - buffer.position + buffer.size) % total
+    written = rank[:, None] + offsets < buffer.size
+    return jax.tree.map(lambda store: store[at, env[:, None]], buffer.data), written

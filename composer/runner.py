@@ -29,8 +29,8 @@ from composer import skills as skill_files
 from composer.checkpoint import Checkpointer
 from composer.tensorboard_log import TensorBoard
 from composer.parallel import DataParallel
+from composer import hiro, sac, td3
 from composer.policies import composite_policy, flat_policy
-from composer.sac import make_learner
 from composer.training import make_train, over_trials
 from envs_mjx import registry
 
@@ -44,16 +44,34 @@ class RunExistsError(FileExistsError):
 
 
 def make_policy(config: C.Config, env, skill_set=None):
-    """The composite over ``skill_set`` or, with ``config.policy == "flat"``, a flat policy."""
+    """The composite over ``skill_set`` or, with ``config.policy == "flat"``, a flat policy
+    (HIRO's low level, under ``learner=hiro``)."""
     if config.policy == "composite":
         return composite_policy(skill_set, env.split.skill, config.composite)
-    return flat_policy(env.action_size, config.sac.hidden)
+    return flat_policy(env.action_size, C.hidden(config))
+
+
+def make_learner(config: C.Config, env, policy, axis_name=None):
+    """The learner ``config.learner`` names, over ``policy``."""
+    if config.learner == "hiro":
+        return hiro.make_learner(env, policy, config, axis_name)
+    if config.learner == "td3":
+        return td3.make_learner(policy, env.observation_size, env.action_size, config.td3, axis_name)
+    return sac.make_learner(policy, env.observation_size, env.action_size, config.sac, axis_name)
+
+
+def evaluation_scene(config: C.Config, scene=None):
+    """The scene evaluation runs: ``scene`` if given, else the registry's evaluation variant of
+    ``config.env`` (HIRO's tasks train on random goals and are evaluated at a fixed one)."""
+    return scene if scene is not None else registry.make_evaluation(config.env)
 
 
 def build(config: C.Config, scene=None):
-    """Scene, skills, policy, learner and trainer for ``config``; refuses bad input first."""
+    """Scene, skills, policy, learner and trainer for ``config``; refuses bad input first.
+    ``scene`` replaces the registry's scene (for training and evaluation both)."""
     config = C.resolve(C.validate(config))
     env = scene if scene is not None else registry.make(config.env)
+    eval_env = evaluation_scene(config, scene)
     skill_set = None
     if config.policy == "composite":
         family = registry.skill_family(config.env)
@@ -64,8 +82,8 @@ def build(config: C.Config, scene=None):
     dp = DataParallel(config.train.devices)
     if dp.devices > 1:
         dp.mesh()  # refuses more devices than this host has, before anything is written
-    learner = make_learner(policy, env.observation_size, env.action_size, config.sac, dp.axis_name)
-    trainer = make_train(env, learner, config.train, config.sac.batch_size, dp)
+    learner = make_learner(config, env, policy, dp.axis_name)
+    trainer = make_train(env, learner, config.train, C.batch_size(config), dp, eval_env)
     return env, skill_set, learner, trainer
 
 
@@ -149,11 +167,12 @@ def load_run(run_dir: str | pathlib.Path, log=print) -> RestoredRun:
     run_dir = pathlib.Path(run_dir)
     config = C.resolve(C.validate(read_run_config(run_dir)))
     env, skill_set, learner, trainer = build(config)
+    eval_env = evaluation_scene(config)
     tasks_path = run_dir / "tasks.json"
     params, labels = trial_params(json.loads(tasks_path.read_text()) if tasks_path.exists() else None,
                                   config.train.seeds)
     t = config.train
-    trials = over_trials(env, learner, t, config.sac.batch_size, DataParallel(t.devices))
+    trials = over_trials(env, learner, t, C.batch_size(config), DataParallel(t.devices), eval_env)
     # Shapes only: restoring needs no warm-up of the envs.
     template = jax.eval_shape(trials.init, jax.random.split(jax.random.key(t.seed), len(labels)), params)
     checkpointer = Checkpointer(run_dir / "checkpoints")
@@ -193,7 +212,8 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     if resume is not None and (run_dir / "tasks.json").exists():
         tasks = json.loads((run_dir / "tasks.json").read_text())
     params, labels = trial_params(tasks, t.seeds)
-    trials = over_trials(env, learner, t, config.sac.batch_size, DataParallel(t.devices))
+    trials = over_trials(env, learner, t, C.batch_size(config), DataParallel(t.devices),
+                         evaluation_scene(config, scene))
     keys = jax.random.split(jax.random.key(t.seed), len(labels))
     eval_keys = jax.random.split(jax.random.key(t.seed + C.EVAL_SEED_OFFSET), len(labels))
     init = jax.jit(trials.init)

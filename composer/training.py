@@ -22,7 +22,7 @@ import jax.numpy as jnp
 from composer import replay
 from composer.config import TrainConfig
 from composer.parallel import REPLICATED, DataParallel, keys_for, split, uniform_for
-from composer.types import Learner, Transition
+from composer.types import Learner, Transition, act_collecting, act_evaluating, reset_memory, start_memory
 from envs_mjx.wrappers import EpisodeAutoReset
 
 
@@ -33,6 +33,7 @@ class TrainState(NamedTuple):
     key: jax.Array
     env_steps: jax.Array  # summed over parallel envs
     epoch: jax.Array
+    memory: Any = ()  # the learner's per-env memory (types.Memory), () for most learners
 
 
 class Trainer(NamedTuple):
@@ -50,10 +51,12 @@ def _mean_tree(tree):
 
 
 def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
-               dp: DataParallel = DataParallel()) -> Trainer:
+               dp: DataParallel = DataParallel(), eval_env=None) -> Trainer:
     """The pieces of one trial. With ``dp.devices > 1`` they are the code each device runs
     under ``shard_map`` (``over_trials`` wraps them): env states and replay columns are
-    this device's share, everything else the same on every device."""
+    this device's share, everything else the same on every device. ``eval_env``: the
+    scene that evaluation and rollouts run (HIRO's tasks train on random goals and are
+    evaluated at a fixed one), by default ``env``."""
     episode_length = config.episode_length or getattr(env, "episode_length", 1000)
     wrapped = EpisodeAutoReset(env, episode_length)
     reset_all = jax.vmap(wrapped.reset)
@@ -69,9 +72,14 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
     # "auto" is resolved with the rest of the config (config.resolve); here it means off.
     features = learner.features if config.cache_skill_outputs == "on" else None
 
-    def transition(state, action, next_state, obs_features=None) -> Transition:
+    eval_env = env if eval_env is None else eval_env
+    if learner.memory is not None and dp.devices > 1:
+        raise ValueError("a learner with a memory (HIRO) runs on one device")
+
+    def transition(state, action, next_state, obs_features=None, extras=()) -> Transition:
         terminal = next_state.done * (1.0 - next_state.info["truncation"])
-        out = Transition(state.obs, action, next_state.reward, 1.0 - terminal, next_state.info["next_obs"])
+        out = Transition(state.obs, action, next_state.reward, 1.0 - terminal, next_state.info["next_obs"],
+                         extras=extras)
         if features is None:
             return out
         with jax.named_scope("skill_cache"):
@@ -82,26 +90,38 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
         k_learner, k_env, k_warm, key = jax.random.split(key, 4)
         learner_state = learner.init(k_learner)
         env_state = reset_all(keys_for(k_env, n, dp))
+        memory = start_memory(learner, n_local)
+        one = lambda tree: jax.tree.map(lambda x: jnp.zeros(x.shape[1:], x.dtype), tree)  # noqa: E731
         example = Transition(
             jnp.zeros(obs_size), jnp.zeros(action_size), jnp.zeros(()), jnp.zeros(()), jnp.zeros(obs_size)
         )
         if features is not None:
-            one = jax.tree.map(lambda x: jnp.zeros(x.shape[1:], x.dtype),
-                               jax.eval_shape(features, jnp.zeros((1, obs_size))))
-            example = example._replace(obs_features=one, next_obs_features=one)
+            cached = one(jax.eval_shape(features, jnp.zeros((1, obs_size))))
+            example = example._replace(obs_features=cached, next_obs_features=cached)
+        if learner.memory is not None:
+            _, _, extras = jax.eval_shape(learner.memory.act, learner_state, env_state.obs, memory,
+                                          jax.random.split(k_warm, n_local), None)
+            example = example._replace(extras=one(extras))
         buffer = replay.init(example, rows * n_local, n_local)
 
         def random_step(carry, k):
-            env_state, buffer = carry
+            env_state, buffer, memory = carry
+            extras = ()
+            if learner.memory is not None:
+                # A learner with a memory keeps it (and says what it pursued) under random actions too.
+                k, k_memory = jax.random.split(k)
+                _, memory, extras = learner.memory.act(learner_state, env_state.obs, memory,
+                                                       keys_for(k_memory, n, dp), None)
             action = uniform_for(k, (n, action_size), dp)
             next_state = step_all(env_state, action)
-            return (next_state, replay.insert(buffer, transition(env_state, action, next_state))), None
+            buffer = replay.insert(buffer, transition(env_state, action, next_state, extras=extras))
+            return (next_state, buffer, reset_memory(learner, memory, next_state.done)), None
 
-        (env_state, buffer), _ = jax.lax.scan(
-            random_step, (env_state, buffer), jax.random.split(k_warm, warmup_vec_steps)
+        (env_state, buffer, memory), _ = jax.lax.scan(
+            random_step, (env_state, buffer, memory), jax.random.split(k_warm, warmup_vec_steps)
         )
         steps = jnp.asarray(warmup_vec_steps * n, jnp.int32)
-        return TrainState(learner_state, buffer, env_state, key, steps, jnp.zeros((), jnp.int32))
+        return TrainState(learner_state, buffer, env_state, key, steps, jnp.zeros((), jnp.int32), memory)
 
     def epoch(ts: TrainState):
         def vec_step(ts: TrainState, _):
@@ -110,16 +130,21 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
             with jax.named_scope("act"):
                 # with the cache on, the skills run once on obs, for acting and for the replay
                 obs_features = features(ts.env_state.obs) if features is not None else None
-                action = learner.act(ts.learner, ts.env_state.obs, keys_for(k_act, n, dp), obs_features)
+                action, memory, extras = act_collecting(learner, ts.learner, ts.env_state.obs, ts.memory,
+                                                        keys_for(k_act, n, dp), obs_features)
             with jax.named_scope("env_step"):
                 next_state = step_all(ts.env_state, action)
+                memory = reset_memory(learner, memory, next_state.done)
             with jax.named_scope("replay_insert"):
-                buffer = replay.insert(ts.buffer, transition(ts.env_state, action, next_state, obs_features))
+                buffer = replay.insert(ts.buffer, transition(ts.env_state, action, next_state, obs_features, extras))
 
             def one_update(learner_state, k):
                 with jax.named_scope("replay_sample"):
                     k_sample, k_loss = jax.random.split(k)
-                    batch = replay.sample(buffer, k_sample, batch_size, dp.axis_name, dp.devices)
+                    if learner.sample is not None:
+                        batch = learner.sample(buffer, k_sample, batch_size)
+                    else:
+                        batch = replay.sample(buffer, k_sample, batch_size, dp.axis_name, dp.devices)
                     loss_keys = keys_for(k_loss, batch_size, dp)
                 learner_state, metrics = learner.update(learner_state, batch, loss_keys)
                 finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(v)) for v in jax.tree.leaves(metrics)]))
@@ -136,7 +161,7 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
                 "episodes": dp.sum(jnp.sum(done)),
                 "return_sum": dp.sum(jnp.sum(done * next_state.info["episode_return"])),
             }
-            new_ts = TrainState(learner_state, buffer, next_state, key, ts.env_steps + n, ts.epoch)
+            new_ts = TrainState(learner_state, buffer, next_state, key, ts.env_steps + n, ts.epoch, memory)
             return new_ts, step_stats
 
         ts, stats = jax.lax.scan(vec_step, ts, None, length=vec_steps)
@@ -158,21 +183,22 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
 
     def rollout_from(learner_state, reset_keys):
         episodes = reset_keys.shape[0]
-        state = jax.vmap(env.reset)(reset_keys)
+        state = jax.vmap(eval_env.reset)(reset_keys)
 
         def step(carry, _):
-            state, alive = carry
-            action, info = learner.act_deterministic(learner_state, state.obs)
-            nxt = jax.vmap(env.step)(state, action)
+            state, alive, memory = carry
+            action, info, memory = act_evaluating(learner, learner_state, state.obs, memory)
+            nxt = jax.vmap(eval_env.step)(state, action)
             keep = lambda new, old: jnp.where(  # noqa: E731
                 alive.reshape(alive.shape + (1,) * (new.ndim - 1)) > 0, new, old
             )
             nxt = jax.tree.map(keep, nxt, state)
             record = {"obs": state.obs, "action": action, "reward": nxt.reward * alive, "alive": alive,
                       "policy": info, "metrics": nxt.metrics}
-            return (nxt, alive * (1.0 - nxt.done)), record
+            return (nxt, alive * (1.0 - nxt.done), memory), record
 
-        (final, _), traj = jax.lax.scan(step, (state, jnp.ones(episodes)), None, length=episode_length)
+        (final, _, _), traj = jax.lax.scan(step, (state, jnp.ones(episodes), start_memory(learner, episodes)), None,
+                                           length=episode_length)
         return final, traj
 
     def evaluate(learner_state, key):
@@ -186,7 +212,7 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
             out[f"eval_{name}"] = jnp.mean(value)  # at the episode's end
             per_step = jnp.sum(traj["metrics"][name] * traj["alive"], axis=0) / steps
             out[f"eval_mean_{name}"] = jnp.mean(per_step)  # averaged over the episode
-        for name in getattr(env, "peak_metrics", ()):
+        for name in getattr(eval_env, "peak_metrics", ()):
             peak = jnp.max(jnp.where(traj["alive"] > 0, traj["metrics"][name], -jnp.inf), axis=0)
             out[f"eval_peak_{name}"] = jnp.mean(peak)  # the episode's highest value
         if "distance" in final.metrics and "initial_distance" in final.info:
@@ -222,13 +248,14 @@ def train_state_specs() -> TrainState:
     """How a (trials-leading) TrainState lies on the mesh: envs and replay columns split."""
     return TrainState(learner=REPLICATED,
                       buffer=replay.ReplayBuffer(split(2), REPLICATED, REPLICATED),  # (trials, rows, envs, ...)
-                      env_state=split(1), key=REPLICATED, env_steps=REPLICATED, epoch=REPLICATED)
+                      env_state=split(1), key=REPLICATED, env_steps=REPLICATED, epoch=REPLICATED, memory=split(1))
 
 
 def over_trials(env, learner: Learner, config: TrainConfig, batch_size: int,
-                dp: DataParallel = DataParallel()) -> Trials:
+                dp: DataParallel = DataParallel(), eval_env=None) -> Trials:
     def for_task(params) -> Trainer:
-        return make_train(env.with_task_params(params) if params else env, learner, config, batch_size, dp)
+        task = lambda e: e.with_task_params(params) if params and e is not None else e  # noqa: E731
+        return make_train(task(env), learner, config, batch_size, dp, task(eval_env))
 
     state, same = train_state_specs(), REPLICATED
     return Trials(

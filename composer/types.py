@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 import jax
+import jax.numpy as jnp
 
 Params = Any
 PRNGKey = jax.Array
@@ -17,7 +18,8 @@ class Transition(NamedTuple):
     or was only cut by the time limit, so the learners never need the done flags.
     ``obs_features`` and ``next_obs_features`` are what the learner's ``features`` makes
     of ``obs`` and ``next_obs`` when the loop caches them (the composite's frozen skill
-    outputs), ``()`` otherwise.
+    outputs), ``()`` otherwise. ``extras`` is what a learner with a ``Memory`` said about
+    the step while acting (HIRO: the goal it pursued and the steps since it was set).
     """
 
     obs: jax.Array
@@ -27,6 +29,22 @@ class Transition(NamedTuple):
     next_obs: jax.Array
     obs_features: Any = ()
     next_obs_features: Any = ()
+    extras: Any = ()
+
+
+class Memory(NamedTuple):
+    """Per-env state a learner carries from step to step of an episode (HIRO's current goal).
+    The loop keeps it beside the envs and puts a row back to ``init``'s where an episode ends.
+
+    - ``init(num_envs) -> memory``: the state at an episode's start (leading axis: envs)
+    - ``act(state, obs, memory, keys, features) -> (action, memory, extras)``: collecting;
+      ``extras`` (one pytree row per env) is stored with the transition
+    - ``act_deterministic(state, obs, memory) -> (action, info, memory)``: evaluation
+    """
+
+    init: Any
+    act: Any
+    act_deterministic: Any
 
 
 class Learner(NamedTuple):
@@ -41,6 +59,9 @@ class Learner(NamedTuple):
     - ``features``: ``None``, or ``obs -> pytree``, a parameter-free function of the
       observation that the updates need (the composite's skill outputs); the loop can store
       it in the replay at insert time so that no update recomputes it
+    - ``memory``: ``None``, or a ``Memory`` (then the loop acts through it, not ``act``)
+    - ``sample``: ``None`` (uniform transitions), or ``(buffer, key, batch_size) -> batch``:
+      what ``update`` learns from (HIRO: transitions and c-step segments)
     """
 
     init: Any
@@ -48,3 +69,33 @@ class Learner(NamedTuple):
     act_deterministic: Any
     update: Any
     features: Any = None
+    memory: Any = None
+    sample: Any = None
+
+
+def start_memory(learner: Learner, num_envs: int):
+    """The memory of ``num_envs`` envs at their episodes' start (``()`` for a learner without)."""
+    return () if learner.memory is None else learner.memory.init(num_envs)
+
+
+def reset_memory(learner: Learner, memory, done: jax.Array):
+    """``memory`` with the rows of the envs whose episode just ended (``done``) started afresh."""
+    if learner.memory is None:
+        return memory
+    fresh = learner.memory.init(done.shape[0])
+    return jax.tree.map(lambda f, m: jnp.where(done.reshape(done.shape + (1,) * (m.ndim - 1)) > 0, f, m),
+                        fresh, memory)
+
+
+def act_collecting(learner: Learner, state, obs, memory, keys, features=None):
+    """``(action, memory, extras)``: the exploratory action, through the memory if the learner has one."""
+    if learner.memory is None:
+        return learner.act(state, obs, keys, features), memory, ()
+    return learner.memory.act(state, obs, memory, keys, features)
+
+
+def act_evaluating(learner: Learner, state, obs, memory):
+    """``(action, info, memory)``: the deterministic action, through the memory if the learner has one."""
+    if learner.memory is None:
+        return (*learner.act_deterministic(state, obs), memory)
+    return learner.memory.act_deterministic(state, obs, memory)

@@ -27,7 +27,9 @@ contact term the external contact forces on the ant's bodies, clipped to [-1, 1]
 * ``AntRandomGoal``, ``AntCrossMaze``: the paper's SAC tasks, reward
   -0.3 d² + 0.05 alive - 0.01 ‖a‖² - 0.001 contact; the episode ends at the goal.
 * ``AntMaze``, ``AntPush``, ``AntFall``: HIRO's layouts (cells of 8 m, the ant starting at
-  the origin), reward -d (xy; xyz for Fall), success when d < 5, 500-step episodes.
+  the origin), reward -d (xy; xyz for Fall), success when d < 5, 500-step episodes. Their
+  ``goals`` argument picks random training goals ('train', the default) or HIRO's fixed
+  evaluation goal ('test'; Fall has only that one).
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ from mujoco import mjx
 
 from envs_mjx import ant_model
 from envs_mjx.ant_model import Block, Box, Layout
-from envs_mjx.base import DRIFT_INFO, MjxScene, ObservationSplit, State, along_and_across, net_drift
+from envs_mjx.base import DRIFT_INFO, MjxScene, ObservationSplit, State, along_and_across, goals_mode, net_drift
 
 TORQUES = {"standard": 150.0, "low_torque": 30.0}
 # Physics steps per action, by torque limit. Holding the 150-torque ant's action for HIRO's
@@ -363,46 +365,57 @@ def _cell_center(rows, char):
 
 
 class _HiroTask(_GoalTask):
-    """HIRO's reward, -distance to the goal; success when it is under 5; no early end."""
+    """HIRO's reward, -distance to the goal; success when it is under 5; no early end.
+
+    ``goals='train'`` draws each episode's goal uniformly in ``train_goal_box`` (where a scene
+    has one) and ``goals='test'`` always uses ``test_goal``, the goal HIRO evaluates at."""
 
     episode_seconds = 50.0  # HIRO's 500 steps of 0.1 s
     success_radius = 5.0
+    test_goal: tuple
+
+    def __init__(self, layout: Layout, torque: float, goals: str = "train", **kwargs):
+        self.goals_mode = goals_mode(goals)
+        super().__init__(layout, torque, **kwargs)
 
     def task_reward(self, data, action, distance):
         return {"reward_distance": -distance}
 
+    def sample_goal(self, key):
+        if self.goals_mode == "test":
+            return jnp.array(self.test_goal)
+        lo, hi = self.train_goal_box
+        return jax.random.uniform(key, (len(lo),), minval=jnp.array(lo), maxval=jnp.array(hi))
+
 
 class AntMaze(_HiroTask):
-    """The ⊃-shaped maze. ``goals='train'`` draws goals uniformly in [-4, 20]² (HIRO's
-    training distribution); ``goals='test'`` always uses (0, 16), the far end."""
+    """The ⊃-shaped maze. Training goals are uniform in [-4, 20]² (HIRO's training
+    distribution); the test goal is (0, 16), the far end."""
 
     name = "ant_maze"
     test_goal = (0.0, 16.0)
     train_goal_box = ((-4.0, -4.0), (20.0, 20.0))
 
     def __init__(self, torque: float = TORQUES["standard"], goals: str = "train"):
-        if goals not in ("train", "test"):
-            raise ValueError(f"goals must be 'train' or 'test', got {goals!r}")
-        self.goals_mode = goals
         walls = ant_model.grid_boxes(MAZE_ROWS, CELL, ant_model.find_cell(MAZE_ROWS, "r"), (0.0, WALL_HEIGHT),
                                      merge=False)
-        super().__init__(Layout(walls=walls, max_geom_pairs=HIRO_MAX_GEOM_PAIRS), torque)
-
-    def sample_goal(self, key):
-        if self.goals_mode == "test":
-            return jnp.array(self.test_goal)
-        lo, hi = self.train_goal_box
-        return jax.random.uniform(key, (2,), minval=jnp.array(lo), maxval=jnp.array(hi))
+        super().__init__(Layout(walls=walls, max_geom_pairs=HIRO_MAX_GEOM_PAIRS), torque, goals)
 
 
 class AntPush(_HiroTask):
-    """A light block at (0, 8) blocks the way; the ant must push it aside to reach (0, 19)."""
+    """A light block at (0, 8) blocks the way; the ant must push it aside to reach (0, 19),
+    the test goal. Training goals are uniform in [-12, 12] x [-4, 20]."""
 
     name = "ant_push"
-    goal = (0.0, 19.0)
+    test_goal = (0.0, 19.0)
+    # The box spanning the layout's free cells (their centres run over x in [-8, 8] and
+    # y in [0, 16], plus half a cell), as Maze's [-4, 20]² spans Maze's: goals anywhere the
+    # ant or the block can be, the test goal included. Goals that fall inside a wall cell
+    # cannot be reached, as with Maze's box.
+    train_goal_box = ((-12.0, -4.0), (12.0, 20.0))
     block_mass = BLOCK_MASS
 
-    def __init__(self, torque: float = TORQUES["standard"]):
+    def __init__(self, torque: float = TORQUES["standard"], goals: str = "train"):
         origin = ant_model.find_cell(PUSH_ROWS, "r")
         walls = ant_model.grid_boxes(PUSH_ROWS, CELL, origin, (0.0, WALL_HEIGHT), merge=False)
         bx, by = _cell_center(PUSH_ROWS, "B")
@@ -411,22 +424,20 @@ class AntPush(_HiroTask):
         block = Block("block", Box((bx, by, WALL_HEIGHT / 2), (BLOCK_HALF, BLOCK_HALF, WALL_HEIGHT / 2)),
                       axes=("x", "y"), ranges=((-CELL, CELL), (-CELL, CELL)), mass=self.block_mass,
                       damping=5 * self.block_mass)
-        super().__init__(Layout(walls=walls, blocks=(block,), max_geom_pairs=HIRO_MAX_GEOM_PAIRS), torque)
-
-    def sample_goal(self, key):
-        return jnp.array(self.goal)
+        super().__init__(Layout(walls=walls, blocks=(block,), max_geom_pairs=HIRO_MAX_GEOM_PAIRS), torque, goals)
 
 
 class AntFall(_HiroTask):
     """The floor is raised 4 m with a chasm across [-4, 12] x [12, 20]; the block at (8, 8)
-    must be pushed into the chasm (it slides in y and drops) to bridge it to (0, 27, 4.5)."""
+    must be pushed into the chasm (it slides in y and drops) to bridge it to (0, 27, 4.5).
+    HIRO trains Fall at its test goal too, so both goal modes use that one goal."""
 
     name = "ant_fall"
-    goal = (0.0, 27.0, 4.5)
+    test_goal = (0.0, 27.0, 4.5)
     goal_dims = 3
     block_mass = BLOCK_MASS
 
-    def __init__(self, torque: float = TORQUES["standard"]):
+    def __init__(self, torque: float = TORQUES["standard"], goals: str = "train"):
         origin = ant_model.find_cell(FALL_ROWS, "r")
         # Walls stand from the chasm's bottom up to 4 m above the raised floor.
         walls = ant_model.grid_boxes(FALL_ROWS, CELL, origin, (0.0, 2 * WALL_HEIGHT), merge=False)
@@ -437,7 +448,7 @@ class AntFall(_HiroTask):
                       mass=self.block_mass, damping=5 * self.block_mass)
         # The raised floors (10 pairs) and the block (5) share a kind of pair: 15 keeps them all.
         super().__init__(Layout(walls=walls, floors=floors, blocks=(block,), max_geom_pairs=HIRO_MAX_GEOM_PAIRS),
-                         torque, ground=WALL_HEIGHT)
+                         torque, goals, ground=WALL_HEIGHT)
 
     def sample_goal(self, key):
-        return jnp.array(self.goal)
+        return jnp.array(self.test_goal)

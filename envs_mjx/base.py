@@ -194,5 +194,15 @@ def net_drift(info: dict, across: jax.Array, dt: float) -> tuple[dict, jax.Array
 
 DRIFT_INFO = ("across_displacement", "elapsed")
 
+# HIRO's goal tasks train on random goals and are evaluated at one fixed far goal.
+GOAL_MODES = ("train", "test")
+
+
+def goals_mode(goals: str) -> str:
+    """Checks a goal task's ``goals`` argument: 'train' (its training goals) or 'test' (its evaluation goal)."""
+    if goals not in GOAL_MODES:
+        raise ValueError(f"goals must be 'train' or 'test', got {goals!r}")
+    return goals
+
 
 __all__ = ["MjxScene", "ObservationSplit", "State", "load_model", "ASSETS"]

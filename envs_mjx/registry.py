@@ -2,7 +2,12 @@
 
 Each composition task belongs to a skill family: the free-space tasks its skills were
 trained on. All ant tasks share the ant's four skills; the ``*_low_torque`` variants use
-HIRO's 30-unit ant and its own skills.
+HIRO's 30-unit ant and its own skills. The point-mass maze (a cheap stand-in for HIRO's ant
+maze) uses the point mass's skills.
+
+``make(name)`` is the task as it trains; ``make_evaluation(name)`` as it is evaluated, which
+differs for HIRO's scenes only: they train on random goals and are evaluated at one fixed far
+goal. Names users type for HIRO's scenes (``antmaze``, ...) are aliases of the canonical ones.
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ from typing import Callable
 
 from envs_mjx import ant, cheetah, pusher
 from envs_mjx.base import MjxScene
-from envs_mjx.pointmass import PointMassMove, PointMassMultiGoal
+from envs_mjx.pointmass import PointMassMaze, PointMassMove, PointMassMultiGoal
 
 _ANT_TASKS = {
     "ant_random_goal": ant.AntRandomGoal,
@@ -22,16 +27,31 @@ _ANT_TASKS = {
     "ant_fall": ant.AntFall,
 }
 
+# HIRO's scenes: they take goals='train' or 'test'.
+_HIRO_TASKS = ("ant_maze", "ant_push", "ant_fall")
+
 TASKS: dict[str, Callable[[], MjxScene]] = {
     "pointmass": PointMassMultiGoal,
+    "pointmass_maze": PointMassMaze,
     "halfcheetah_hurdle": cheetah.CheetahHurdle,
     "pusher": pusher.Pusher,
 }
-SKILL_FAMILY: dict[str, str] = {"pointmass": "pointmass", "halfcheetah_hurdle": "halfcheetah", "pusher": "pusher"}
+# The tasks whose evaluation differs from their training; every other task is evaluated as it trains.
+EVALUATION_TASKS: dict[str, Callable[[], MjxScene]] = {
+    "pointmass_maze": functools.partial(PointMassMaze, goals="test"),
+}
+SKILL_FAMILY: dict[str, str] = {"pointmass": "pointmass", "pointmass_maze": "pointmass",
+                                "halfcheetah_hurdle": "halfcheetah", "pusher": "pusher"}
 for _name, _cls in _ANT_TASKS.items():
-    TASKS[_name] = functools.partial(_cls, torque=ant.TORQUES["standard"])
-    TASKS[f"{_name}_low_torque"] = functools.partial(_cls, torque=ant.TORQUES["low_torque"])
+    for _suffix, _torque in (("", "standard"), ("_low_torque", "low_torque")):
+        TASKS[_name + _suffix] = functools.partial(_cls, torque=ant.TORQUES[_torque])
+        if _name in _HIRO_TASKS:
+            EVALUATION_TASKS[_name + _suffix] = functools.partial(_cls, torque=ant.TORQUES[_torque], goals="test")
     SKILL_FAMILY[_name], SKILL_FAMILY[f"{_name}_low_torque"] = "ant", "ant_low_torque"
+
+# Names users type, for the canonical names they mean: HIRO's names for its scenes, in lower
+# case, are the scenes with the paper's 150-torque ant.
+ALIASES: dict[str, str] = {"antmaze": "ant_maze", "antpush": "ant_push", "antfall": "ant_fall"}
 
 SKILL_TASKS: dict[str, dict[str, Callable[[], MjxScene]]] = {
     "pointmass": {d: functools.partial(PointMassMove, d) for d in ("up", "down", "left", "right")},
@@ -47,23 +67,36 @@ class UnknownSceneError(ValueError):
     pass
 
 
-def _check(name: str, known, what: str = "scene") -> None:
-    if name not in known:
-        raise UnknownSceneError(f"unknown {what} {name!r}; known {what}s: {', '.join(sorted(known))}")
+def canonical(name: str) -> str:
+    """The canonical name of a scene called ``name`` (``name`` itself unless it is an alias)."""
+    return ALIASES.get(name, name)
+
+
+def _task(name: str) -> str:
+    """The canonical name of the task ``name``; UnknownSceneError, naming the known ones, if none."""
+    if canonical(name) not in TASKS:
+        aliases = ", ".join(f"{a} = {c}" for a, c in sorted(ALIASES.items()))
+        raise UnknownSceneError(f"unknown scene {name!r}; known scenes: {', '.join(known_scenes())} "
+                                f"(aliases: {aliases})")
+    return canonical(name)
 
 
 def make(name: str) -> MjxScene:
-    """The composition task called ``name``."""
-    _check(name, TASKS)
-    return TASKS[name]()
+    """The composition task called ``name``, as it trains."""
+    return TASKS[_task(name)]()
+
+
+def make_evaluation(name: str) -> MjxScene:
+    """The composition task called ``name`` as it is evaluated: HIRO's scenes at their test goal."""
+    name = _task(name)
+    return EVALUATION_TASKS.get(name, TASKS[name])()
 
 
 def skill_family(name: str) -> str:
     """The skill family (a key of SKILL_TASKS) whose skills the task ``name`` composes."""
     if name in SKILL_TASKS:
         return name
-    _check(name, TASKS)
-    return SKILL_FAMILY[name]
+    return SKILL_FAMILY[_task(name)]
 
 
 def make_skill_task(scene: str, skill: str) -> MjxScene:
@@ -78,6 +111,7 @@ def skill_names(scene: str) -> list[str]:
 
 
 def known_scenes() -> list[str]:
+    """The canonical task names (no aliases)."""
     return sorted(TASKS)
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from composer.config import CompositeConfig, Config, SACConfig, TrainConfig
+from composer.config import CompositeConfig, Config, HIROConfig, SACConfig, TD3Config, TrainConfig
 
 # Multi-goal point mass (paper section 5.3). Composite SAC over the four shipped skills.
 # The paper's SAC values (lr 3e-4, gamma 0.99, tau 0.005, batch 256, T = 0.5), with a
@@ -76,7 +76,42 @@ PUSHER_SKILLS = dataclasses.replace(
 CHEETAH_SKILLS = dataclasses.replace(GPU_SKILLS, env="halfcheetah",
                                      train=dataclasses.replace(GPU_SKILLS.train, seeds=6))
 
-EXPERIMENTS = {"pointmass": POINTMASS}
+# Composite HIRO (the paper's Algorithm 2) on HIRO's three ant scenes, the 150-torque ant and
+# its four shipped skills. HIRO's reference values (TD3 300-300 at both levels, lr 1e-4 /
+# 1e-3, a goal every second, goals ±10 m, 0.1 x the rewards for the high level, 10
+# relabelling candidates) and the paper's minibatch of 128, except:
+# - many envs and one update per 4 env steps instead of HIRO's one env and one update per
+#   step, so 10M env steps (the paper's budget) fit GPU minutes rather than days;
+# - a replay of 1M steps (HIRO: 200k) across 256 envs holds the last 3,900 steps per env;
+# - exploration noise 1/30 of the torque range: HIRO's 1 unit of its ±30 ant.
+# Not yet tuned on the GPU (results/hiro_*.md will say what was tried).
+HIRO_ANT = Config(
+    env="ant_maze",
+    learner="hiro",
+    policy="composite",
+    td3=TD3Config(batch_size=128, exploration_noise=1.0 / 30.0),
+    hiro=HIROConfig(),
+    train=TrainConfig(num_envs=256, epochs=100, steps_per_epoch=102_400, updates_per_step=64,
+                      buffer_size=1_000_000, warmup_steps=25_600, eval_episodes=50, seeds=10,
+                      checkpoint_every=5),
+)
+
+# The CPU stand-in: composite HIRO over the point mass's skills in a small maze. Sized for a
+# 2-core CPU (a few minutes); the tests train a smaller copy of it.
+POINTMASS_MAZE = Config(
+    env="pointmass_maze",
+    learner="hiro",
+    policy="composite",
+    td3=TD3Config(batch_size=128, hidden=(64, 64), actor_learning_rate=1e-3, exploration_noise=0.2),
+    # a goal every 10 steps of 0.25 s, within the 2.5 m the mass covers in them
+    hiro=HIROConfig(high_level_seconds=2.5, goal_range=2.5, goal_noise=0.5),
+    train=TrainConfig(num_envs=16, epochs=20, steps_per_epoch=1600, updates_per_step=4, buffer_size=100_000,
+                      warmup_steps=1600, eval_episodes=32, seeds=3),
+)
+
+EXPERIMENTS = {"pointmass": POINTMASS, "pointmass_maze": POINTMASS_MAZE,
+               "ant_maze": HIRO_ANT, "ant_push": dataclasses.replace(HIRO_ANT, env="ant_push"),
+               "ant_fall": dataclasses.replace(HIRO_ANT, env="ant_fall")}
 # HIRO's low-torque ant (gear 30) acts every 0.1 s: 0.99 already looks 10 s ahead.
 ANT_LOW_TORQUE_SKILLS = dataclasses.replace(GPU_SKILLS, env="ant_low_torque")
 

@@ -116,7 +116,7 @@ def test_goal_sampling_ranges():
     maze = np.asarray(jax.vmap(A.AntMaze().sample_goal)(keys))
     assert maze.min() >= -4.0 and maze.max() <= 20.0 and maze.min() < -3.9 and maze.max() > 19.9
     np.testing.assert_array_equal(A.AntMaze(goals="test").sample_goal(keys[0]), (0.0, 16.0))
-    np.testing.assert_array_equal(A.AntPush().sample_goal(keys[0]), (0.0, 19.0))
+    np.testing.assert_array_equal(A.AntPush(goals="test").sample_goal(keys[0]), (0.0, 19.0))
     np.testing.assert_array_equal(A.AntFall().sample_goal(keys[0]), (0.0, 27.0, 4.5))
 
 

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import optax
 
 from composer.config import SACConfig
+from composer.networks import polyak
 from composer.policies import Policy, sample_each
 from composer.sac import losses
 from composer.sac.networks import make_networks
@@ -34,10 +35,6 @@ class SACState(NamedTuple):
     v_opt: Any
     alpha_opt: Any
     steps: jax.Array
-
-
-def polyak(target, online, tau: float):
-    return jax.tree.map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
 
 
 def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACConfig,

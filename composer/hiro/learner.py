@@ -1,0 +1,170 @@
+"""HIRO with TD3 at both levels, as a ``Learner`` of the shared training loop (the paper's
+Algorithm 2 when the low level is the composite).
+
+Acting (through the loop's ``Memory``): every c steps the high level reads the whole
+observation and proposes a goal, a displacement of the agent's position within ±range;
+in between the goal is carried (g' = s + g - s'). The low level acts on [its skill state,
+goal / range]. The replay keeps every step with the goal pursued and the steps since it
+was set, so a c-step segment is c consecutive rows of one env's column.
+
+One update trains
+- the low level (TD3) on uniformly drawn steps, rewarded -‖s + g - s'‖ and bootstrapping
+  from the carried goal;
+- the high level (TD3) on drawn segments: from the segment's first observation, its goal
+  relabelled (off-policy correction) with the candidate under which the current low level
+  most likely repeats the segment's actions, 0.1 x the env's rewards summed over the
+  segment, and the observation after its last step. A segment an episode's end cut short
+  counts with its steps; one still being filled at the replay's head counts for nothing.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from composer import replay, td3
+from composer.config import Config
+from composer.hiro import goals as G
+from composer.policies import Policy, flat_policy
+from composer.td3.networks import deterministic_action
+from composer.types import Learner, Memory, Transition
+
+
+class HIROState(NamedTuple):
+    low: Any  # TD3State of the low level
+    high: Any  # TD3State of the high level
+
+
+class GoalMemory(NamedTuple):
+    goal: jax.Array  # (envs, d): the goal pursued now
+    position: jax.Array  # (envs, d): where the agent was at the last step
+    step: jax.Array  # (envs,): steps since the high level set the goal; 0: it sets one now
+
+
+class HIROParts(NamedTuple):
+    """The learner and the pieces it is made of, for tests and tools that look inside."""
+
+    learner: Learner
+    low: Learner  # TD3 of the low level
+    high: Learner  # TD3 of the high level
+    c: int  # steps per goal
+    low_obs: Any  # (obs, goal) -> the low level's observation
+    low_transitions: Any  # replayed steps -> the low level's batch
+    high_transitions: Any  # (low params, windows, written, key) -> (batch, weights, kept original)
+
+
+def steps_per_goal(env, seconds: float) -> int:
+    """c: the scene's steps in ``seconds`` (at least one)."""
+    return max(1, round(seconds / env.dt))
+
+
+def make_learner(env, low_policy: Policy, config: Config, axis_name: str | None = None) -> Learner:
+    """HIRO over ``env`` with ``low_policy`` (flat or composite) as its low level."""
+    return make_parts(env, low_policy, config, axis_name).learner
+
+
+def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = None) -> HIROParts:
+    h, cfg = config.hiro, config.td3
+    c = steps_per_goal(env, h.high_level_seconds)
+    position = env.path_xy  # the goal space: the agent's xy
+    dims, skill, bound = 2, env.split.skill, h.goal_range
+
+    def low_obs(obs, goal):
+        """What the low level sees: the skill state and the goal, scaled to about [-1, 1]."""
+        obs = jnp.broadcast_to(obs, goal.shape[:-1] + obs.shape[-1:])
+        return jnp.concatenate([obs[..., :skill], goal / bound], axis=-1)
+
+    low = td3.make_learner(low_policy, skill + dims, env.action_size, cfg, axis_name)
+    # The high level's actions are goals / range in [-1, 1]; its noise is set in goal units.
+    high = td3.make_learner(flat_policy(dims, cfg.hidden), env.observation_size, dims,
+                            dataclasses.replace(cfg, exploration_noise=h.goal_noise / bound), axis_name)
+
+    def init(key):
+        k_low, k_high = jax.random.split(key)
+        return HIROState(low.init(k_low), high.init(k_high))
+
+    def start(num_envs: int) -> GoalMemory:
+        return GoalMemory(jnp.zeros((num_envs, dims)), jnp.zeros((num_envs, dims)), jnp.zeros(num_envs, jnp.int32))
+
+    def next_goal(memory: GoalMemory, proposed, here):
+        decide = (memory.step == 0)[:, None]
+        return jnp.where(decide, proposed, G.carry_goal(memory.position, memory.goal, here))
+
+    def act(state: HIROState, obs, memory: GoalMemory, keys, features=None):
+        k_high, k_low = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
+        here = position(obs)
+        goal = next_goal(memory, bound * high.act(state.high, obs, k_high), here)
+        action = low.act(state.low, low_obs(obs, goal), k_low, features)
+        extras = {"goal": goal, "step": memory.step}
+        return action, GoalMemory(goal, here, (memory.step + 1) % c), extras
+
+    def act_deterministic(state: HIROState, obs, memory: GoalMemory):
+        here = position(obs)
+        goal = next_goal(memory, bound * high.act_deterministic(state.high, obs)[0], here)
+        action, info = low.act_deterministic(state.low, low_obs(obs, goal))
+        return action, {**info, "goal": goal}, GoalMemory(goal, here, (memory.step + 1) % c)
+
+    def sample(buffer: replay.ReplayBuffer, key, batch_size: int) -> dict:
+        """Uniform steps for the low level; for the high level the segments of uniformly drawn
+        steps (each step's segment starts ``step`` rows before it), one row longer than c so
+        that a segment's end can be told from the replay's head."""
+        k_low, k_slot = jax.random.split(key)
+        row, env_column = replay.sample_slots(buffer, k_slot, batch_size)
+        start = (row - buffer.data.extras["step"][row, env_column]) % replay.rows(buffer)
+        segment, written = replay.window(buffer, start, env_column, c + 1)
+        return {"low": replay.sample(buffer, k_low, batch_size), "segment": segment, "written": written}
+
+    def low_transitions(batch: Transition) -> Transition:
+        here, there, goal = position(batch.obs), position(batch.next_obs), batch.extras["goal"]
+        return Transition(
+            obs=low_obs(batch.obs, goal), action=batch.action, reward=G.intrinsic_reward(here, goal, there),
+            discount=batch.discount, next_obs=low_obs(batch.next_obs, G.carry_goal(here, goal, there)),
+            obs_features=batch.obs_features, next_obs_features=batch.next_obs_features)
+
+    def high_transitions(low_params, segment: Transition, written, key):
+        """The high level's batch from replayed windows, its goals relabelled; with each
+        segment's weight (1 usable, 0 not) and whether the original goal was kept."""
+        inside, usable = G.segment_mask(segment.extras["step"], written, c)
+        last = jnp.maximum(jnp.sum(inside, axis=1) - 1, 0)
+        at_last = lambda x: jnp.take_along_axis(x, last.reshape((-1, 1) + (1,) * (x.ndim - 2)), axis=1)[:, 0]  # noqa: E731
+        obs, next_obs = segment.obs[:, :c], at_last(segment.next_obs)
+        positions = position(obs)  # (B, c, d)
+        original = segment.extras["goal"][:, 0]
+        keys = jax.random.split(key, original.shape[0])
+        candidates = jax.vmap(lambda k, g, a: G.candidate_goals(k, g, a, h.correction_candidates, bound))(
+            keys, original, position(next_obs) - positions[:, 0])  # (B, K, d)
+        features = jax.tree.map(lambda x: x[:, :c], segment.obs_features)
+        if not jax.tree.leaves(features) and low_policy.features is not None:
+            features = low_policy.features(obs)  # the skills once per step, not once per candidate
+        per_candidate = jax.tree.map(
+            lambda x: jnp.broadcast_to(x[:, None], (x.shape[0], candidates.shape[1]) + x.shape[1:]), features)
+        predict = lambda pursued: deterministic_action(low_policy, low_params, low_obs(obs[:, None], pursued),  # noqa: E731
+                                                       per_candidate)
+        goal, best = G.choose_goal(candidates, positions, segment.action[:, :c], inside, predict)
+        batch = Transition(obs=segment.obs[:, 0], action=jnp.clip(goal / bound, -1.0, 1.0),
+                           reward=h.high_reward_scale * jnp.sum(inside * segment.reward[:, :c], axis=1),
+                           discount=at_last(segment.discount), next_obs=next_obs)
+        return batch, usable.astype(jnp.float32), best == 0
+
+    def update(state: HIROState, batch: dict, keys):
+        k_low, k_high, k_relabel = jnp.moveaxis(jax.vmap(lambda k: jax.random.split(k, 3))(keys), 1, 0)
+        with jax.named_scope("low_level"):
+            low_batch = low_transitions(batch["low"])
+            low_state, low_metrics = low.update(state.low, low_batch, k_low)
+        with jax.named_scope("high_level"):
+            high_batch, usable, kept = high_transitions(low_state.policy_params, batch["segment"], batch["written"],
+                                                        k_relabel[0])
+            high_state, high_metrics = high.update(state.high, high_batch, k_high, usable)
+        metrics = {**{f"low_{k}": v for k, v in low_metrics.items()},
+                   **{f"high_{k}": v for k, v in high_metrics.items()},
+                   "low_reward": jnp.mean(low_batch.reward),
+                   "high_usable": jnp.mean(usable),
+                   "relabel_kept_original": jnp.sum(usable * kept) / jnp.maximum(jnp.sum(usable), 1.0)}
+        return HIROState(low_state, high_state), metrics
+
+    learner = Learner(init=init, act=None, act_deterministic=None, update=update, features=low_policy.features,
+                      memory=Memory(start, act, act_deterministic), sample=sample)
+    return HIROParts(learner, low, high, c, low_obs, low_transitions, high_transitions)

@@ -1,0 +1,101 @@
+"""One TD3 gradient step, ``update(state, batch, keys)``, and acting, as a ``Learner``.
+
+Every step updates the twin critics; every ``policy_delay``-th step also updates the actor
+and moves the targets (actor and critics) by Polyak averaging, so a reader can follow TD3
+top to bottom here. Collecting adds Gaussian noise to the deterministic action and clips to
+[-1, 1]. With ``axis_name`` gradients and metrics are averaged over the devices, as SAC's.
+``update`` also takes per-transition ``weights`` (HIRO's high level masks replayed segments
+it cannot use).
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from composer.config import TD3Config
+from composer.networks import polyak
+from composer.policies import Policy
+from composer.td3 import losses
+from composer.td3.networks import deterministic_action, make_networks
+from composer.types import Learner, Transition
+
+
+class TD3State(NamedTuple):
+    policy_params: Any
+    target_policy_params: Any
+    q_params: Any
+    target_q_params: Any
+    policy_opt: Any
+    q_opt: Any
+    steps: jax.Array  # critic updates so far
+
+
+def make_learner(policy: Policy, obs_size: int, action_size: int, config: TD3Config,
+                 axis_name: str | None = None) -> Learner:
+    nets = make_networks(policy, config.hidden)
+    actor_opt = optax.adam(config.actor_learning_rate)
+    critic_opt = optax.adam(config.critic_learning_rate)
+
+    def init(key):
+        kp, kq = jax.random.split(key)
+        obs, action = jnp.zeros((1, obs_size)), jnp.zeros((1, action_size))
+        policy_params = policy.init(kp, obs)
+        q_params = nets.critic.init(kq, obs, action)
+        return TD3State(policy_params=policy_params, target_policy_params=policy_params, q_params=q_params,
+                        target_q_params=q_params, policy_opt=actor_opt.init(policy_params),
+                        q_opt=critic_opt.init(q_params), steps=jnp.zeros((), jnp.int32))
+
+    def explore(state: TD3State, obs, keys, features=None):
+        """μ(s) plus N(0, exploration_noise²) per row, clipped to the action range."""
+        action = deterministic_action(policy, state.policy_params, obs, () if features is None else features)
+        eps = jax.vmap(lambda k: jax.random.normal(k, (action_size,)))(keys)
+        return jnp.clip(action + config.exploration_noise * eps, -1.0, 1.0)
+
+    def act_deterministic(state: TD3State, obs):
+        return policy.mode(state.policy_params, obs)
+
+    def mean(tree):
+        return tree if axis_name is None else jax.lax.pmean(tree, axis_name)
+
+    @jax.named_scope("optimizer")
+    def step(optimizer, params, opt_state, grads):
+        updates, opt_state = optimizer.update(mean(grads), opt_state, params)
+        return optax.apply_updates(params, updates), opt_state
+
+    def update(state: TD3State, batch: Transition, keys, weights=None):
+        with jax.named_scope("critic"):
+            (q_loss, q_info), q_grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
+                state.q_params, state.target_q_params, state.target_policy_params, batch, keys, nets,
+                config.discount, config.reward_scale, config.target_noise, config.target_noise_clip, config.loss,
+                weights)
+        q_params, q_opt = step(critic_opt, state.q_params, state.q_opt, q_grads)
+
+        # The delayed half: computed every step (under vmap a branch would be both anyway),
+        # kept only on every policy_delay-th.
+        with jax.named_scope("actor"):
+            pi_loss, pi_grads = jax.value_and_grad(lambda p: losses.actor_loss(p, q_params, batch, nets, weights)[0])(
+                state.policy_params)
+        new_policy, new_policy_opt = step(actor_opt, state.policy_params, state.policy_opt, pi_grads)
+        with jax.named_scope("targets"):
+            new_target_policy = polyak(state.target_policy_params, new_policy, config.tau)
+            new_target_q = polyak(state.target_q_params, q_params, config.tau)
+        delayed = (state.steps + 1) % config.policy_delay == 0
+        keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(delayed, n, o), new, old)  # noqa: E731
+        new_state = TD3State(
+            policy_params=keep(new_policy, state.policy_params),
+            target_policy_params=keep(new_target_policy, state.target_policy_params),
+            q_params=q_params,
+            target_q_params=keep(new_target_q, state.target_q_params),
+            policy_opt=keep(new_policy_opt, state.policy_opt),
+            q_opt=q_opt,
+            steps=state.steps + 1,
+        )
+        metrics = {"q_loss": q_loss, "policy_loss": pi_loss, **q_info}
+        return new_state, mean(metrics)
+
+    return Learner(init=init, act=explore, act_deterministic=act_deterministic, update=update,
+                   features=policy.features)

@@ -1,0 +1,182 @@
+"""HIRO's goal arithmetic and off-policy correction against hand computations, its acting
+through the loop's memory (a goal exactly every c steps, carried in between, afresh at each
+episode's start), and the high level's batch against the replay it was drawn from."""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from composer import config as C
+from composer import hiro, replay
+from composer.hiro import goals as G
+from composer.policies import flat_policy
+from composer.training import make_train
+from envs_mjx import registry
+
+RANGE = 10.0
+
+
+def test_goal_carry_and_intrinsic_reward_by_hand_under_jit_and_vmap():
+    s, g, s2 = jnp.array([1.0, 2.0]), jnp.array([3.0, -1.0]), jnp.array([1.5, 1.0])
+    np.testing.assert_allclose(G.carry_goal(s, g, s2), [2.5, 0.0])  # still points at (4, 1)
+    np.testing.assert_allclose(G.intrinsic_reward(s, g, s2), -np.hypot(2.5, 0.0))
+    batch = jax.random.normal(jax.random.key(0), (3, 5, 2))
+    carried = jax.jit(jax.vmap(G.carry_goal))(*batch)
+    np.testing.assert_allclose(carried, batch[0] + batch[1] - batch[2], rtol=1e-6)
+    reward = jax.jit(jax.vmap(G.intrinsic_reward))(*batch)
+    np.testing.assert_allclose(reward, -np.linalg.norm(batch[0] + batch[1] - batch[2], axis=-1), rtol=1e-6)
+    # reaching the goal pays 0, the most there is
+    assert float(G.intrinsic_reward(s, g, s + g)) == 0.0
+
+
+def test_goals_along_a_segment_equal_carrying_step_by_step():
+    positions = jax.random.normal(jax.random.key(1), (4, 7, 2)).cumsum(axis=1)  # (B, c, d) paths
+    first = jax.random.normal(jax.random.key(2), (4, 2))
+    along = np.asarray(G.goals_along(first, positions))
+    goal = np.asarray(first)
+    for j in range(7):
+        np.testing.assert_allclose(along[:, j], goal, rtol=1e-5, atol=1e-5)
+        if j < 6:
+            goal = np.asarray(G.carry_goal(positions[:, j], goal, positions[:, j + 1]))
+
+
+def test_candidates_are_the_original_the_achieved_and_clipped_draws():
+    original, achieved = jnp.array([9.0, -9.0]), jnp.array([12.0, 1.0])
+    cand = np.asarray(G.candidate_goals(jax.random.key(3), original, achieved, 10, RANGE))
+    assert cand.shape == (10, 2)
+    np.testing.assert_array_equal(cand[0], original)
+    np.testing.assert_array_equal(cand[1], [10.0, 1.0])  # clipped to the range
+    assert np.all(np.abs(cand) <= RANGE) and len(np.unique(cand[2:, 1])) == 8
+    other = np.asarray(G.candidate_goals(jax.random.key(4), original, achieved, 10, RANGE))
+    assert not np.allclose(cand[2:], other[2:])
+    np.testing.assert_array_equal(G.candidate_goals(jax.random.key(3), original, achieved, 1, RANGE), [original])
+    # the draws spread around the achieved displacement with std 0.5 x range (before clipping)
+    many = np.asarray(G.candidate_goals(jax.random.key(5), jnp.zeros(2), jnp.zeros(2), 4002, RANGE))[2:]
+    np.testing.assert_allclose(many.std(axis=0), 0.5 * RANGE * 0.9, rtol=0.1)  # clipping at 2 std trims ~10%
+
+
+def test_segment_mask_on_built_windows():
+    c = 4
+    steps = jnp.array([
+        [0, 1, 2, 3, 0],  # a whole segment
+        [0, 1, 0, 1, 2],  # cut by its episode's end after 2 steps, the next episode written
+        [0, 1, 2, 0, 0],  # at the replay's head: rows 3, 4 not written yet
+        [2, 3, 0, 1, 2],  # row 0 does not start a segment (overwritten start)
+    ])
+    written = jnp.array([[True] * 5, [True] * 5, [True, True, True, False, False], [True] * 5])
+    inside, usable = G.segment_mask(steps, written, c)
+    np.testing.assert_array_equal(inside, [[1, 1, 1, 1], [1, 1, 0, 0], [1, 1, 1, 0], [0, 0, 0, 0]])
+    np.testing.assert_array_equal(usable, [True, True, False, False])
+
+
+def test_correction_picks_the_goal_that_reproduces_the_actions():
+    """A low level that heads for its goal (a = clip(g / 4)): segments whose actions it took
+    under one candidate get that candidate back, and steps outside the segment do not count."""
+    predict = lambda pursued: jnp.clip(pursued / 4.0, -1.0, 1.0)  # noqa: E731
+    key = jax.random.key(6)
+    positions = jnp.cumsum(0.3 * jax.random.normal(key, (3, 5, 2)), axis=1)
+    true_goal = jnp.array([[2.0, 1.0], [-1.0, 3.0], [0.5, -2.0]])
+    actions = predict(G.goals_along(true_goal, positions))  # (3, 5, 2)
+    inside = jnp.array([[True] * 5, [True] * 5, [True, True, True, False, False]])
+    actions = actions.at[2, 3:].set(-actions[2, 3:])  # past the cut: anything
+    candidates = jnp.stack([jnp.array([[5.0, 5.0]] * 3), true_goal, -true_goal, jnp.zeros((3, 2))], axis=1)
+    goal, best = G.choose_goal(candidates, positions, actions, inside, predict)
+    np.testing.assert_array_equal(best, [1, 1, 1])
+    np.testing.assert_allclose(goal, true_goal)
+    # under the original goal's own actions it is kept
+    kept_actions = predict(G.goals_along(candidates[:, 0], positions))
+    _, best = G.choose_goal(candidates, positions, kept_actions, inside, predict)
+    np.testing.assert_array_equal(best, [0, 0, 0])
+
+
+# ---- the learner in the loop -------------------------------------------------------------
+EPISODE = 6  # not a multiple of c, so episodes cut segments short
+CONFIG = C.Config(env="pointmass", learner="hiro", policy="flat", td3=C.TD3Config(batch_size=32, hidden=(16, 16)),
+                  hiro=C.HIROConfig(high_level_seconds=1.0, goal_range=RANGE),
+                  train=C.TrainConfig(num_envs=3, epochs=1, steps_per_epoch=3 * 14, updates_per_step=1,
+                                      buffer_size=3 * 64, warmup_steps=3 * 10, eval_episodes=2, seeds=1,
+                                      episode_length=EPISODE))
+
+
+@functools.lru_cache(maxsize=None)
+def parts():
+    env = registry.make("pointmass")
+    return env, hiro.make_parts(env, flat_policy(env.action_size, CONFIG.td3.hidden), CONFIG)
+
+
+@functools.lru_cache(maxsize=None)
+def trained_state():
+    env, p = parts()
+    trainer = make_train(env, p.learner, CONFIG.train, CONFIG.td3.batch_size)
+    ts = jax.jit(trainer.init)(jax.random.key(0))
+    ts, metrics = jax.jit(trainer.epoch)(ts)
+    return jax.device_get(ts), jax.device_get(metrics)
+
+
+def test_steps_per_goal_is_set_in_seconds():
+    env, p = parts()
+    assert env.dt == pytest.approx(0.25) and p.c == 4
+    ant = registry.make("ant_maze")
+    assert hiro.steps_per_goal(ant, 1.0) == round(1.0 / ant.dt)  # 50 for the paper's ant (0.02 s)
+
+
+def test_memory_sets_a_goal_every_c_steps_and_carries_it_in_between():
+    env, p = parts()
+    state = p.learner.init(jax.random.key(1))
+    memory = p.learner.memory.init(2)
+    act = jax.jit(p.learner.memory.act)
+    obs = jnp.zeros((2, env.observation_size))
+    goals, steps = [], []
+    for t in range(2 * p.c + 1):
+        obs = obs.at[:, :2].set(jnp.array([[0.3 * t, -0.1 * t], [0.0, 0.2 * t * t]]))  # where the agents are
+        action, memory, extras = act(state, obs, memory, jax.random.split(jax.random.key(10 + t), 2), None)
+        assert action.shape == (2, env.action_size) and np.all(np.abs(action) <= 1)
+        goals.append(np.asarray(extras["goal"]))
+        steps.append(np.asarray(extras["step"]))
+        positions = np.asarray(obs[:, :2]) if t == 0 else positions
+        if t % p.c:  # carried: still pointing at the same place
+            np.testing.assert_allclose(goals[t], goals[t - 1] + prev - np.asarray(obs[:, :2]), rtol=1e-5, atol=1e-6)
+        prev = np.asarray(obs[:, :2])
+    np.testing.assert_array_equal(np.stack(steps)[:, 0], [t % p.c for t in range(2 * p.c + 1)])
+    for t in (p.c, 2 * p.c):  # a new decision, not the carried goal
+        carried = goals[t - 1]
+        assert not np.allclose(goals[t], carried) and np.all(np.abs(goals[t]) <= RANGE)
+
+
+def test_the_loop_restarts_the_goal_at_each_episode_start():
+    ts, metrics = trained_state()
+    steps = np.asarray(ts.buffer.data.extras["step"])  # (rows, envs), rows in time order
+    filled = int(ts.buffer.size)
+    episode_step = np.arange(filled) % EPISODE  # every episode lasts EPISODE steps (no early end here)
+    np.testing.assert_array_equal(steps[:filled], np.repeat((episode_step % 4)[:, None], 3, axis=1))
+    assert np.isfinite(metrics["high_q_loss"]) and np.isfinite(metrics["low_q_loss"])
+    assert 0.0 < metrics["high_usable"] <= 1.0
+
+
+def test_high_level_batch_sums_its_segments_rewards_and_ends_where_they_end():
+    ts, _ = trained_state()
+    env, p = parts()
+    buffer = jax.tree.map(jnp.asarray, ts.buffer)
+    batch = p.learner.sample(buffer, jax.random.key(2), 64)
+    high, usable, _ = p.high_transitions(ts.learner.low.policy_params, batch["segment"], batch["written"],
+                                         jax.random.key(3))
+    data = jax.device_get(buffer.data)
+    start_obs, reward, next_obs = np.asarray(high.obs), np.asarray(high.reward), np.asarray(high.next_obs)
+    # find each drawn segment in the replay by its first observation and add its rewards by hand
+    lengths = []
+    for i in np.flatnonzero(np.asarray(usable) > 0):
+        row, col = np.argwhere(np.all(np.isclose(data.obs, start_obs[i]), axis=-1))[0]
+        assert data.extras["step"][row, col] == 0
+        rows = [row]
+        while len(rows) < p.c and rows[-1] + 1 < int(buffer.size) and data.extras["step"][rows[-1] + 1, col] == len(rows):
+            rows.append(rows[-1] + 1)
+        np.testing.assert_allclose(reward[i], 0.1 * sum(data.reward[r, col] for r in rows), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(next_obs[i], data.next_obs[rows[-1], col], rtol=1e-6)
+        lengths.append(len(rows))
+    assert len(lengths) > 32 and set(lengths) == {2, p.c}  # most draws usable; whole and cut segments both
+    assert np.all(np.abs(np.asarray(high.action)) <= 1.0)
