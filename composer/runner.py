@@ -322,6 +322,7 @@ def summarize(config: C.Config, history: list[dict], wall_s: float) -> dict:
     steady = [h["env_steps_per_s"] for h in history[1:]] or [h["env_steps_per_s"] for h in history]
     return {
         "env": config.env,
+        "learner": config.learner,
         "policy": config.policy,
         "seeds": config.train.seeds,
         "eval_episodes_per_seed": config.train.eval_episodes,

@@ -15,6 +15,7 @@ import time
 
 from composer import config as C
 from composer import runner
+from envs_mjx.registry import canonical
 from experiments.configs import EXPERIMENTS
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -29,6 +30,7 @@ def experiment_args(argv, description: str):
     parser.add_argument("--out", default=str(RESULTS))
     parser.add_argument("overrides", nargs="*", help="section.field=value")
     args = parser.parse_args(argv)
+    args.env = canonical(args.env)  # antpush is ant_push
     if args.env not in EXPERIMENTS:
         parser.exit(2, f"error: unknown ENV {args.env!r}; known: {', '.join(sorted(EXPERIMENTS))}\n")
     try:
@@ -65,7 +67,8 @@ def main(argv=None) -> int:
 
 def table(env: str, summary: dict) -> str:
     lines = [
-        f"# {env}: {summary['policy']} SAC, {summary['seeds']} seeds in one vmapped program",
+        f"# {env}: {summary['policy']} {summary.get('learner', 'sac').upper()}, {summary['seeds']} seeds in one "
+        f"vmapped program",
         "",
         f"Card: {summary['device']}; jax {summary['versions']['jax']}, mujoco {summary['versions']['mujoco']}; "
         f"{summary['env_steps_per_seed']:,} env steps per seed; wall-clock {summary['wall_clock_s']:.0f} s "

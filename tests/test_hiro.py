@@ -4,6 +4,7 @@ episode's start), and the high level's batch against the replay it was drawn fro
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import jax
@@ -180,3 +181,18 @@ def test_high_level_batch_sums_its_segments_rewards_and_ends_where_they_end():
         lengths.append(len(rows))
     assert len(lengths) > 32 and set(lengths) == {2, p.c}  # most draws usable; whole and cut segments both
     assert np.all(np.abs(np.asarray(high.action)) <= 1.0)
+
+
+def test_make_train_env_antpush_is_composite_hiro_on_ant_push_and_bad_learners_are_refused():
+    from composer.cli import _experiment
+    from experiments.configs import EXPERIMENTS
+
+    config = _experiment("antpush", EXPERIMENTS, registry.known_scenes())
+    assert (config.env, config.learner, config.policy) == ("ant_push", "hiro", "composite")
+    assert C.validate(config) == config
+    with pytest.raises(C.ConfigError, match="learner 'ppo' is not one of: sac, td3, hiro"):
+        C.validate(C.Config(learner="ppo"))
+    with pytest.raises(C.ConfigError, match="hiro runs on one device"):
+        C.validate(dataclasses.replace(CONFIG, train=dataclasses.replace(CONFIG.train, devices=3, num_envs=3)))
+    with pytest.raises(C.ConfigError, match="td3.loss 'l1' is not one of: huber, squared"):
+        C.validate(C.apply_overrides(CONFIG, ["td3.loss=l1"]))
