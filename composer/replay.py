@@ -70,10 +70,8 @@ def sample(buffer: ReplayBuffer, key: jax.Array, batch_size: int, axis_name: str
     devices), ``key`` must be the same on every device; each returns its
     ``batch_size // devices`` consecutive items of the one batch that ``key`` draws.
     """
-    k_row, k_env = jax.random.split(key)
     local = columns(buffer)
-    row = jax.random.randint(k_row, (batch_size,), 0, jnp.maximum(buffer.size, 1))
-    env = jax.random.randint(k_env, (batch_size,), 0, local * devices)
+    row, env = sample_slots(buffer, key, batch_size, devices)
     if axis_name is None:
         return jax.tree.map(lambda store: store[row, env], buffer.data)
     if batch_size % devices:
@@ -90,12 +88,13 @@ def sample(buffer: ReplayBuffer, key: jax.Array, batch_size: int, axis_name: str
     return jax.tree.map(share, buffer.data)
 
 
-def sample_slots(buffer: ReplayBuffer, key: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
-    """``n`` (row, env column) slots drawn uniformly, with replacement, from the filled ones
-    (on one device: the draws ``sample`` makes)."""
+def sample_slots(buffer: ReplayBuffer, key: jax.Array, n: int, devices: int = 1) -> tuple[jax.Array, jax.Array]:
+    """``n`` (row, env column) slots drawn uniformly, with replacement, from the filled ones:
+    the draws ``sample`` makes. With ``devices``, the columns are those of all the devices
+    (this one holds ``columns(buffer)`` of them)."""
     k_row, k_env = jax.random.split(key)
     row = jax.random.randint(k_row, (n,), 0, jnp.maximum(buffer.size, 1))
-    env = jax.random.randint(k_env, (n,), 0, columns(buffer))
+    env = jax.random.randint(k_env, (n,), 0, columns(buffer) * devices)
     return row, env
 
 

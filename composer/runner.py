@@ -60,10 +60,11 @@ def make_learner(config: C.Config, env, policy, axis_name=None):
     return sac.make_learner(policy, env.observation_size, env.action_size, config.sac, axis_name)
 
 
-def evaluation_scene(config: C.Config, scene=None):
-    """The scene evaluation runs: ``scene`` if given, else the registry's evaluation variant of
-    ``config.env`` (HIRO's tasks train on random goals and are evaluated at a fixed one)."""
-    return scene if scene is not None else registry.make_evaluation(config.env)
+def evaluation_scene(config: C.Config, env):
+    """The scene evaluation runs: the training scene ``env`` itself, unless the registry
+    evaluates ``config.env`` otherwise (HIRO's tasks train on random goals and are evaluated
+    at a fixed one)."""
+    return env if registry.evaluated_as_trained(config.env) else registry.make_evaluation(config.env)
 
 
 def build(config: C.Config, scene=None):
@@ -71,7 +72,7 @@ def build(config: C.Config, scene=None):
     ``scene`` replaces the registry's scene (for training and evaluation both)."""
     config = C.resolve(C.validate(config))
     env = scene if scene is not None else registry.make(config.env)
-    eval_env = evaluation_scene(config, scene)
+    eval_env = scene if scene is not None else evaluation_scene(config, env)
     skill_set = None
     if config.policy == "composite":
         family = registry.skill_family(config.env)
@@ -167,12 +168,11 @@ def load_run(run_dir: str | pathlib.Path, log=print) -> RestoredRun:
     run_dir = pathlib.Path(run_dir)
     config = C.resolve(C.validate(read_run_config(run_dir)))
     env, skill_set, learner, trainer = build(config)
-    eval_env = evaluation_scene(config)
     tasks_path = run_dir / "tasks.json"
     params, labels = trial_params(json.loads(tasks_path.read_text()) if tasks_path.exists() else None,
                                   config.train.seeds)
     t = config.train
-    trials = over_trials(env, learner, t, C.batch_size(config), DataParallel(t.devices), eval_env)
+    trials = over_trials(env, learner, t, C.batch_size(config), DataParallel(t.devices), trainer.eval_env)
     # Shapes only: restoring needs no warm-up of the envs.
     template = jax.eval_shape(trials.init, jax.random.split(jax.random.key(t.seed), len(labels)), params)
     checkpointer = Checkpointer(run_dir / "checkpoints")
@@ -212,8 +212,7 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     if resume is not None and (run_dir / "tasks.json").exists():
         tasks = json.loads((run_dir / "tasks.json").read_text())
     params, labels = trial_params(tasks, t.seeds)
-    trials = over_trials(env, learner, t, C.batch_size(config), DataParallel(t.devices),
-                         evaluation_scene(config, scene))
+    trials = over_trials(env, learner, t, C.batch_size(config), DataParallel(t.devices), trainer.eval_env)
     keys = jax.random.split(jax.random.key(t.seed), len(labels))
     eval_keys = jax.random.split(jax.random.key(t.seed + C.EVAL_SEED_OFFSET), len(labels))
     init = jax.jit(trials.init)

@@ -44,6 +44,7 @@ class Trainer(NamedTuple):
     train: Callable
     vec_steps_per_epoch: int
     episode_length: int
+    eval_env: Any = None  # the scene evaluate and rollout run
 
 
 def _mean_tree(tree):
@@ -229,7 +230,7 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
 
         return jax.lax.scan(one_epoch, ts, None, length=config.epochs)
 
-    return Trainer(init, epoch, evaluate, rollout, train, vec_steps, episode_length)
+    return Trainer(init, epoch, evaluate, rollout, train, vec_steps, episode_length, eval_env)
 
 
 class Trials(NamedTuple):

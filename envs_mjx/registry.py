@@ -92,6 +92,11 @@ def make_evaluation(name: str) -> MjxScene:
     return EVALUATION_TASKS.get(name, TASKS[name])()
 
 
+def evaluated_as_trained(name: str) -> bool:
+    """Whether the task ``name`` is evaluated as it trains (``make_evaluation`` is ``make``)."""
+    return _task(name) not in EVALUATION_TASKS
+
+
 def skill_family(name: str) -> str:
     """The skill family (a key of SKILL_TASKS) whose skills the task ``name`` composes."""
     if name in SKILL_TASKS:

@@ -24,6 +24,7 @@ import pytest  # noqa: E402
 from composer import config as C  # noqa: E402
 from composer import skills as skill_files  # noqa: E402
 from composer.policies import composite_policy  # noqa: E402
+from composer.types import Transition  # noqa: E402
 from envs_mjx import registry  # noqa: E402
 
 SKILL_NAMES = ("up", "down", "left", "right")
@@ -41,6 +42,37 @@ TINY_FLAT = C.Config(
     train=C.TrainConfig(num_envs=4, epochs=2, steps_per_epoch=16, updates_per_step=1, buffer_size=256,
                         warmup_steps=16, eval_episodes=4, seeds=2, episode_length=10),
 )
+
+
+# The one-step problem the learners' tests learn (SAC's and TD3's): reward -|a - 0.5|^2 summed
+# over the action, no bootstrap (discount 0).
+TOY_OBS, TOY_ACT, TOY_BATCH, TOY_OBS_SCALE, TOY_TARGET = 3, 2, 64, 0.3, 0.5
+
+
+def toy_batch(key) -> Transition:
+    ko, ka, kn = jax.random.split(key, 3)
+    obs = TOY_OBS_SCALE * jax.random.normal(ko, (TOY_BATCH, TOY_OBS))
+    action = jax.random.uniform(ka, (TOY_BATCH, TOY_ACT), minval=-1.0, maxval=1.0)
+    reward = -jnp.sum((action - TOY_TARGET) ** 2, axis=-1)
+    return Transition(obs, action, reward, jnp.zeros(TOY_BATCH), jax.random.normal(kn, (TOY_BATCH, TOY_OBS)))
+
+
+def train_on_toy(learner, updates: int, seeds: int = 2):
+    """``updates`` jitted updates of ``learner`` on fresh toy batches, vmapped over ``seeds``:
+    (states, per-update metrics, deterministic actions on 32 observations), on the host."""
+
+    def train(key):
+        k_init, k_run, k_eval = jax.random.split(key, 3)
+
+        def one(state, k):
+            kb, ku = jax.random.split(k)
+            return learner.update(state, toy_batch(kb), jax.random.split(ku, TOY_BATCH))
+
+        state, metrics = jax.lax.scan(one, learner.init(k_init), jax.random.split(k_run, updates))
+        action, _ = learner.act_deterministic(state, TOY_OBS_SCALE * jax.random.normal(k_eval, (32, TOY_OBS)))
+        return state, metrics, action
+
+    return jax.device_get(jax.jit(jax.vmap(train))(jax.random.split(jax.random.key(0), seeds)))
 
 
 @pytest.fixture(scope="session")

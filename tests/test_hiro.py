@@ -196,3 +196,13 @@ def test_make_train_env_antpush_is_composite_hiro_on_ant_push_and_bad_learners_a
         C.validate(dataclasses.replace(CONFIG, train=dataclasses.replace(CONFIG.train, devices=3, num_envs=3)))
     with pytest.raises(C.ConfigError, match="td3.loss 'l1' is not one of: huber, squared"):
         C.validate(C.apply_overrides(CONFIG, ["td3.loss=l1"]))
+
+
+def test_evaluation_reuses_the_training_scene_unless_the_task_is_evaluated_otherwise():
+    from composer import runner
+
+    env = registry.make("pointmass")
+    assert registry.evaluated_as_trained("pointmass") and runner.evaluation_scene(C.Config(env="pointmass"), env) is env
+    assert not registry.evaluated_as_trained("antmaze")
+    maze = runner.evaluation_scene(C.Config(env="ant_maze"), registry.make("ant_maze"))
+    assert maze.goals_mode == "test"

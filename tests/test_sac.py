@@ -12,25 +12,16 @@ import pytest
 from composer.config import SACConfig
 from composer.policies import flat_policy
 from composer.sac import SACState, make_learner
-from composer.types import Transition
+from conftest import TOY_ACT, TOY_BATCH, TOY_OBS, TOY_OBS_SCALE, TOY_TARGET, toy_batch, train_on_toy
 
-OBS, ACT, BATCH, UPDATES = 3, 2, 64, 400
-OBS_SCALE = 0.3
-TARGET_ACTION = 0.5
+OBS, ACT, BATCH, UPDATES = TOY_OBS, TOY_ACT, TOY_BATCH, 400
+OBS_SCALE = TOY_OBS_SCALE
+TARGET_ACTION = TOY_TARGET
 CONFIGS = {
     "twin_q": SACConfig(hidden=(32, 32), batch_size=BATCH, learning_rate=3e-3, init_alpha=0.1),
     "value_network": SACConfig(hidden=(32, 32), batch_size=BATCH, learning_rate=3e-3, init_alpha=0.1,
                                value_network=True),
 }
-
-
-def toy_batch(key) -> Transition:
-    """One-step problem: reward -|a - 0.5|^2 summed over the action, no bootstrap (discount 0)."""
-    ko, ka, kn = jax.random.split(key, 3)
-    obs = OBS_SCALE * jax.random.normal(ko, (BATCH, OBS))
-    action = jax.random.uniform(ka, (BATCH, ACT), minval=-1.0, maxval=1.0)
-    reward = -jnp.sum((action - TARGET_ACTION) ** 2, axis=-1)
-    return Transition(obs, action, reward, jnp.zeros(BATCH), jax.random.normal(kn, (BATCH, OBS)))
 
 
 @functools.lru_cache(maxsize=None)
@@ -41,20 +32,7 @@ def learner(name):
 @functools.lru_cache(maxsize=None)
 def trained(name):
     """UPDATES jitted updates, vmapped over two seeds; the per-update metrics and the deterministic action."""
-    sac = learner(name)
-
-    def train(key):
-        k_init, k_run, k_eval = jax.random.split(key, 3)
-
-        def one(state, k):
-            kb, ku = jax.random.split(k)
-            return sac.update(state, toy_batch(kb), jax.random.split(ku, BATCH))
-
-        state, metrics = jax.lax.scan(one, sac.init(k_init), jax.random.split(k_run, UPDATES))
-        action, _ = sac.act_deterministic(state, OBS_SCALE * jax.random.normal(k_eval, (32, OBS)))
-        return state, metrics, action
-
-    return jax.device_get(jax.jit(jax.vmap(train))(jax.random.split(jax.random.key(0), 2)))
+    return train_on_toy(learner(name), UPDATES)
 
 
 @pytest.mark.parametrize("name", sorted(CONFIGS))

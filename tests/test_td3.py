@@ -15,20 +15,11 @@ from composer.config import TD3Config
 from composer.policies import flat_policy
 from composer.td3 import TD3State, losses, make_learner
 from composer.td3.networks import deterministic_action, make_networks
-from composer.types import Transition
+from conftest import TOY_ACT, TOY_BATCH, TOY_OBS, TOY_TARGET, toy_batch, train_on_toy
 
-OBS, ACT, BATCH, UPDATES = 3, 2, 64, 800
-TARGET_ACTION = 0.5
+OBS, ACT, BATCH, UPDATES = TOY_OBS, TOY_ACT, TOY_BATCH, 800
+TARGET_ACTION = TOY_TARGET
 CONFIG = TD3Config(hidden=(32, 32), batch_size=BATCH, actor_learning_rate=3e-3, critic_learning_rate=3e-3)
-
-
-def toy_batch(key) -> Transition:
-    """One-step problem: reward -|a - 0.5|^2 summed over the action, no bootstrap."""
-    ko, ka, kn = jax.random.split(key, 3)
-    obs = 0.3 * jax.random.normal(ko, (BATCH, OBS))
-    action = jax.random.uniform(ka, (BATCH, ACT), minval=-1.0, maxval=1.0)
-    reward = -jnp.sum((action - TARGET_ACTION) ** 2, axis=-1)
-    return Transition(obs, action, reward, jnp.zeros(BATCH), jax.random.normal(kn, (BATCH, OBS)))
 
 
 @functools.lru_cache(maxsize=None)
@@ -38,20 +29,7 @@ def learner(config=CONFIG):
 
 @functools.lru_cache(maxsize=None)
 def trained():
-    td3 = learner()
-
-    def train(key):
-        k_init, k_run, k_eval = jax.random.split(key, 3)
-
-        def one(state, k):
-            kb, ku = jax.random.split(k)
-            return td3.update(state, toy_batch(kb), jax.random.split(ku, BATCH))
-
-        state, metrics = jax.lax.scan(one, td3.init(k_init), jax.random.split(k_run, UPDATES))
-        action, _ = td3.act_deterministic(state, 0.3 * jax.random.normal(k_eval, (32, OBS)))
-        return state, metrics, action
-
-    return jax.device_get(jax.jit(jax.vmap(train))(jax.random.split(jax.random.key(0), 2)))
+    return train_on_toy(learner(), UPDATES)
 
 
 def test_td3_learns_the_one_step_problem_on_every_seed():
