@@ -6,6 +6,7 @@ densities live in ``distributions`` and the policies that combine both in ``poli
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import flax.linen as nn
@@ -149,6 +150,12 @@ class CompositeNetwork(nn.Module):
     - no_attention: the same encoder and decoder, the decoder outputs the action directly
     - no_brnn: a feed-forward gate on [s] outputs the weights (MCP-like)
     - no_attention_no_brnn: a feed-forward net on [s, skill encodings] outputs the action
+
+    ``__call__(obs, encodings) = decide(obs, encode_skills(encodings))``, split where the
+    goal enters: ``encode_skills`` reads only the skills' encodings, so one context serves
+    every goal pursued from a state (HIRO's off-policy correction scores many candidate
+    goals per state), and ``decide`` does the rest. Apply either alone with
+    ``net.apply(params, ..., method=CompositeNetwork.encode_skills)`` (or ``.decide``).
     """
 
     action_size: int
@@ -157,24 +164,52 @@ class CompositeNetwork(nn.Module):
     decoder_layers: Sequence[int] = (128,)
     attention_units: int = 128
 
-    @nn.compact
+    def setup(self):
+        # encode_skills's submodules, declared here so that either half can be applied alone
+        # with the same parameters. decide is the (one) compact method and declares its own
+        # where it uses them: the gate's width is the number of skills, known only from an input.
+        if self.architecture not in ARCHITECTURES:
+            raise ValueError(f"unknown architecture {self.architecture!r}; known: {', '.join(ARCHITECTURES)}")
+        if self.architecture in ("attention", "no_attention"):
+            self.encoder = BiLSTMEncoder(self.lstm_units)
+        if self.architecture == "attention":
+            self.W_f = self._score_projection()
+            self.W_b = self._score_projection()
+
     def __call__(self, obs, skill_encodings):
-        n_skills = skill_encodings.shape[-2]
+        return self.decide(obs, self.encode_skills(skill_encodings))
+
+    def encode_skills(self, skill_encodings):
+        """The part that does not read the observation, (B, ...) arrays by name: the encoder's
+        last states [h^f, h^b] ("last", B x 2H) and, for attention, W_f h_i^f + W_b h_i^b
+        ("per_skill", B x N x U); the flattened encodings ("flat") without the encoder; for
+        no_brnn, which reads no encoding, a zero-width (B, N, 0) "skills" that only carries N."""
+        if self.architecture in ("attention", "no_attention"):
+            per_f, per_b, last_f, last_b = self.encoder(skill_encodings)
+            context = {"last": jnp.concatenate([last_f, last_b], axis=-1)}
+            if self.architecture == "attention":
+                context["per_skill"] = self.W_f(per_f) + self.W_b(per_b)
+            return context
+        if self.architecture == "no_brnn":
+            return {"skills": skill_encodings[..., :0]}
+        return {"flat": skill_encodings.reshape(skill_encodings.shape[:-2] + (-1,))}
+
+    @nn.compact
+    def decide(self, obs, context):
+        """The output from the observation and ``encode_skills``'s context."""
         decoder = MLP(tuple(self.decoder_layers), activate_last=True, name="decoder")
         if self.architecture in ("attention", "no_attention"):
-            per_f, per_b, last_f, last_b = BiLSTMEncoder(self.lstm_units, name="encoder")(skill_encodings)
-            h = decoder(jnp.concatenate([obs, last_f, last_b], axis=-1))
+            h = decoder(jnp.concatenate([obs, context["last"]], axis=-1))
             if self.architecture == "no_attention":
                 return self._gaussian(h)
-            dense = lambda name: nn.Dense(self.attention_units, use_bias=False, name=name)  # noqa: E731
-            scores = jnp.tanh(dense("W_f")(per_f) + dense("W_b")(per_b) + dense("W_d")(h)[:, None, :])
+            scores = jnp.tanh(context["per_skill"] + self._score_projection(name="W_d")(h)[:, None, :])
             return {"logits": nn.Dense(1, use_bias=False, name="W")(scores)[..., 0]}
         if self.architecture == "no_brnn":
-            return {"logits": nn.Dense(n_skills, name="gate")(decoder(obs))}
-        if self.architecture == "no_attention_no_brnn":
-            flat = skill_encodings.reshape(skill_encodings.shape[:-2] + (-1,))
-            return self._gaussian(decoder(jnp.concatenate([obs, flat], axis=-1)))
-        raise ValueError(f"unknown architecture {self.architecture!r}; known: {', '.join(ARCHITECTURES)}")
+            return {"logits": nn.Dense(context["skills"].shape[-2], name="gate")(decoder(obs))}
+        return self._gaussian(decoder(jnp.concatenate([obs, context["flat"]], axis=-1)))
+
+    def _score_projection(self, name=None):
+        return nn.Dense(self.attention_units, use_bias=False, name=name)
 
     def _gaussian(self, h):
         mean, log_std = jnp.split(nn.Dense(2 * self.action_size, name="action")(h), 2, axis=-1)
@@ -184,5 +219,6 @@ class CompositeNetwork(nn.Module):
 def flatten_batch(x: jax.Array, event_dims: int):
     """Reshapes to (B, *event) and returns the function that restores the batch shape."""
     batch_shape = x.shape[: x.ndim - event_dims]
-    flat = x.reshape((-1,) + x.shape[x.ndim - event_dims :])
+    # the size spelled out, not -1: a zero-width event (no_brnn's context) leaves -1 undefined
+    flat = x.reshape((math.prod(batch_shape),) + x.shape[x.ndim - event_dims :])
     return flat, lambda y: y.reshape(batch_shape + y.shape[1:])

@@ -2,10 +2,14 @@
 
 ``sample(params, obs, key, features=None) -> (action, log_prob, info)`` draws a
 reparameterised action and the log-density a learner uses; ``mode(params, obs,
-features=None) -> (action, info)`` is the deterministic action for evaluation. ``info``
-carries the composite's weights. ``features(obs)`` (``None`` for a flat policy) is the
-frozen, parameter-free part of the composite's computation, the skills' distributions:
-passed back as ``features``, it is not recomputed (the replay can store it).
+features=None, context=None) -> (action, info)`` is the deterministic action for
+evaluation. ``info`` carries the composite's weights. ``features(obs)`` (``None`` for a
+flat policy) is the frozen, parameter-free part of the composite's computation, the
+skills' distributions: passed back as ``features``, it is not recomputed (the replay can
+store it). ``context(params, obs, features=None)`` (``None`` for a flat policy) is the part
+of ``mode`` that does not read the goal part of ``obs``: ``mode(p, o, f, context(p, o, f))``
+equals ``mode(p, o, f)``, and a context computed once per state serves every goal pursued
+from it (HIRO's off-policy correction scores many candidate goals per state).
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ class Policy(NamedTuple):
     sample: Callable
     mode: Callable
     features: Callable | None = None
+    context: Callable | None = None
 
 
 def sample_each(policy: Policy, params, obs: jax.Array, keys: jax.Array, features=None):
@@ -52,7 +57,7 @@ def flat_policy(action_size: int, hidden=(256, 256)) -> Policy:
         action, log_prob = D.tanh_gaussian_sample(key, mean, log_std)
         return action, log_prob, {}
 
-    def mode(params, obs, features=None):
+    def mode(params, obs, features=None, context=None):
         mean, _ = net.apply(params, obs)
         return jnp.tanh(mean), {}
 
@@ -76,6 +81,12 @@ def composite_policy(skills: SkillSet, skill_obs_size: int, config: CompositeCon
 
     Direct architectures (no_attention, no_attention_no_brnn) output a tanh-Gaussian
     themselves, with its exact density.
+
+    ``context(params, obs, cached=None)``: everything ``mode`` computes before the goal
+    enters, the skills' distributions, the encodings ``mode`` reads and the network's
+    ``encode_skills``, with the batch shape of ``obs``; it reads only the skill part of
+    ``obs``. ``mode(params, obs, cached, context)`` then runs only the network's ``decide``
+    and equals ``mode(params, obs, cached)``: one context per state serves many goals.
     """
     action_size = skills.action_size
     net = CompositeNetwork(
@@ -102,6 +113,19 @@ def composite_policy(skills: SkillSet, skill_obs_size: int, config: CompositeCon
         flat_obs, restore = flatten_batch(obs, 1)
         flat_enc, _ = flatten_batch(encodings, 2)
         return jax.tree.map(restore, net.apply(params, flat_obs, flat_enc))
+
+    @jax.named_scope("composite_network")
+    def encode_skills(params, encodings):
+        flat_enc, restore = flatten_batch(encodings, 2)
+        return jax.tree.map(restore, net.apply(params, flat_enc, method=CompositeNetwork.encode_skills))
+
+    @jax.named_scope("composite_network")
+    def decide(params, obs, encoded):
+        """The network's ``decide``; ``encoded``'s leaves have the batch shape of ``obs``, then their own."""
+        flat_obs, restore = flatten_batch(obs, 1)
+        batch_dims = obs.ndim - 1
+        flat = jax.tree.map(lambda x: flatten_batch(x, x.ndim - batch_dims)[0], encoded)
+        return jax.tree.map(restore, net.apply(params, flat_obs, flat, method=CompositeNetwork.decide))
 
     def encode(means, log_stds, key):
         if released:
@@ -134,16 +158,26 @@ def composite_policy(skills: SkillSet, skill_obs_size: int, config: CompositeCon
         action, log_prob = D.tanh_gaussian_sample(action_key, mean, log_std)
         return action, log_prob, {"weights": weights}
 
-    def mode(params, obs, cached=None):
+    def goal_free_context(params, obs, cached=None):
+        """What ``mode`` computes before the goal enters; it reads only the skill part of ``obs``."""
         means, log_stds = skill_dists(obs, cached)
         encodings = encode(means, log_stds, None)
-        out = apply(params, obs, encodings)
+        out = {"means": means, "log_stds": log_stds, "network": encode_skills(params, encodings)}
+        if released:  # the executed action mixes the encodings themselves
+            out["encodings"] = encodings
+        return out
+
+    def mode(params, obs, cached=None, context=None):
+        # given a context, ``cached`` is not read: the context holds the skills' distributions
+        if context is None:
+            context = goal_free_context(params, obs, cached)
+        out = decide(params, obs, context["network"])
         if not weighted:
             return jnp.tanh(out["mean"]), {}
         weights = D.gumbel_softmax(None, out["logits"], temperature)
         if released:
-            return jnp.sum(weights[..., None] * encodings, axis=-2), {"weights": weights}
-        mean, _ = D.weighted_gaussian_sum(weights, means, log_stds)
+            return jnp.sum(weights[..., None] * context["encodings"], axis=-2), {"weights": weights}
+        mean, _ = D.weighted_gaussian_sum(weights, context["means"], context["log_stds"])
         return jnp.tanh(mean), {"weights": weights}
 
-    return Policy(init, sample, mode, features)
+    return Policy(init, sample, mode, features, goal_free_context)

@@ -11,6 +11,8 @@ evaluations), median over its epochs after the first.
     python -m experiments.bench                                  # the sweep below, results/bench_train.*
     python -m experiments.bench --settings 128x32,4096x1 --trainers composite:ant_random_goal,brax:ant
     python -m experiments.bench --variant cached=sac.skill_cache=on   # also time a config variant
+    python -m experiments.bench --trainers hiro-composite:ant_maze,hiro-flat:ant_maze --settings 256x64
+    python -m experiments.bench --compile-workers 6              # compile rows six at a time
     python -m experiments.bench --quick                          # tiny, a CPU smoke run
 
 ``--append`` adds this call to those already recorded (each call is one table: ratios are
@@ -42,6 +44,9 @@ from composer import runner
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
 TRAINERS = ("composite:ant_random_goal", "flat:ant_random_goal", "brax:ant",
             "composite:halfcheetah_hurdle", "flat:halfcheetah_hurdle")
+# HIRO (TD3 at both levels) with the composite or a flat low level, at experiments.configs'
+# HIRO_ANT settings (its batch of 128) but the row's envs and updates; asked for by name.
+HIRO_TRAINERS = ("hiro-composite:ant_maze", "hiro-flat:ant_maze")
 # (num_envs, gradient updates per vectorised env step); 128 x 32 is one update per 4 env steps,
 # the setting Table 1's probe trained with.
 SWEEP = ((128, 1), (128, 8), (128, 32), (1024, 1), (1024, 8), (4096, 1), (4096, 8), (16384, 1))
@@ -58,12 +63,16 @@ def _ensure_device_put_replicated():
 
 
 def bench_config(policy: str, scene: str, num_envs: int, updates: int, vec_steps: int, overrides=()) -> C.Config:
-    config = C.Config(
-        env=scene, policy=policy, sac=C.SACConfig(batch_size=BATCH),
-        train=C.TrainConfig(num_envs=num_envs, steps_per_epoch=num_envs * vec_steps, updates_per_step=updates,
-                            buffer_size=max(1_000_000, 2 * num_envs * vec_steps),
-                            warmup_steps=max(BATCH, num_envs), eval_episodes=16, seeds=1),
-    )
+    """``policy`` is ``composite`` or ``flat`` (SAC), or ``hiro-composite`` / ``hiro-flat``."""
+    train = C.TrainConfig(num_envs=num_envs, steps_per_epoch=num_envs * vec_steps, updates_per_step=updates,
+                          buffer_size=max(1_000_000, 2 * num_envs * vec_steps),
+                          warmup_steps=max(BATCH, num_envs), eval_episodes=16, seeds=1)
+    if policy.startswith("hiro-"):
+        from experiments.configs import HIRO_ANT
+
+        config = dataclasses.replace(HIRO_ANT, env=scene, policy=policy.removeprefix("hiro-"), train=train)
+    else:
+        config = C.Config(env=scene, policy=policy, sac=C.SACConfig(batch_size=BATCH), train=train)
     return C.apply_overrides(config, list(overrides))
 
 
@@ -77,17 +86,44 @@ def _memory(compiled) -> int | None:
 
 def our_label(policy: str, variant: str = "", label: str = "") -> str:
     """A row's trainer name; ``label`` marks rows of another checkout (PYTHONPATH) in the same call."""
-    return f"composer SAC ({policy}{', ' + variant if variant else ''}){' ' + label if label else ''}"
+    learner, policy = ("HIRO", policy.removeprefix("hiro-")) if policy.startswith("hiro-") else ("SAC", policy)
+    return f"composer {learner} ({policy}{', ' + variant if variant else ''}){' ' + label if label else ''}"
 
 
-def time_ours(policy: str, scene: str, num_envs: int, updates: int, vec_steps: int, repeats: int,
-              variant: str = "", overrides=(), label: str = "") -> dict:
+@dataclasses.dataclass
+class Prepared:
+    """One of our rows, built and lowered, its compile done or under way."""
+
+    config: C.Config
+    state: object
+    lowered: object
+    compiled: object = None
+    compile_s: float = 0.0
+
+    def compile(self) -> "Prepared":
+        tic = time.perf_counter()
+        self.compiled = self.lowered.compile()
+        self.compile_s = time.perf_counter() - tic
+        return self
+
+
+def prepare_ours(policy: str, scene: str, num_envs: int, updates: int, vec_steps: int, overrides=()) -> Prepared:
+    """Builds and lowers a row's epoch program (Python, in the calling thread); ``compile`` is
+    left to the caller, so several rows' XLA compiles can run side by side in threads."""
     config = bench_config(policy, scene, num_envs, updates, vec_steps, overrides)
     _, _, _, trainer = runner.build(config)
     ts = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), 1))
-    tic = time.perf_counter()
-    compiled = jax.jit(jax.vmap(trainer.epoch), donate_argnums=0).lower(ts).compile()
-    compile_s = time.perf_counter() - tic
+    return Prepared(config, ts, jax.jit(jax.vmap(trainer.epoch), donate_argnums=0).lower(ts))
+
+
+def time_ours(policy: str, scene: str, num_envs: int, updates: int, vec_steps: int, repeats: int,
+              variant: str = "", overrides=(), label: str = "", prepared: Prepared | None = None,
+              compiled_alongside: int = 1) -> dict:
+    if prepared is None:
+        prepared = prepare_ours(policy, scene, num_envs, updates, vec_steps, overrides).compile()
+    ts, compiled, compile_s = prepared.state, prepared.compiled, prepared.compile_s
+    batch = C.batch_size(prepared.config)
+    prepared.state = None  # donated below
     tic = time.perf_counter()
     ts, m = compiled(ts)
     jax.block_until_ready(m)
@@ -101,7 +137,8 @@ def time_ours(policy: str, scene: str, num_envs: int, updates: int, vec_steps: i
     t = statistics.median(times)
     return {"trainer": our_label(policy, variant, label), "scene": scene, "policy": policy, "variant": variant,
             "overrides": list(overrides),
-            "num_envs": num_envs, "updates_per_vec_step": updates, "batch": BATCH, "compile_s": compile_s,
+            "num_envs": num_envs, "updates_per_vec_step": updates, "batch": batch, "compile_s": compile_s,
+            "compiled_alongside": compiled_alongside, "vec_steps": vec_steps,
             "first_epoch_s": warm_s, "median_epoch_s": t, "epoch_times_s": times,
             "env_steps_per_s": num_envs * vec_steps / t, "updates_per_s": vec_steps * updates / t,
             "peak_memory_bytes": _memory(compiled)}
@@ -128,7 +165,7 @@ def time_brax(scene: str, num_envs: int, updates: int, vec_steps: int, repeats: 
     rates = [sps for _, sps, _ in seen[2:]]  # seen[0]: the evaluation before training; seen[1]: compiles
     rate = statistics.median(rates)
     return {"trainer": "brax SAC (flat)", "scene": f"brax {scene} (mjx)", "policy": "flat", "variant": "",
-            "num_envs": num_envs, "updates_per_vec_step": updates, "batch": BATCH,
+            "num_envs": num_envs, "updates_per_vec_step": updates, "batch": BATCH, "vec_steps": vec_steps,
             "first_epoch_s": seen[1][2] - seen[0][2] if len(seen) > 1 else None,
             "epoch_env_steps_per_s": rates, "env_steps_per_s": rate, "updates_per_s": rate / num_envs * updates,
             "peak_memory_bytes": None}
@@ -189,7 +226,11 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="tiny sizes, for a CPU smoke run")
     parser.add_argument("--out", default=str(RESULTS))
     parser.add_argument("--settings", default=",".join(f"{n}x{u}" for n, u in SWEEP))
-    parser.add_argument("--trainers", default=",".join(TRAINERS), help=f"comma-separated, of {', '.join(TRAINERS)}")
+    parser.add_argument("--trainers", default=",".join(TRAINERS),
+                        help=f"comma-separated, of {', '.join(TRAINERS + HIRO_TRAINERS)}")
+    parser.add_argument("--compile-workers", type=int, default=1,
+                        help="compile this many of our consecutive rows side by side (threads) before timing "
+                             "them one at a time; their compile times are then each under that contention")
     parser.add_argument("--variant", action="append", default=[],
                         help="NAME=override[,override]: also time our composite with these config overrides")
     parser.add_argument("--vec-steps", type=int, default=50, help="vectorised env steps per timed epoch")
@@ -201,9 +242,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     settings = _parse_settings("16x2" if args.quick else args.settings)
     trainers = args.trainers.split(",")
-    unknown = [t for t in trainers if t not in TRAINERS]
+    unknown = [t for t in trainers if t not in TRAINERS + HIRO_TRAINERS]
     if unknown:
-        raise SystemExit(f"error: unknown trainer(s) {', '.join(unknown)}; known: {', '.join(TRAINERS)}")
+        raise SystemExit(f"error: unknown trainer(s) {', '.join(unknown)}; known: {', '.join(TRAINERS + HIRO_TRAINERS)}")
+    if args.compile_workers < 1:
+        raise SystemExit(f"error: --compile-workers must be at least 1, got {args.compile_workers}")
     variants = []
     for item in args.variant:
         name, _, overrides = item.partition("=")
@@ -231,33 +274,61 @@ def main(argv=None) -> int:
                 "repeats": repeats, "rows": []}
     done = {_key(r) for r in call["rows"]}
     start = time.time()
-    jobs = []
+    jobs = []  # (row key, ("brax", scene, envs, updates) or ("ours", policy, scene, envs, updates, variant, overrides))
     for num_envs, updates in settings:
         for trainer in trainers:
             policy, scene = trainer.split(":")
             if policy == "brax":
                 jobs.append((("brax SAC (flat)", f"brax {scene} (mjx)", num_envs, updates),
-                             lambda s=scene, n=num_envs, u=updates: time_brax(s, n, u, vec_steps, repeats)))
+                             ("brax", scene, num_envs, updates)))
                 continue
             jobs.append(((our_label(policy, label=args.label), scene, num_envs, updates),
-                         lambda p=policy, s=scene, n=num_envs, u=updates:
-                         time_ours(p, s, n, u, vec_steps, repeats, label=args.label)))
+                         ("ours", policy, scene, num_envs, updates, "", ())))
             if policy == "composite":
                 for name, overrides in variants:
                     jobs.append(((our_label(policy, name, args.label), scene, num_envs, updates),
-                                 lambda s=scene, n=num_envs, u=updates, v=name, o=overrides:
-                                 time_ours("composite", s, n, u, vec_steps, repeats, v, o, args.label)))
-    for key, job in jobs:
-        if key in done:
-            continue
-        if time.time() - start > args.time_limit:
-            print(f"time limit: not started {key}", flush=True)
-            continue
-        row = job()
+                                 ("ours", policy, scene, num_envs, updates, name, tuple(overrides))))
+    jobs = [(key, spec) for key, spec in jobs if key not in done]
+
+    def record(row):
         call["rows"].append(row)
         print(json.dumps({k: v for k, v in row.items() if k not in ("epoch_times_s", "epoch_env_steps_per_s")}),
               flush=True)
         write(calls + [call], out)
+
+    def out_of_time(key) -> bool:
+        if time.time() - start > args.time_limit:
+            print(f"time limit: not started {key}", flush=True)
+            return True
+        return False
+
+    import concurrent.futures
+
+    i = 0
+    while i < len(jobs):
+        key, spec = jobs[i]
+        if out_of_time(key):
+            i += 1
+            continue
+        if spec[0] == "brax":
+            record(time_brax(*spec[1:], vec_steps, repeats))
+            i += 1
+            continue
+        # a group of consecutive rows of ours: lowered one by one, compiled side by side, then
+        # timed one at a time (no compile runs while a row is timed)
+        group = [jobs[i]]
+        while len(group) < args.compile_workers and i + len(group) < len(jobs) and jobs[i + len(group)][1][0] == "ours":
+            group.append(jobs[i + len(group)])
+        i += len(group)
+        prepared = [prepare_ours(*spec[1:3], *spec[3:5], vec_steps, spec[6]) for _, spec in group]
+        with concurrent.futures.ThreadPoolExecutor(len(group)) as pool:
+            list(pool.map(Prepared.compile, prepared))
+        for (key, spec), prep in zip(group, prepared):
+            _, policy, scene, num_envs, updates, variant, overrides = spec
+            if key != group[0][0] and out_of_time(key):
+                continue
+            record(time_ours(policy, scene, num_envs, updates, vec_steps, repeats, variant, overrides, args.label,
+                             prepared=prep, compiled_alongside=len(group)))
     print(table(call))
     return 0
 

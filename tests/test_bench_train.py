@@ -70,3 +70,33 @@ def test_kernels_are_labelled_by_where_and_which_network():
            '  ROOT %add.1 = f32[8]{0} add(%a, %b), metadata={op_name="jit(run)/act/add"}\n'
            '  %copy.2 = f32[8]{0} copy(%a)\n')
     assert profile_update._op_scopes(hlo) == {"fusion.3": "critic", "add.1": "act"}
+
+
+def test_hiro_rows_train_hiro_at_its_experiment_settings_with_the_row_sizes():
+    config = bench.bench_config("hiro-flat", "ant_maze", 64, 4, 10)
+    assert (config.learner, config.policy, config.env) == ("hiro", "flat", "ant_maze")
+    assert (config.train.num_envs, config.train.updates_per_step, config.train.steps_per_epoch) == (64, 4, 640)
+    assert config.td3.batch_size == 128  # HIRO_ANT's, not the SAC rows' 256
+    assert bench.our_label("hiro-composite") == "composer HIRO (composite)"
+    sac = bench.bench_config("composite", "ant_random_goal", 64, 4, 10)
+    assert (sac.learner, sac.sac.batch_size) == ("sac", bench.BATCH)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--trainers", "hiro:ant_maze"], "unknown trainer"),
+    (["--compile-workers", "0"], "--compile-workers must be at least 1"),
+])
+def test_bad_bench_arguments_are_refused_before_anything_runs(argv, message, tmp_path):
+    with pytest.raises(SystemExit, match=message):
+        bench.main(argv + ["--out", str(tmp_path)])
+    assert not list(tmp_path.iterdir())
+
+
+def test_scene_profile_refuses_an_unknown_scene(tmp_path, capsys):
+    from experiments import profile_scene
+
+    with pytest.raises(SystemExit) as exit_info:
+        profile_scene.main(["--scenes", "ant_maze,no_such_scene", "--out", str(tmp_path)])
+    assert exit_info.value.code == 2
+    assert "unknown scene(s) no_such_scene; known:" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())

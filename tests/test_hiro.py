@@ -206,3 +206,23 @@ def test_evaluation_reuses_the_training_scene_unless_the_task_is_evaluated_other
     assert not registry.evaluated_as_trained("antmaze")
     maze = runner.evaluation_scene(C.Config(env="ant_maze"), registry.make("ant_maze"))
     assert maze.goals_mode == "test"
+
+
+def test_relabelling_with_a_composite_low_level_is_the_same_with_its_context(composite_factory):
+    """The composite's goal-free context, once per step, relabels as its full mode per candidate."""
+    ts, _ = trained_state()
+    env, _ = parts()
+    policy, _ = composite_factory("attention", "paper")
+    with_context = hiro.make_parts(env, policy, CONFIG)
+    without = hiro.make_parts(env, policy._replace(context=None), CONFIG)
+    batch = with_context.learner.sample(jax.tree.map(jnp.asarray, ts.buffer), jax.random.key(2), 64)
+    low_params = with_context.learner.init(jax.random.key(4)).low.policy_params
+
+    def relabel(p):
+        return jax.jit(p.high_transitions)(low_params, batch["segment"], batch["written"], jax.random.key(3))
+
+    (high, usable, kept), (high_old, usable_old, kept_old) = relabel(with_context), relabel(without)
+    np.testing.assert_allclose(high.action, high_old.action, rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(usable, usable_old)
+    np.testing.assert_array_equal(kept, kept_old)
+    assert 0 < int(np.sum(np.asarray(usable) * ~np.asarray(kept))), "some goals must be relabelled"

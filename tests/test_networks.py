@@ -90,6 +90,37 @@ def test_composite_network_shapes(architecture, n_skills):
         assert params["params"]["decoder"]["Dense_0"]["kernel"].shape == (OBS + 16, 16)
 
 
+# Each architecture's parameters by name and shape (lstm 8, decoder 16, attention 8, 3 skills
+# of 2 x ACT): checkpoints and the tests that read parameters by name rely on these.
+H, D, U, N, E = 8, 16, 8, 3, 2 * ACT
+ENCODER = {"input_kernel": (E, 2, 4 * H), "recurrent_kernel": (2, H, 4 * H), "bias": (2, 4 * H)}
+PARAMETERS = {
+    "attention": {"encoder": ENCODER, "decoder": {"Dense_0": {"kernel": (OBS + 2 * H, D), "bias": (D,)}},
+                  "W_f": {"kernel": (H, U)}, "W_b": {"kernel": (H, U)}, "W_d": {"kernel": (D, U)},
+                  "W": {"kernel": (U, 1)}},
+    "no_attention": {"encoder": ENCODER, "decoder": {"Dense_0": {"kernel": (OBS + 2 * H, D), "bias": (D,)}},
+                     "action": {"kernel": (D, 2 * ACT), "bias": (2 * ACT,)}},
+    "no_brnn": {"decoder": {"Dense_0": {"kernel": (OBS, D), "bias": (D,)}}, "gate": {"kernel": (D, N), "bias": (N,)}},
+    "no_attention_no_brnn": {"decoder": {"Dense_0": {"kernel": (OBS + N * E, D), "bias": (D,)}},
+                             "action": {"kernel": (D, 2 * ACT), "bias": (2 * ACT,)}},
+}
+
+
+@pytest.mark.parametrize("architecture", ARCHITECTURES)
+def test_composite_network_parameters_and_its_two_halves(architecture):
+    """The parameter tree by name and shape; ``decide(obs, encode_skills(enc))`` is the network,
+    and the context ``encode_skills`` returns keeps the batch as its first axis."""
+    net = CompositeNetwork(action_size=ACT, architecture=architecture, lstm_units=H, decoder_layers=(D,),
+                           attention_units=U)
+    enc = jax.random.normal(jax.random.key(4), (BATCH, N, E))
+    params = net.init(jax.random.key(0), _obs(), enc)
+    assert jax.tree.map(np.shape, params) == {"params": PARAMETERS[architecture]}
+    context = net.apply(params, enc, method=CompositeNetwork.encode_skills)
+    assert all(x.shape[0] == BATCH for x in jax.tree.leaves(context))
+    halves = net.apply(params, _obs(1), context, method=CompositeNetwork.decide)
+    jax.tree.map(np.testing.assert_array_equal, halves, net.apply(params, _obs(1), enc))
+
+
 def test_composite_network_unknown_architecture():
     net = CompositeNetwork(action_size=ACT, architecture="transformer")
     with pytest.raises(ValueError, match="attention"):

@@ -237,3 +237,26 @@ def test_sample_each_row_has_its_own_noise(composite_factory, architecture):
     # under vmap over seeds too
     two = jax.vmap(lambda k: sample_each(policy, params, obs, k)[0])(jnp.stack([keys, keys]))
     np.testing.assert_allclose(two[0], two[1])
+
+
+@pytest.mark.parametrize("architecture,variant", COMBOS)
+def test_mode_with_a_context_computed_under_another_goal_equals_mode(composite_factory, architecture, variant):
+    """HIRO's off-policy correction: the context is computed once per state, under whatever
+    goal, and serves every candidate goal; it must not depend on the goal part of obs."""
+    policy, _ = composite_factory(architecture, variant)
+    obs = observations(6, batch=15).reshape(3, 5, -1)  # two batch axes, as (B, K, ...) in HIRO
+    other_goal = obs.at[..., 4:].set(1.0 - 2.0 * obs[..., 4:])
+    params = policy.init(jax.random.key(7), obs[0])
+
+    @jax.jit
+    def run(params):
+        context = policy.context(params, other_goal)
+        return (policy.mode(params, obs), policy.mode(params, obs, None, context),
+                policy.mode(params, obs, policy.features(obs), context), policy.mode(params, other_goal, None, context))
+
+    plain, with_context, with_both, other = run(params)
+    assert plain[0].shape == (3, 5, 2)
+    close = functools.partial(np.testing.assert_allclose, rtol=1e-5, atol=1e-5)
+    jax.tree.map(close, with_context, plain)
+    jax.tree.map(close, with_both, plain)
+    assert not np.allclose(other[0], plain[0], atol=1e-5), "the goal must still reach the action"

@@ -139,10 +139,20 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
         features = jax.tree.map(lambda x: x[:, :c], segment.obs_features)
         if not jax.tree.leaves(features) and low_policy.features is not None:
             features = low_policy.features(obs)  # the skills once per step, not once per candidate
-        per_candidate = jax.tree.map(
-            lambda x: jnp.broadcast_to(x[:, None], (x.shape[0], candidates.shape[1]) + x.shape[1:]), features)
-        predict = lambda pursued: deterministic_action(low_policy, low_params, low_obs(obs[:, None], pursued),  # noqa: E731
-                                                       per_candidate)
+        per_candidate = lambda tree: jax.tree.map(  # noqa: E731
+            lambda x: jnp.broadcast_to(x[:, None], (x.shape[0], candidates.shape[1]) + x.shape[1:]), tree)
+        if low_policy.context is None:
+            predict = lambda pursued: deterministic_action(  # noqa: E731
+                low_policy, low_params, low_obs(obs[:, None], pursued), per_candidate(features))
+        else:
+            # The composite's encoder (the BiLSTM over the skills and the attention's W_f, W_b
+            # projections) does not read the goal: once per step (B x c rows) rather than once
+            # per candidate (B x K x c: 64,000 rows at batch 128, K = 10, c = 50), with only
+            # the decoder run per candidate. Any goal will do for the context; the stored one.
+            cached = features if jax.tree.leaves(features) else None
+            context = per_candidate(low_policy.context(low_params, low_obs(obs, segment.extras["goal"][:, :c]), cached))
+            predict = lambda pursued: deterministic_action(  # noqa: E731
+                low_policy, low_params, low_obs(obs[:, None], pursued), context=context)
         goal, best = G.choose_goal(candidates, positions, segment.action[:, :c], inside, predict)
         batch = Transition(obs=segment.obs[:, 0], action=jnp.clip(goal / bound, -1.0, 1.0),
                            reward=h.high_reward_scale * jnp.sum(inside * segment.reward[:, :c], axis=1),
