@@ -6,6 +6,7 @@
 #
 #   experiments/gpu_bench.sh profile ant_random_goal
 #   experiments/gpu_bench.sh bench --settings 128x32,4096x1 --time-limit 400 [--resume]
+#   experiments/gpu_bench.sh scenes --scenes brax_ant,ant_maze,ant_push,ant_push-no_block
 set -u
 OUT=${OUT:?set OUT to the folder that comes back}
 what=$1; shift
@@ -15,7 +16,8 @@ case $what in
   profile) python -m experiments.profile_update --scene "$1" --out "$OUT" >> "$OUT/command.log" 2>&1 ;;
   bench) cp results/bench_train.json "$OUT/" 2>/dev/null
          python -m experiments.bench --out "$OUT" "$@" >> "$OUT/command.log" 2>&1 ;;
-  *) echo "unknown: $what (profile or bench)"; exit 2 ;;
+  scenes) python -m experiments.profile_scene --out "$OUT" "$@" >> "$OUT/command.log" 2>&1 ;;
+  *) echo "unknown: $what (profile, bench or scenes)"; exit 2 ;;
 esac
 echo "rc=$?" >> "$OUT/command.log"
 tail -30 "$OUT/command.log"

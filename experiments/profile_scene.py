@@ -18,6 +18,11 @@ are the latency of that phase at that batch. The model's sizes that set them com
 row: contact slots (``ncon``) and constraint rows (``nefc``), both fixed by the model in MJX
 whether or not a contact is active. Per simulated second = per frame / timestep.
 
+To say what a scene's block costs, ``<scene>-no_block_walls`` and ``<scene>-no_block`` build
+it without the block's pairs with the walls and floors (box-box), or without every pair of
+the block (those and the ant's with it). Their physics is not the scene's: they attribute
+cost, nothing else.
+
     python -m experiments.profile_scene [--scenes ant_maze,ant_push,ant_fall] [--envs 16384] [--quick]
 
 Writes ``results/profile_scenes.json``; ``results/PERF.md`` reads it.
@@ -43,6 +48,35 @@ RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
 BRAX_ANT = "brax_ant"
 PHASES = ("step", "fwd_position", "collision", "make_constraint", "fwd_velocity", "fwd_actuation",
           "fwd_acceleration", "solve")
+DEFAULT_PHASES = ("step", "fwd_position", "collision", "make_constraint", "solve")
+
+
+# cost-attribution variants: which of the block's contact pairs to leave out
+VARIANTS = {"no_block_walls": lambda g1, g2: g1 == "block" and g2.startswith(("wall_", "floor_")),
+            "no_block": lambda g1, g2: "block" in (g1, g2)}
+
+
+def _without_pairs(name: str, drop):
+    """The registry's scene ``name`` built with the contact pairs ``drop(geom1, geom2)`` removed."""
+    import contextlib
+    import unittest.mock
+    import xml.etree.ElementTree as ET
+
+    from envs_mjx import ant_model
+
+    original = ant_model.build_xml
+
+    def build_xml(*args, **kwargs):
+        root = ET.fromstring(original(*args, **kwargs))
+        contact = root.find("contact")
+        for pair in list(contact) if contact is not None else []:
+            if drop(pair.get("geom1"), pair.get("geom2")):
+                contact.remove(pair)
+        return ET.tostring(root, encoding="unicode")
+
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(unittest.mock.patch.object(ant_model, "build_xml", build_xml))
+        return registry.make(name)
 
 
 def _scene(name: str):
@@ -55,7 +89,8 @@ def _scene(name: str):
         reset = jax.jit(jax.vmap(env.reset))
         step = jax.jit(jax.vmap(env.step))
         return model, frames, reset, step, lambda keys: jax.vmap(jax.random.PRNGKey)(keys)
-    env = registry.make(name)
+    base, _, variant = name.partition("-")
+    env = _without_pairs(base, VARIANTS[variant]) if variant else registry.make(name)
     return (env.mjx_model, env.n_frames, jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step)),
             lambda keys: jax.vmap(jax.random.key)(keys))
 
@@ -72,7 +107,7 @@ def _timed(fn, arg, repeats: int) -> tuple[float, float]:
     return first, statistics.median(times)
 
 
-def profile(name: str, num_envs: int, warm_steps: int, repeats: int) -> dict:
+def profile(name: str, num_envs: int, warm_steps: int, repeats: int, phases=DEFAULT_PHASES) -> dict:
     model, frames, reset, step, seeds_to_keys = _scene(name)
     key_seeds = jnp.arange(num_envs, dtype=jnp.uint32)
     state = reset(seeds_to_keys(key_seeds))
@@ -88,7 +123,7 @@ def profile(name: str, num_envs: int, warm_steps: int, repeats: int) -> dict:
            "ncon": int(impl.contact.dist.shape[-1]), "nefc": int(impl.efc_J.shape[-2]),
            "solver_iterations": int(model.opt.iterations), "ls_iterations": int(model.opt.ls_iterations),
            "phases_ms": {}, "first_call_s": {}}
-    for phase in PHASES:
+    for phase in phases:
         fn = getattr(mjx, phase)
         batched = jax.jit(jax.vmap(lambda d, f=fn: f(model, d)))
         first, t = _timed(batched, data, repeats)
@@ -107,14 +142,20 @@ def main(argv=None) -> int:
     parser.add_argument("--envs", type=int, default=16384)
     parser.add_argument("--warm-steps", type=int, default=50)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--phases", default=",".join(DEFAULT_PHASES), help=f"of {', '.join(PHASES)}")
     parser.add_argument("--quick", action="store_true", help="tiny sizes, for a CPU smoke run")
     parser.add_argument("--out", default=str(RESULTS))
     args = parser.parse_args(argv)
     scenes = args.scenes.split(",")
     known = {BRAX_ANT, *registry.TASKS}
-    unknown = [s for s in scenes if s not in known]
+    unknown = [s for s in scenes if s.partition("-")[0] not in known or
+               (s.partition("-")[2] and s.partition("-")[2] not in VARIANTS)]
     if unknown:
-        parser.exit(2, f"error: unknown scene(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}\n")
+        parser.exit(2, f"error: unknown scene(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}, "
+                       f"each optionally with -{' or -'.join(VARIANTS)}\n")
+    phases = args.phases.split(",")
+    if "step" not in phases or set(phases) - set(PHASES):
+        parser.exit(2, f"error: --phases must include step and be of {', '.join(PHASES)}; got {args.phases!r}\n")
     num_envs, warm, repeats = (8, 3, 2) if args.quick else (args.envs, args.warm_steps, args.repeats)
     out = pathlib.Path(args.out) / f"profile_scenes{'_quick' if args.quick else ''}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -124,7 +165,7 @@ def main(argv=None) -> int:
               "num_envs": num_envs, "started": time.strftime("%Y-%m-%d %H:%M"), "rows": []}
     for name in scenes:
         try:
-            result["rows"].append(profile(name, num_envs, warm, repeats))
+            result["rows"].append(profile(name, num_envs, warm, repeats, phases))
         except Exception as err:  # one scene failing must not lose the others
             result["rows"].append({"scene": name, "error": f"{type(err).__name__}: {err}"})
         out.write_text(json.dumps(result, indent=2) + "\n")
