@@ -2,6 +2,10 @@
 to ``results/<env>.json`` and ``results/<env>.md``, with the card and the versions.
 
     python -m experiments.reproduce --env pointmass [section.field=value ...]
+
+On HIRO's scenes (antmaze, antpush, antfall and the point-mass maze) it runs the comparison
+of composite HIRO against standard HIRO instead: ``experiments/hiro_comparison.py``, to
+``results/hiro_<scene>.*``, and takes that script's options (``--time-limit``, ``--methods``).
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import time
 from composer import config as C
 from composer import runner
 from envs_mjx.registry import canonical
+from experiments import hiro_comparison
 from experiments.configs import EXPERIMENTS
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -40,6 +45,11 @@ def experiment_args(argv, description: str):
 
 
 def main(argv=None) -> int:
+    # HIRO's scenes are a comparison of methods, not one run (experiments/hiro_comparison.py)
+    probe = argparse.ArgumentParser(add_help=False)
+    probe.add_argument("--env", default="pointmass")
+    if canonical(probe.parse_known_args(argv)[0].env) in hiro_comparison.HIRO_SCENES:
+        return hiro_comparison.main(argv)
     args, config = experiment_args(argv, __doc__)
     config = C.Config(**{**config.__dict__, "run_name": f"reproduce-{args.env}-{time.strftime('%Y%m%d-%H%M%S')}"})
     summary = runner.run(config)

@@ -1,0 +1,94 @@
+"""The HIRO comparison (experiments/hiro_comparison.py, `make reproduce ENV=antpush`): its
+methods, the pretrained row read from the same run, and a run that spans two sittings."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from composer import config as C
+from composer.hiro.learner import steps_per_goal
+from envs_mjx import registry
+from experiments import hiro_comparison as H
+from experiments import reproduce
+from experiments.configs import EXPERIMENTS
+
+
+def test_the_ant_scenes_compare_the_papers_four_methods():
+    rows = [m.label for m in H.methods("ant_push")] + [m.pretrained_label for m in H.methods("ant_push")
+                                                        if m.pretrained_label]
+    assert rows == ["composite HIRO, 150-torque ant", "HIRO, 150-torque ant", "HIRO, low-torque ant",
+                    "HIRO, low-torque ant, pretrained"]
+    configs = {m.slug: C.apply_overrides(EXPERIMENTS["ant_push"], list(m.overrides)) for m in H.methods("ant_push")}
+    assert {s: (c.policy, c.env) for s, c in configs.items()} == {
+        "composite": ("composite", "ant_push"), "flat": ("flat", "ant_push"),
+        "flat-low-torque": ("flat", "ant_push_low_torque")}
+    # one goal per second of simulated time on either ant: 50 steps of 0.02 s, 10 of 0.1 s
+    assert steps_per_goal(registry.make("ant_push"), configs["composite"].hiro.high_level_seconds) == 50
+    assert steps_per_goal(registry.make("ant_push_low_torque"), configs["flat-low-torque"].hiro.high_level_seconds) == 10
+
+
+def test_pretraining_is_the_ant_skills_training_steps():
+    # four skills of 20 epochs x 12,160 steps: the paper's Appendix C.1 says about 1M
+    assert H.skill_training_steps("ant_maze") == 4 * 20 * 12_160
+    assert H.skill_training_steps("pointmass_maze") == 4 * 5 * 1600
+
+
+def _record(epoch, success):
+    return {"epoch": epoch, "env_steps": 100 * epoch, "seconds": 2.0, "eval_success": success,
+            "eval_normalized_distance": [1.0 - s for s in success]}
+
+
+def test_the_pretrained_row_is_the_same_run_further_on():
+    method = H.Method("flat", "flat", (), pretrained_label="flat, pretrained")
+    history = [_record(e, [0.1 * e, 0.0]) for e in range(1, 6)]
+    budget, pretrained = H.rows_of(method, history, budget_epochs=3, extra_epochs=2)
+    assert budget["final"]["eval_success"]["per_seed"] == pytest.approx([0.3, 0.0])
+    assert (budget["env_steps_per_seed"], budget["training_s"]) == (300, 6.0)
+    assert pretrained["final"]["eval_success"]["mean"] == pytest.approx(0.25)
+    assert pretrained["env_steps_per_seed"] == 500
+    short = H.rows_of(method, history[:4], budget_epochs=3, extra_epochs=2)
+    assert short[0]["complete"] and not short[1]["complete"] and short[1]["epochs_done"] == 4
+
+
+TINY = ["train.num_envs=4", "train.steps_per_epoch=200", "train.epochs=1", "train.warmup_steps=100",
+        "train.seeds=2", "train.eval_episodes=4", "train.updates_per_step=1"]
+
+
+def test_make_reproduce_runs_the_comparison_and_a_second_sitting_goes_on(tmp_path):
+    out, runs = tmp_path / "results", tmp_path / "runs"
+    argv = ["--env", "pointmass_maze", "--methods", "flat", "--out", str(out), "--runs", str(runs), *TINY]
+    # the first sitting stops after its first epoch (the time limit has passed by then)
+    assert reproduce.main(argv + ["--pretrain-steps", "200", "--time-limit", "0"]) == 0
+    (run_dir,) = runs.iterdir()
+    first = json.loads((out / "hiro_pointmass_maze.json").read_text())
+    assert [r["complete"] for r in first["rows"]] == [True, False]
+    assert reproduce.main(argv + ["--pretrain-steps", "200"]) == 0  # resumes the same folder
+    assert list(runs.iterdir()) == [run_dir]
+    logged = (run_dir / "log.jsonl").read_text().splitlines()
+    assert len(logged) == 2
+    result = json.loads((out / "hiro_pointmass_maze.json").read_text())
+    assert [r["method"] for r in result["rows"]] == ["HIRO (flat low level)", "HIRO (flat), pretrained"]
+    assert [r["env_steps_per_seed"] for r in result["rows"]] == [json.loads(x)["env_steps"] for x in logged]
+    assert sorted(p.name for p in out.iterdir()) == ["hiro_pointmass_maze.json", "hiro_pointmass_maze.md",
+                                                     "hiro_pointmass_maze_curves.png"]
+    assert "| HIRO (flat), pretrained |" in (out / "hiro_pointmass_maze.md").read_text()
+    # a third sitting finds both rows done and trains nothing
+    assert reproduce.main(argv + ["--pretrain-steps", "200"]) == 0
+    assert (run_dir / "log.jsonl").read_text().splitlines() == logged
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--env", "pointmass"], "is not one of HIRO's scenes"),
+    (["--env", "antpush", "--methods", "flat,nope"], "unknown method(s) nope for ant_push; known: composite"),
+    (["--env", "antpush", "--pretrain-steps", "-1"], "--pretrain-steps must be at least 0"),
+    (["--env", "antpush", "td3.batch_size=0"], "td3.batch_size"),
+])
+def test_bad_input_is_refused_in_one_line_and_writes_nothing(argv, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        H.main(argv + ["--out", str(tmp_path / "results"), "--runs", str(tmp_path / "runs")])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())
