@@ -23,7 +23,7 @@ POLICIES = ("composite", "flat")
 SKILL_CACHE = ("auto", "on", "off")
 LEARNERS = ("sac", "td3", "hiro")
 TD3_LOSSES = ("huber", "squared")
-GOAL_SPACES = ("xy",)
+GOAL_SPACES = ("xy", "full")
 
 
 class ConfigError(ValueError):
@@ -82,10 +82,11 @@ class HIROConfig:
     # of 0.1 s. Set in seconds, like the episode limits, so the paper's ant (0.02 s per
     # action) decides every 50 steps and HIRO's low-torque ant every 10.
     high_level_seconds: float = 1.0
-    # What a goal is: "xy", the agent's position in the plane relative to where it is
-    # (the scene's path_xy), as HIRO's xy variant.
+    # What a goal is, relative to where the agent is: "xy", its position in the plane (the
+    # scene's path_xy), as HIRO's xy variant; "full", HIRO's paper's full state (the scene's
+    # goal_state: for the ant, torso xyz, orientation and joint angles, within HIRO's limits).
     goal_space: str = "xy"
-    goal_range: float = 10.0  # goals lie in [-range, range] per dimension (HIRO: ±10 for xy)
+    goal_range: float = 10.0  # xy goals lie in [-range, range] per dimension (HIRO: ±10)
     goal_noise: float = 1.0  # std of the high level's exploration noise, in goal units (HIRO: 1)
     high_reward_scale: float = 0.1  # the high level learns from 0.1 x the env's rewards summed over its steps
     # Off-policy correction: relabel each replayed goal with the most likely of this many

@@ -54,6 +54,9 @@ def make_policy(config: C.Config, env, skill_set=None):
 def make_learner(config: C.Config, env, policy, axis_name=None):
     """The learner ``config.learner`` names, over ``policy``."""
     if config.learner == "hiro":
+        if config.hiro.goal_space == "full" and not hasattr(env, "goal_state"):
+            raise C.ConfigError(f"hiro.goal_space 'full' needs a scene with a full-state goal space (the ant's "
+                                f"tasks); {config.env} has only 'xy'")
         return hiro.make_learner(env, policy, config, axis_name)
     if config.learner == "td3":
         return td3.make_learner(policy, env.observation_size, env.action_size, config.td3, axis_name)

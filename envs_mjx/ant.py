@@ -253,6 +253,16 @@ class _GoalTask(_Ant):
         # the task part starts with the torso's position (see _obs); the skill part has none
         return obs[..., self.split.skill : self.split.skill + 2]
 
+    # HIRO's full-state goal space: its ant's qpos[:15] (the torso's xyz, its orientation
+    # quaternion, the 8 joint angles), each within HIRO's limits: xy ±10 (hiro.goal_range
+    # sets those), height ±0.5, orientation ±1, joints alternately ±0.5 and ±0.3.
+    goal_state_bounds = (10.0, 10.0, 0.5, 1.0, 1.0, 1.0, 1.0, 0.5, 0.3, 0.5, 0.3, 0.5, 0.3, 0.5, 0.3)
+
+    def goal_state(self, obs):
+        """HIRO's full-state goal coordinates of ``obs``: the torso's xy, then the skill state's
+        height above the ground, quaternion and joint angles (its first 13 entries), 15 in all."""
+        return jnp.concatenate([self.path_xy(obs), obs[..., : len(self.goal_state_bounds) - 2]], axis=-1)
+
     def _obs(self, data, goal):
         return jnp.concatenate([self.skill_state(data), self._position(data), goal, self.block_positions(data)])
 

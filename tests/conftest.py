@@ -209,3 +209,12 @@ def scene():
         return JittedScene(registry.make_skill_task(name, skill) if skill else registry.make(name))
 
     return make
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """The 4-device data-parallel tests run in a child process (tests/test_data_parallel.py):
+    start it now and wait for it last, so that it runs beside the rest of the suite."""
+    waiting = [item for item in items if item.name == "test_on_four_cpu_devices"]
+    if waiting and jax.device_count() < 4:
+        items[:] = [item for item in items if item not in waiting] + waiting
+        waiting[0].module.start_four_device_run()

@@ -38,15 +38,34 @@ CONFIG = C.Config(
 )
 
 
-@pytest.mark.skipif(jax.device_count() >= DEVICES, reason="this process already has the devices")
-def test_on_four_cpu_devices():
+_CHILD: dict = {}
+
+
+def start_four_device_run() -> None:
+    """Starts this file's tests in a fresh process with 4 CPU devices, if not started yet.
+
+    conftest calls it as soon as the suite is collected and moves the test that waits for it
+    to the end, so the few minutes of compiling in the child overlap the rest of the suite
+    instead of adding to it."""
+    if "process" in _CHILD or jax.device_count() >= DEVICES:
+        return
     env = {**os.environ, "XLA_FLAGS": f"{os.environ.get('XLA_FLAGS', '')} "
                                       f"--xla_force_host_platform_device_count={DEVICES}".strip()}
-    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", __file__],
-                          env=env, capture_output=True, text=True, timeout=1200,
-                          cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    assert done.returncode == 0, done.stdout[-5000:] + done.stderr[-3000:]
-    assert " passed" in done.stdout and "failed" not in done.stdout, done.stdout[-2000:]
+    _CHILD["process"] = subprocess.Popen(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", __file__], env=env, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+@pytest.mark.skipif(jax.device_count() >= DEVICES, reason="this process already has the devices")
+def test_on_four_cpu_devices():
+    start_four_device_run()
+    try:
+        output, _ = _CHILD["process"].communicate(timeout=1200)
+    except subprocess.TimeoutExpired:
+        _CHILD["process"].kill()
+        raise
+    assert _CHILD["process"].returncode == 0, output[-8000:]
+    assert " passed" in output and "failed" not in output, output[-2000:]
 
 
 def _buffer(num_envs=8, rows=5):

@@ -226,3 +226,39 @@ def test_relabelling_with_a_composite_low_level_is_the_same_with_its_context(com
     np.testing.assert_array_equal(usable, usable_old)
     np.testing.assert_array_equal(kept, kept_old)
     assert 0 < int(np.sum(np.asarray(usable) * ~np.asarray(kept))), "some goals must be relabelled"
+
+
+def test_full_state_goals_are_the_ants_qpos15_within_hiros_limits():
+    ant = registry.make("ant_fall")  # raised floor: the goal's height is above the ground, as the skills see it
+    state = jax.jit(ant.reset)(jax.random.key(2))
+    q = np.asarray(state.pipeline_state.qpos)
+    expected = np.concatenate([q[:2], [q[2] - ant.ground], q[3:15]])
+    np.testing.assert_allclose(np.asarray(ant.goal_state(state.obs)), expected, rtol=1e-6, atol=1e-6)
+    assert len(ant.goal_state_bounds) == 15
+    config = C.apply_overrides(C.Config(env="ant_fall", learner="hiro", policy="flat", td3=C.TD3Config(hidden=(8,))),
+                               ["hiro.goal_space=full", "hiro.goal_range=6"])
+    p = hiro.make_parts(ant, flat_policy(ant.action_size, (8,)), config)
+    bound = np.array((6.0, 6.0) + ant.goal_state_bounds[2:])
+    learner_state = p.learner.init(jax.random.key(3))
+    obs = jnp.tile(state.obs, (3, 1))
+    action, memory, extras = jax.jit(p.learner.memory.act)(learner_state, obs, p.learner.memory.init(3),
+                                                           jax.random.split(jax.random.key(4), 3), None)
+    goal = np.asarray(extras["goal"])
+    assert goal.shape == (3, 15) and np.all(np.abs(goal) <= bound + 1e-6)
+    assert np.abs(goal[:, 2]).max() > 0.02  # the height is a goal dimension of its own scale, not xy's
+    assert p.low_obs(obs, extras["goal"]).shape == (3, ant.split.skill + 15)
+    np.testing.assert_allclose(p.low_obs(obs, extras["goal"])[:, ant.split.skill:], goal / bound, rtol=1e-6)
+    # relabelling candidates are clipped to each dimension's own limit
+    candidates = jax.jit(lambda k: G.candidate_goals(k, jnp.zeros(15), jnp.full(15, 5.0), 10, jnp.asarray(bound)))(
+        jax.random.key(5))
+    np.testing.assert_allclose(np.asarray(candidates[1]), np.minimum(5.0, bound))
+
+
+def test_full_state_goals_are_refused_where_a_scene_has_none():
+    from composer import runner
+
+    config = C.apply_overrides(C.Config(env="pointmass_maze", learner="hiro", policy="flat"), ["hiro.goal_space=full"])
+    with pytest.raises(C.ConfigError, match="hiro.goal_space 'full' needs a scene with a full-state goal space"):
+        runner.build(config)
+    with pytest.raises(C.ConfigError, match="is not one of: xy, full"):
+        C.validate(C.apply_overrides(C.Config(learner="hiro"), ["hiro.goal_space=joints"]))

@@ -69,8 +69,13 @@ def make_learner(env, low_policy: Policy, config: Config, axis_name: str | None 
 def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = None) -> HIROParts:
     h, cfg = config.hiro, config.td3
     c = steps_per_goal(env, h.high_level_seconds)
-    position = env.path_xy  # the goal space: the agent's xy
-    dims, skill, bound = 2, env.split.skill, h.goal_range
+    skill = env.split.skill
+    if h.goal_space == "full":  # the scene's full state, each dimension within its own limit
+        position = env.goal_state
+        bound = jnp.asarray((h.goal_range, h.goal_range) + tuple(env.goal_state_bounds[2:]), jnp.float32)
+    else:  # the agent's xy
+        position, bound = env.path_xy, jnp.full(2, h.goal_range, jnp.float32)
+    dims = bound.shape[0]
 
     def low_obs(obs, goal):
         """What the low level sees: the skill state and the goal, scaled to about [-1, 1]."""
@@ -78,9 +83,10 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
         return jnp.concatenate([obs[..., :skill], goal / bound], axis=-1)
 
     low = td3.make_learner(low_policy, skill + dims, env.action_size, cfg, axis_name)
-    # The high level's actions are goals / range in [-1, 1]; its noise is set in goal units.
+    # The high level's actions are goals / range in [-1, 1]; its noise is set in xy goal units
+    # and is the same fraction of every dimension's range.
     high = td3.make_learner(flat_policy(dims, cfg.hidden), env.observation_size, dims,
-                            dataclasses.replace(cfg, exploration_noise=h.goal_noise / bound), axis_name)
+                            dataclasses.replace(cfg, exploration_noise=h.goal_noise / h.goal_range), axis_name)
 
     def init(key):
         k_low, k_high = jax.random.split(key)
