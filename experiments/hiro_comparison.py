@@ -168,11 +168,12 @@ def curves(runs: list[tuple[Method, list[dict], int]], extra_steps: int, path: p
 def table(result: dict) -> str:
     lines = [f"# {result['env']}: composite HIRO against standard HIRO", "",
              f"Card: {result['device']}; jax {result['versions']['jax']}, mujoco {result['versions']['mujoco']}; "
-             f"{result['seeds']} seeds per method in one vmapped program, {result['eval_episodes_per_seed']} "
+             f"{result['seeds']} seed(s) per method in one vmapped program, {result['eval_episodes_per_seed']} "
              f"evaluation episodes per seed at the test goal; budget {result['budget_env_steps']:,} env steps per "
              f"seed after the warm-up; pretrained rows {result['pretrain_env_steps']:,} more "
              f"({result['pretrain_source']}). "
-             f"Commit {result['commit']}. Training s: the epochs' own seconds (no compile, no evaluation).", "",
+             f"Commit {result['commit']}. Training s: the epochs' own seconds (the first epoch's include its "
+             f"compile; evaluation not included).", "",
              "| method | success | normalized final distance | env steps per seed | training s |",
              "|---|---|---|---|---|"]
     for r in result["rows"]:
