@@ -313,14 +313,20 @@ def trial_params(tasks: dict | None, seeds: int) -> tuple[dict, list[str]]:
     return stacked, [f"{n}/seed{s}" for n in names for s in range(seeds)]
 
 
-def summarize(config: C.Config, history: list[dict], wall_s: float) -> dict:
-    last = history[-1] if history else {}
+def seed_figures(record: dict) -> dict:
+    """An epoch record's evaluation metrics (per-seed lists), each as mean, std, min, max and per seed."""
     figures = {}
-    for key, value in last.items():
+    for key, value in record.items():
         if key.startswith("eval_"):
             v = np.asarray(value, dtype=float)
             figures[key] = {"mean": float(v.mean()), "std": float(v.std()), "min": float(v.min()),
                             "max": float(v.max()), "per_seed": v.tolist()}
+    return figures
+
+
+def summarize(config: C.Config, history: list[dict], wall_s: float) -> dict:
+    last = history[-1] if history else {}
+    figures = seed_figures(last)
     steady = [h["env_steps_per_s"] for h in history[1:]] or [h["env_steps_per_s"] for h in history]
     return {
         "env": config.env,

@@ -92,12 +92,6 @@ def _history(run_dir: pathlib.Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.exists() else []
 
 
-def _figures(record: dict) -> dict:
-    return {k: {"mean": float(np.mean(record[k])), "std": float(np.std(record[k])), "min": float(np.min(record[k])),
-                "max": float(np.max(record[k])), "per_seed": [float(x) for x in record[k]]}
-            for k in SHOWN if k in record}
-
-
 def train_method(config: C.Config, run_dir: pathlib.Path, epochs: int, time_limit_s: float | None, log=print) -> bool:
     """Trains (or resumes) ``run_dir`` up to ``epochs``; True when it got there."""
     done = len(_history(run_dir))
@@ -125,7 +119,8 @@ def rows_of(method: Method, history: list[dict], budget_epochs: int, extra_epoch
             record = history[epoch - 1]
             rows.append({"method": label, "env_steps_per_seed": record["env_steps"],
                          "training_s": float(sum(h["seconds"] for h in history[:epoch])),
-                         "final": _figures(record), "complete": True})
+                         "final": {k: v for k, v in runner.seed_figures(record).items() if k in SHOWN},
+                         "complete": True})
         else:
             rows.append({"method": label, "complete": False, "epochs_done": len(history), "epochs": epoch})
     return rows
