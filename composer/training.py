@@ -51,6 +51,61 @@ def _mean_tree(tree):
     return jax.tree.map(lambda x: jnp.mean(x, axis=0), tree)
 
 
+def make_evaluation(eval_env, learner: Learner, episode_length: int, eval_episodes: int,
+                    dp: DataParallel = DataParallel()):
+    """``(rollout_from, evaluate)`` of deterministic episodes of ``learner.act_deterministic``
+    (through its memory, if it has one) on ``eval_env``; only that field of ``learner`` is
+    read, so a learner outside the replay loop (TRPO, a wrapped brax policy) is evaluated
+    by the same code and reports the same figures.
+
+    - ``rollout_from(learner_state, reset_keys) -> (final, traj)``: one episode per key, in
+      parallel; a finished episode's state is frozen (``traj``: per step, leading axis time)
+    - ``evaluate(learner_state, key) -> dict``: means over ``eval_episodes`` episodes
+      (``eval_return``, ``eval_<metric>`` at the episode's end, ``eval_mean_<metric>``,
+      ``eval_normalized_distance`` where the scene has an ``initial_distance``)
+    """
+
+    def rollout_from(learner_state, reset_keys):
+        episodes = reset_keys.shape[0]
+        state = jax.vmap(eval_env.reset)(reset_keys)
+
+        def step(carry, _):
+            state, alive, memory = carry
+            action, info, memory = act_evaluating(learner, learner_state, state.obs, memory)
+            nxt = jax.vmap(eval_env.step)(state, action)
+            keep = lambda new, old: jnp.where(  # noqa: E731
+                alive.reshape(alive.shape + (1,) * (new.ndim - 1)) > 0, new, old
+            )
+            nxt = jax.tree.map(keep, nxt, state)
+            record = {"obs": state.obs, "action": action, "reward": nxt.reward * alive, "alive": alive,
+                      "policy": info, "metrics": nxt.metrics}
+            return (nxt, alive * (1.0 - nxt.done), memory), record
+
+        (final, _, _), traj = jax.lax.scan(step, (state, jnp.ones(episodes), start_memory(learner, episodes)), None,
+                                           length=episode_length)
+        return final, traj
+
+    def evaluate(learner_state, key):
+        """Means over ``eval_episodes`` deterministic episodes (split over the devices)."""
+        final, traj = rollout_from(learner_state, keys_for(key, eval_episodes, dp))
+        out = {"eval_return": jnp.mean(jnp.sum(traj["reward"], axis=0))}
+        steps = jnp.maximum(jnp.sum(traj["alive"], axis=0), 1.0)
+        out["eval_episode_length"] = jnp.mean(steps)  # steps until the episode ended (or the limit)
+        out["eval_episode_fraction"] = jnp.mean(steps) / episode_length  # of the limit, for checks across scenes
+        for name, value in final.metrics.items():
+            out[f"eval_{name}"] = jnp.mean(value)  # at the episode's end
+            per_step = jnp.sum(traj["metrics"][name] * traj["alive"], axis=0) / steps
+            out[f"eval_mean_{name}"] = jnp.mean(per_step)  # averaged over the episode
+        for name in getattr(eval_env, "peak_metrics", ()):
+            peak = jnp.max(jnp.where(traj["alive"] > 0, traj["metrics"][name], -jnp.inf), axis=0)
+            out[f"eval_peak_{name}"] = jnp.mean(peak)  # the episode's highest value
+        if "distance" in final.metrics and "initial_distance" in final.info:
+            out["eval_normalized_distance"] = jnp.mean(final.metrics["distance"] / final.info["initial_distance"])
+        return dp.mean(out)  # equal shares: the mean of the devices' means is the mean
+
+    return rollout_from, evaluate
+
+
 def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
                dp: DataParallel = DataParallel(), eval_env=None) -> Trainer:
     """The pieces of one trial. With ``dp.devices > 1`` they are the code each device runs
@@ -178,47 +233,11 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
         )
         return ts._replace(epoch=ts.epoch + 1), out
 
+    rollout_from, evaluate = make_evaluation(eval_env, learner, episode_length, config.eval_episodes, dp)
+
     def rollout(learner_state, key, episodes: int):
         """Deterministic episodes in parallel; a finished episode's state is frozen."""
         return rollout_from(learner_state, jax.random.split(key, episodes))
-
-    def rollout_from(learner_state, reset_keys):
-        episodes = reset_keys.shape[0]
-        state = jax.vmap(eval_env.reset)(reset_keys)
-
-        def step(carry, _):
-            state, alive, memory = carry
-            action, info, memory = act_evaluating(learner, learner_state, state.obs, memory)
-            nxt = jax.vmap(eval_env.step)(state, action)
-            keep = lambda new, old: jnp.where(  # noqa: E731
-                alive.reshape(alive.shape + (1,) * (new.ndim - 1)) > 0, new, old
-            )
-            nxt = jax.tree.map(keep, nxt, state)
-            record = {"obs": state.obs, "action": action, "reward": nxt.reward * alive, "alive": alive,
-                      "policy": info, "metrics": nxt.metrics}
-            return (nxt, alive * (1.0 - nxt.done), memory), record
-
-        (final, _, _), traj = jax.lax.scan(step, (state, jnp.ones(episodes), start_memory(learner, episodes)), None,
-                                           length=episode_length)
-        return final, traj
-
-    def evaluate(learner_state, key):
-        """Means over ``eval_episodes`` deterministic episodes (split over the devices)."""
-        final, traj = rollout_from(learner_state, keys_for(key, config.eval_episodes, dp))
-        out = {"eval_return": jnp.mean(jnp.sum(traj["reward"], axis=0))}
-        steps = jnp.maximum(jnp.sum(traj["alive"], axis=0), 1.0)
-        out["eval_episode_length"] = jnp.mean(steps)  # steps until the episode ended (or the limit)
-        out["eval_episode_fraction"] = jnp.mean(steps) / episode_length  # of the limit, for checks across scenes
-        for name, value in final.metrics.items():
-            out[f"eval_{name}"] = jnp.mean(value)  # at the episode's end
-            per_step = jnp.sum(traj["metrics"][name] * traj["alive"], axis=0) / steps
-            out[f"eval_mean_{name}"] = jnp.mean(per_step)  # averaged over the episode
-        for name in getattr(eval_env, "peak_metrics", ()):
-            peak = jnp.max(jnp.where(traj["alive"] > 0, traj["metrics"][name], -jnp.inf), axis=0)
-            out[f"eval_peak_{name}"] = jnp.mean(peak)  # the episode's highest value
-        if "distance" in final.metrics and "initial_distance" in final.info:
-            out["eval_normalized_distance"] = jnp.mean(final.metrics["distance"] / final.info["initial_distance"])
-        return dp.mean(out)  # equal shares: the mean of the devices' means is the mean
 
     def train(key):
         ts = init(key)
