@@ -45,6 +45,12 @@ class SACConfig:
     target_entropy: Optional[float] = None  # None: minus the action size
     # The paper's Appendix A.1 variant: a separate V network with a target, Q bootstraps from V'.
     value_network: bool = False
+    # Steps for which one draw of the composite's gumbel weight noise is held while collecting
+    # (per env, drawn afresh at each episode's start). 1: a fresh draw every step, the paper.
+    # At the ant's 0.02 s steps a fresh draw each step mixes the skills into a jitter that
+    # carried the ant 1.4 m in 20 s (untrained scores, results/oracle_weights.md); held for
+    # the episode, one skill carried it 25 m. The losses still draw fresh noise per sample.
+    weight_noise_hold: int = 1
 
 
 @dataclass(frozen=True)
@@ -281,6 +287,18 @@ def validate(config: Config) -> Config:
     for name, widths in (("sac.hidden", s.hidden), ("td3.hidden", d.hidden), ("composite.decoder_layers", c.decoder_layers)):
         if not widths or any(w <= 0 for w in widths):
             raise ConfigError(f"{name} must be one or more positive layer widths, got {widths}")
+    if s.weight_noise_hold < 1:
+        raise ConfigError(f"sac.weight_noise_hold must be >= 1 (steps one draw of the weight noise is held), "
+                          f"got {s.weight_noise_hold}")
+    if s.weight_noise_hold > 1:
+        if config.learner != "sac" or config.policy != "composite" or c.variant != "paper" \
+                or c.architecture not in WEIGHTED_ARCHITECTURES:
+            raise ConfigError("sac.weight_noise_hold > 1 holds the composite's gumbel weight noise: it needs "
+                              "learner=sac, policy=composite, composite.variant=paper and a weighting "
+                              f"architecture ({', '.join(WEIGHTED_ARCHITECTURES)})")
+        if t.devices > 1:
+            raise ConfigError("sac.weight_noise_hold > 1 runs on one device (train.devices=1): the held noise "
+                              "is per-env memory, which the data-parallel loop does not shard")
     if config.skills is not None and not config.skills:
         raise ConfigError("skills must name at least one skill, or be none for all of the scene's skills")
     return config

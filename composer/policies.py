@@ -31,6 +31,10 @@ class Policy(NamedTuple):
     mode: Callable
     features: Callable | None = None
     context: Callable | None = None
+    # ``weight_noise(key, batch_shape)``: the composite's gumbel noise on its skill scores, as
+    # ``sample`` draws it; ``sample(..., weight_noise=g)`` uses ``g`` instead, so a learner can
+    # hold one draw over several steps (sac.weight_noise_hold). None: no such noise.
+    weight_noise: Callable | None = None
 
 
 def sample_each(policy: Policy, params, obs: jax.Array, keys: jax.Array, features=None):
@@ -140,7 +144,12 @@ def composite_policy(skills: SkillSet, skill_obs_size: int, config: CompositeCon
         flat_enc, _ = flatten_batch(encode(means, log_stds, None), 2)
         return net.init(key, flat_obs, flat_enc)
 
-    def sample(params, obs, key, cached=None):
+    def weight_noise(key, batch_shape):
+        return jax.random.gumbel(key, tuple(batch_shape) + (len(skills),))
+
+    def sample(params, obs, key, cached=None, weight_noise=None):
+        """``weight_noise``: the gumbel noise on the scores (batch shape of ``obs``, then the
+        skills), by default drawn from ``key`` (the same draw as ``weight_noise(key')``)."""
         skill_key, weight_key, action_key = jax.random.split(key, 3)
         means, log_stds = skill_dists(obs, cached)
         encodings = encode(means, log_stds, skill_key)
@@ -153,7 +162,10 @@ def composite_policy(skills: SkillSet, skill_obs_size: int, config: CompositeCon
             action = jnp.sum(weights[..., None] * encodings, axis=-2)
             log_prob = D.tanh_mixture_log_prob(action, weights, means, log_stds)
             return action, log_prob, {"weights": weights}
-        weights = D.gumbel_softmax(weight_key, out["logits"], temperature)
+        if weight_noise is None:
+            weights = D.gumbel_softmax(weight_key, out["logits"], temperature)
+        else:
+            weights = jax.nn.softmax((out["logits"] + weight_noise) / temperature, axis=-1)
         mean, log_std = D.weighted_gaussian_sum(weights, means, log_stds)
         action, log_prob = D.tanh_gaussian_sample(action_key, mean, log_std)
         return action, log_prob, {"weights": weights}
@@ -180,4 +192,5 @@ def composite_policy(skills: SkillSet, skill_obs_size: int, config: CompositeCon
         mean, _ = D.weighted_gaussian_sum(weights, context["means"], context["log_stds"])
         return jnp.tanh(mean), {"weights": weights}
 
-    return Policy(init, sample, mode, features, goal_free_context)
+    noisy = weighted and not released  # only the paper variant's weights carry noise
+    return Policy(init, sample, mode, features, goal_free_context, weight_noise if noisy else None)

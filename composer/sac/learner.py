@@ -20,7 +20,7 @@ from composer.networks import polyak
 from composer.policies import Policy, sample_each
 from composer.sac import losses
 from composer.sac.networks import make_networks
-from composer.types import Learner, Transition
+from composer.types import Learner, Memory, Transition
 
 
 class SACState(NamedTuple):
@@ -128,4 +128,41 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
         )
         return new_state, mean(metrics)
 
-    return Learner(init=init, act=act, act_deterministic=act_deterministic, update=update, features=policy.features)
+    memory = None
+    if config.weight_noise_hold > 1:
+        memory = held_weight_noise(policy, config.weight_noise_hold)
+    return Learner(init=init, act=act, act_deterministic=act_deterministic, update=update, features=policy.features,
+                   memory=memory)
+
+
+def held_weight_noise(policy: Policy, hold: int) -> Memory:
+    """Collecting with one draw of the composite's weight noise held for ``hold`` steps per env
+    (``SACConfig.weight_noise_hold``): the memory is the draw and its age; an episode's start
+    (the loop puts back ``init``'s row) and every ``hold``-th step after it draw afresh. The
+    rest of the action's noise (the Gaussian's) is fresh every step, and evaluation has none."""
+    if policy.weight_noise is None:
+        raise ValueError("weight_noise_hold needs a policy with weight noise (the paper variant's composite)")
+    count = jax.eval_shape(policy.weight_noise, jax.random.key(0), ()).shape[-1]
+
+    def init(num_envs):
+        return {"noise": jnp.zeros((num_envs, count)), "age": jnp.full((num_envs,), hold, jnp.int32)}
+
+    def act(state: SACState, obs, memory, keys, features=None):
+        k_noise, k_sample = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
+        fresh = memory["age"] >= hold
+        drawn = jax.vmap(lambda k: policy.weight_noise(k, ()))(k_noise)
+        noise = jnp.where(fresh[:, None], drawn, memory["noise"])
+        one = lambda tree: jax.tree.map(lambda x: x[None], tree)  # noqa: E731
+        if features is None or not jax.tree.leaves(features):
+            sample = lambda o, k, g: policy.sample(state.policy_params, o[None], k, None, g[None])  # noqa: E731
+            action = jax.vmap(sample)(obs, k_sample, noise)[0][:, 0]
+        else:
+            sample = lambda o, f, k, g: policy.sample(state.policy_params, o[None], k, one(f), g[None])  # noqa: E731
+            action = jax.vmap(sample)(obs, features, k_sample, noise)[0][:, 0]
+        age = jnp.where(fresh, 1, memory["age"] + 1)
+        return action, {"noise": noise, "age": age}, ()
+
+    def act_deterministic(state: SACState, obs, memory):
+        return (*policy.mode(state.policy_params, obs), memory)
+
+    return Memory(init=init, act=act, act_deterministic=act_deterministic)
