@@ -58,3 +58,50 @@ class EpisodeAutoReset(Wrapper):
 
 
 _OWN = ("rng", "steps", "truncation", "next_obs", "running_return", "episode_return", "episode_length")
+
+
+class FreshAutoReset(Wrapper):
+    """brax's ``AutoResetWrapper`` for brax's own trainers, except that a finished episode
+    starts from a fresh reset (a new start and goal) rather than the first one.
+
+    It wraps a batched env under brax's ``EpisodeWrapper`` (``brax_training_wrap``) and keeps
+    what brax's trainers read (``steps``, ``truncation``, ``episode_done``,
+    ``episode_metrics``) as brax's wrapper does; the scene's own ``info`` (its goal, its
+    initial distance) and its physics come from the fresh reset where an episode ended.
+    """
+
+    _KEPT = ("steps", "truncation", "episode_done", "episode_metrics", "reset_rng")
+
+    def reset(self, rng: jax.Array) -> State:
+        state = self.env.reset(rng)
+        state.info["reset_rng"] = jax.vmap(lambda k: jax.random.fold_in(k, 1))(rng)
+        return state
+
+    def step(self, state: State, action: jax.Array) -> State:
+        steps = jnp.where(state.done > 0, jnp.zeros_like(state.info["steps"]), state.info["steps"])
+        state.info.update(steps=steps)
+        state = self.env.step(state.replace(done=jnp.zeros_like(state.done)), action)
+        split = jax.vmap(jax.random.split)(state.info["reset_rng"])
+        fresh = self.env.reset(split[:, 1])
+        done = state.done
+
+        def pick(new, old):
+            return jnp.where(done.reshape(done.shape + (1,) * (old.ndim - 1)) > 0, new, old)
+
+        info = dict(state.info)
+        for key, value in fresh.info.items():
+            if key not in self._KEPT:
+                info[key] = jax.tree.map(pick, value, state.info[key])
+        info["reset_rng"] = split[:, 0]
+        return state.replace(pipeline_state=jax.tree.map(pick, fresh.pipeline_state, state.pipeline_state),
+                             obs=pick(fresh.obs, state.obs), info=info)
+
+
+def brax_training_wrap(env: Env, episode_length: int = 1000, action_repeat: int = 1, randomization_fn=None):
+    """brax's ``envs.training.wrap`` with ``FreshAutoReset``: pass as ``wrap_env_fn`` to brax's
+    trainers so that their envs draw new goals after each episode."""
+    from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper
+
+    if randomization_fn is not None:
+        raise ValueError("brax_training_wrap does not randomize the scene (randomization_fn must be None)")
+    return FreshAutoReset(EpisodeWrapper(VmapWrapper(env), episode_length, action_repeat))

@@ -109,7 +109,33 @@ POINTMASS_MAZE = Config(
                       warmup_steps=1600, eval_episodes=32, seeds=3),
 )
 
+# Table 1 (the paper's section 5.1): composite SAC over the scene family's shipped skills,
+# ten seeds in one vmapped program, on Ant Random Goal, Ant Cross Maze, Pusher and HalfCheetah
+# Hurdle. The paper's SAC values (lr 3e-4, gamma 0.99, tau 0.005, batch 256, reward scale 5,
+# T = 0.5), with these differences and their reasons:
+# - 1M env steps per trial (the paper trains 3M): one scene's ten seeds should fit about 15
+#   minutes of one GPU (the issue's target), and the paper's composite learnt "in merely a few
+#   thousand training steps" (its Fig. 3);
+# - 128 envs stepping together and one gradient update per 4 env steps (the paper: one env,
+#   one update per step): the issue's H200 probe ran 128 x 1/4 at 14-20k env steps/s for two
+#   seeds (its Hurdle composite reached success 0.84 in 0.6M steps);
+# - learned alpha from 0.1 (the paper's released SAC v1 fixes the temperature);
+# - a replay of 500k per trial (the paper: 1M): with the skills' outputs cached beside each
+#   transition, ten trials' replay is about 4 GB, and a checkpoint (for --time-limit) writes it.
+# Not yet measured on a GPU at these settings (results/<scene>.md will say what was tried).
+TABLE1 = Config(
+    env="ant_random_goal",
+    policy="composite",
+    sac=SACConfig(batch_size=256, reward_scale=5.0, init_alpha=0.1),
+    composite=CompositeConfig(),
+    train=TrainConfig(num_envs=128, epochs=20, steps_per_epoch=51_200, updates_per_step=32,
+                      buffer_size=500_000, warmup_steps=10_240, eval_episodes=32, seeds=10,
+                      checkpoint_every=5),
+)
+TABLE1_SCENES = ("ant_random_goal", "ant_cross_maze", "pusher", "halfcheetah_hurdle")
+
 EXPERIMENTS = {"pointmass": POINTMASS, "pointmass_maze": POINTMASS_MAZE,
+               **{scene: dataclasses.replace(TABLE1, env=scene) for scene in TABLE1_SCENES},
                "ant_maze": HIRO_ANT, "ant_push": dataclasses.replace(HIRO_ANT, env="ant_push"),
                "ant_fall": dataclasses.replace(HIRO_ANT, env="ant_fall")}
 # HIRO's low-torque ant (gear 30) acts every 0.1 s: 0.99 already looks 10 s ahead.

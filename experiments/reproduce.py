@@ -6,6 +6,9 @@ to ``results/<env>.json`` and ``results/<env>.md``, with the card and the versio
 On HIRO's scenes (antmaze, antpush, antfall and the point-mass maze) it runs the comparison
 of composite HIRO against standard HIRO instead: ``experiments/hiro_comparison.py``, to
 ``results/hiro_<scene>.*``, and takes that script's options (``--time-limit``, ``--methods``).
+On Table 1's scenes (ant_random_goal, ant_cross_maze, pusher, halfcheetah_hurdle) it runs
+Table 1's comparison, ``experiments/table1.py``, to ``results/<scene>.*`` and
+``results/table1.md``, with that script's options.
 """
 
 from __future__ import annotations
@@ -20,8 +23,8 @@ import time
 from composer import config as C
 from composer import runner
 from envs_mjx.registry import canonical
-from experiments import hiro_comparison
-from experiments.configs import EXPERIMENTS
+from experiments import hiro_comparison, table1
+from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
 # What the issue asks of each experiment: (metric, comparison, threshold).
@@ -48,8 +51,11 @@ def main(argv=None) -> int:
     # HIRO's scenes are a comparison of methods, not one run (experiments/hiro_comparison.py)
     probe = argparse.ArgumentParser(add_help=False)
     probe.add_argument("--env", default="pointmass")
-    if canonical(probe.parse_known_args(argv)[0].env) in hiro_comparison.HIRO_SCENES:
+    scene = canonical(probe.parse_known_args(argv)[0].env)
+    if scene in hiro_comparison.HIRO_SCENES:
         return hiro_comparison.main(argv)
+    if scene in TABLE1_SCENES:
+        return table1.main(argv)
     args, config = experiment_args(argv, __doc__)
     config = C.Config(**{**config.__dict__, "run_name": f"reproduce-{args.env}-{time.strftime('%Y%m%d-%H%M%S')}"})
     summary = runner.run(config)

@@ -34,3 +34,35 @@ def test_scene_traces_under_brax_training_wrappers(scene, skill):
     # the evaluator's own entry comes back with its structure intact
     assert jax.tree.structure(after.info["eval_metrics"]) == jax.tree.structure(state.info["eval_metrics"])
     assert set(after.metrics) == set(state.metrics)
+
+
+def test_fresh_auto_reset_draws_new_goals_where_brax_keeps_the_first():
+    from envs_mjx.wrappers import brax_training_wrap
+
+    env, envs, length = registry.make("pointmass"), 6, 3
+    keys = jax.random.split(jax.random.PRNGKey(0), envs)
+    action = jnp.zeros((envs, env.action_size))
+    ours, theirs = brax_training_wrap(env, episode_length=length), brax_wrappers.wrap(env, episode_length=length)
+    step = jax.jit(ours.step)
+    state = jax.jit(ours.reset)(keys)
+    first_goal, first_obs = state.info["goal"], state.obs
+    for t in range(length):
+        state = step(state, action)
+        assert float(jnp.max(state.info["steps"])) == t + 1  # counted up to the limit, then the episode ends
+    # the limit ended every episode (a truncation, not a terminal); each env drew a new start and goal
+    assert jnp.all(state.done == 1) and jnp.all(state.info["truncation"] == 1)
+    # (starts are continuous, so every env's differs; goals are one of four, so some repeat)
+    assert not jnp.any(jnp.all(jnp.isclose(state.obs[:, :2], first_obs[:, :2]), axis=-1))
+    assert not jnp.all(state.info["goal"] == first_goal)
+    # the fresh goal is the observation's, and the initial distance is the fresh start's
+    split = env.split
+    assert jnp.allclose(state.obs[:, split.skill:], state.info["goal"])
+    assert jnp.allclose(state.info["initial_distance"],
+                        jnp.linalg.norm(state.obs[:, :2] - state.info["goal"], axis=-1), atol=1e-5)
+    # the next step starts the new episode's count
+    assert jnp.all(step(state, action).info["steps"] == 1)
+    # brax's own wrapper returns to the first reset
+    theirs_state = jax.jit(theirs.reset)(keys)
+    for _ in range(length):
+        theirs_state = jax.jit(theirs.step)(theirs_state, action)
+    assert jnp.allclose(theirs_state.info["goal"], first_goal) and jnp.allclose(theirs_state.obs, first_obs)

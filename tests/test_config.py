@@ -165,8 +165,11 @@ def test_cli_scene_without_a_tuned_config_gets_the_defaults():
     from experiments import configs
 
     assert cli._experiment("pointmass", configs.EXPERIMENTS, registry.known_scenes()) is configs.POINTMASS
-    cfg = cli._experiment("ant_cross_maze", configs.EXPERIMENTS, registry.known_scenes())
-    assert cfg == C.Config(env="ant_cross_maze")
+    cfg = cli._experiment("ant_maze_low_torque", configs.EXPERIMENTS, registry.known_scenes())
+    assert cfg == C.Config(env="ant_maze_low_torque")
+    # Table 1's scenes have theirs
+    assert cli._experiment("ant_cross_maze", configs.EXPERIMENTS, registry.known_scenes()) == \
+        dataclasses.replace(configs.TABLE1, env="ant_cross_maze")
     # HIRO's scenes have theirs, under the names users type too
     assert cli._experiment("antpush", configs.EXPERIMENTS, registry.known_scenes()) is configs.EXPERIMENTS["ant_push"]
     assert cli._experiment("ant", configs.SKILLS, registry.known_skill_families()) is configs.ANT_SKILLS

@@ -43,12 +43,12 @@ def _record(epoch, success):
 def test_the_pretrained_row_is_the_same_run_further_on():
     method = H.Method("flat", "flat", (), pretrained_label="flat, pretrained")
     history = [_record(e, [0.1 * e, 0.0]) for e in range(1, 6)]
-    budget, pretrained = H.rows_of(method, history, budget_epochs=3, extra_epochs=2)
+    budget, pretrained = H.rows_of(method, history, budget_epochs=3, extra_epochs=2, shown=H.SHOWN)
     assert budget["final"]["eval_success"]["per_seed"] == pytest.approx([0.3, 0.0])
     assert (budget["env_steps_per_seed"], budget["training_s"]) == (300, 6.0)
     assert pretrained["final"]["eval_success"]["mean"] == pytest.approx(0.25)
     assert pretrained["env_steps_per_seed"] == 500
-    short = H.rows_of(method, history[:4], budget_epochs=3, extra_epochs=2)
+    short = H.rows_of(method, history[:4], budget_epochs=3, extra_epochs=2, shown=H.SHOWN)
     assert short[0]["complete"] and not short[1]["complete"] and short[1]["epochs_done"] == 4
 
 

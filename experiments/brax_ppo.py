@@ -1,0 +1,138 @@
+"""brax's own PPO (``brax.training.agents.ppo.train``, not rewritten) as a method of the
+paper's comparisons: trained on our scene, evaluated by our evaluation.
+
+Two things are ours: the envs brax trains on draw a fresh start and goal after each episode
+(``envs_mjx.wrappers.brax_training_wrap``; brax's own auto-reset returns every env to its
+first goal), and every evaluation is ``composer.training.make_evaluation``'s over brax's
+deterministic policy, so PPO's rows report the figures the SAC rows do (the final distance
+over the initial one at the end of ``eval_episodes`` deterministic episodes, success).
+
+brax trains one seed per call; the seeds run one after another. Each seed's evaluations go
+to ``seed_<k>.jsonl`` in the run folder as it finishes, so a sitting stopped by its time
+limit goes on from the next seed; once every seed is done they are joined into the
+``log.jsonl`` that ``experiments/comparison.py`` reads (one record per evaluation, each
+figure a per-seed list).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import pathlib
+import time
+
+import jax
+
+from composer import config as C
+from composer.training import make_evaluation
+from composer.types import Learner
+from envs_mjx import registry
+from envs_mjx.wrappers import brax_training_wrap
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """brax's PPO settings. Defaults: the paper's Table 4 where it says (discount 0.99, ReLU
+    networks), else brax's published ant settings (its training notebook: learning rate
+    3e-4, entropy 1e-2, unroll 5, 4 passes, normalized observations, reward scaling 10) with
+    fewer envs and a smaller batch, so that a budget of about 1M env steps still makes ~100
+    policy iterations (brax's 4,096 envs, batch 2,048 x 32 minibatches x unroll 5 spend 0.33M
+    steps on each). The paper's "batch size 1000" is the samples per iteration of its TRPO
+    and PPO; brax's batch counts unrolls (here 256 x 8 x 5 = 10,240 steps per iteration)."""
+
+    num_envs: int = 256
+    batch_size: int = 256
+    num_minibatches: int = 8
+    unroll_length: int = 5
+    num_updates_per_batch: int = 4
+    learning_rate: float = 3e-4
+    entropy_cost: float = 1e-2
+    discounting: float = 0.99
+    reward_scaling: float = 10.0
+    gae_lambda: float = 0.95
+    clipping_epsilon: float = 0.3
+    normalize_observations: bool = True
+    hidden: tuple[int, ...] = (64, 64, 64, 64)  # brax's default policy MLP for PPO ant
+    activation: str = "relu"  # the paper's; brax's default is swish
+
+    def steps_per_iteration(self) -> int:
+        return self.batch_size * self.num_minibatches * self.unroll_length
+
+
+def _seed_log(run_dir: pathlib.Path, seed: int) -> pathlib.Path:
+    return run_dir / f"seed_{seed}.jsonl"
+
+
+def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: int,
+              time_limit_s: float | None, log=print) -> bool:
+    """Trains ``config.train.seeds`` seeds of brax's PPO on ``config.env`` for
+    ``epochs * config.train.steps_per_epoch`` env steps each, evaluating after each epoch's
+    worth; True when every seed is done (a ``comparison.Method.train``)."""
+    from brax.training.agents.ppo import networks as ppo_networks
+    from brax.training.agents.ppo import train as brax_ppo
+
+    from experiments.bench import _ensure_device_put_replicated
+
+    _ensure_device_put_replicated()  # (brax calls what jax 0.10 removed)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.json").write_text(json.dumps({"config": C.to_dict(config), "ppo": dataclasses.asdict(ppo),
+                                                     "epochs": epochs}, indent=2) + "\n")
+    env = registry.make(config.env)
+    episode_length = config.train.episode_length or env.episode_length
+    steps = epochs * config.train.steps_per_epoch
+    started = time.time()
+    evaluate = None
+    for seed in range(config.train.seeds):
+        path = _seed_log(run_dir, seed)
+        if path.exists() and len(path.read_text().splitlines()) >= epochs:
+            continue
+        if time_limit_s is not None and time.time() - started > time_limit_s and seed > 0:
+            return False
+        log(f"{run_dir}: brax PPO, seed {seed + 1} of {config.train.seeds}, {steps:,} env steps")
+        records, last = [], [time.time()]
+
+        def evaluated(step, make_policy, params, seed=seed):
+            nonlocal evaluate
+            if step == 0:
+                return  # brax also evaluates the initial policy; the records start after training
+            if evaluate is None:
+                learner = Learner(init=None, act=None, update=None,
+                                  act_deterministic=lambda p, obs: (make_policy(p, deterministic=True)(
+                                      obs, jax.random.key(0))[0], {}))
+                evaluate = jax.jit(make_evaluation(env, learner, episode_length, config.train.eval_episodes)[1])
+            figures = jax.device_get(evaluate(params, jax.random.key(1000 * seed + len(records))))
+            now = time.time()
+            records.append({"epoch": len(records) + 1, "env_steps": int(step), "seconds": now - last[0],
+                            **{k: float(v) for k, v in figures.items()}})
+            last[0] = now
+
+        brax_ppo.train(
+            environment=env, num_timesteps=steps, episode_length=episode_length, wrap_env_fn=brax_training_wrap,
+            num_envs=ppo.num_envs, batch_size=ppo.batch_size, num_minibatches=ppo.num_minibatches,
+            unroll_length=ppo.unroll_length, num_updates_per_batch=ppo.num_updates_per_batch,
+            learning_rate=ppo.learning_rate, entropy_cost=ppo.entropy_cost, discounting=ppo.discounting,
+            reward_scaling=ppo.reward_scaling, gae_lambda=ppo.gae_lambda, clipping_epsilon=ppo.clipping_epsilon,
+            normalize_observations=ppo.normalize_observations, num_evals=epochs + 1, run_evals=False,
+            network_factory=functools.partial(ppo_networks.make_ppo_networks,
+                                              policy_hidden_layer_sizes=tuple(ppo.hidden),
+                                              activation=getattr(jax.nn, ppo.activation)),
+            seed=config.train.seed + seed, policy_params_fn=evaluated,
+        )
+        path.write_text("".join(json.dumps(r) + "\n" for r in records))
+    _join(run_dir, config.train.seeds)
+    return True
+
+
+def _join(run_dir: pathlib.Path, seeds: int) -> None:
+    """``log.jsonl`` from the seeds' logs: one record per evaluation, each figure a per-seed list."""
+    per_seed = [[json.loads(line) for line in _seed_log(run_dir, s).read_text().splitlines()] for s in range(seeds)]
+    length = min(len(records) for records in per_seed)
+    lines = []
+    for i in range(length):
+        rows = [records[i] for records in per_seed]
+        record = {"epoch": i + 1, "env_steps": rows[0]["env_steps"],
+                  "seconds": sum(r["seconds"] for r in rows)}  # the seeds ran one after another
+        record.update({k: [r[k] for r in rows] for k in rows[0] if k.startswith("eval_")})
+        lines.append(json.dumps(record) + "\n")
+    (run_dir / "log.jsonl").write_text("".join(lines))

@@ -1,0 +1,219 @@
+"""What the paper's comparisons share (Table 1's ``experiments/table1.py``, the HIRO
+comparison's ``experiments/hiro_comparison.py``): methods trained over the same seeds,
+budget and evaluation, each in its own run folder, across as many sittings as it takes.
+
+A method's folder is ``<runs>/<run prefix>-<method>-<config hash>``; its ``log.jsonl`` holds
+one record per epoch (``env_steps`` per seed, ``seconds``, and every ``eval_*`` figure as a
+per-seed list, as ``composer.runner`` writes it). A method whose log reaches its epochs is
+read, not retrained; one that does not is resumed. A sitting with ``time_limit_s`` stops
+after the epoch that ends past it (and trains at least one), so running the same command
+again goes on. Results are rewritten after every method.
+
+A method is trained by ``composer.runner`` (SAC, TD3, HIRO: ``train_in_runner``) or by its own
+``train(config, run_dir, epochs, time_limit_s) -> finished`` that writes the same log (brax's
+PPO, TRPO: ``experiments/table1.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import pathlib
+import subprocess
+import time
+from typing import Callable, Sequence
+
+import numpy as np
+
+from composer import config as C
+from composer import runner
+
+
+@dataclasses.dataclass(frozen=True)
+class Method:
+    label: str
+    slug: str
+    overrides: tuple[str, ...]
+    # the label of a second row read from the same run ``extra_epochs`` further on (HIRO's pretrained rows)
+    pretrained_label: str | None = None
+    # None: composer.runner trains it; else ``train(config, run_dir, epochs, time_limit_s) -> finished``
+    train: Callable | None = None
+    # what else decides the method's run (its own trainer's settings): hashed into its folder's name
+    settings: dict | None = None
+
+
+def config_hash(config: C.Config, settings: dict | None = None) -> str:
+    """8 hex digits of the config (and ``settings``) without its name and epochs: more epochs
+    continue a run."""
+    described = C.to_dict(dataclasses.replace(config, run_name=None,
+                                              train=dataclasses.replace(config.train, epochs=0)))
+    if settings:
+        described = {"config": described, "settings": settings}
+    return hashlib.sha256(json.dumps(described, sort_keys=True).encode()).hexdigest()[:8]
+
+
+def history(run_dir: pathlib.Path) -> list[dict]:
+    path = run_dir / "log.jsonl"
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.exists() else []
+
+
+def train_in_runner(config: C.Config, run_dir: pathlib.Path, epochs: int, time_limit_s: float | None,
+                    log=print) -> bool:
+    """Trains (or resumes) ``run_dir`` with ``composer.runner`` up to ``epochs``; True when it got there."""
+    done = len(history(run_dir))
+    if done >= epochs:
+        return True
+    if (run_dir / "config.json").exists():
+        log(f"{run_dir}: resuming at epoch {done} of {epochs}")
+        summary = runner.run(None, resume=str(run_dir), overrides=(f"train.epochs={epochs}",), progress=False,
+                             time_limit_s=time_limit_s)
+    else:
+        log(f"{run_dir}: starting, {epochs} epochs")
+        config = dataclasses.replace(config, runs_dir=str(run_dir.parent), run_name=run_dir.name,
+                                     train=dataclasses.replace(config.train, epochs=epochs))
+        summary = runner.run(config, progress=False, time_limit_s=time_limit_s)
+    return not summary["stopped_by_time_limit"]
+
+
+def rows_of(method: Method, records: list[dict], budget_epochs: int, extra_epochs: int,
+            shown: Sequence[str]) -> list[dict]:
+    """The method's row at the budget (and its pretrained row ``extra_epochs`` on), or what is missing."""
+    rows = []
+    for label, epoch in ((method.label, budget_epochs),
+                         (method.pretrained_label, budget_epochs + extra_epochs)):
+        if label is None:
+            continue
+        if len(records) >= epoch:
+            record = records[epoch - 1]
+            rows.append({"method": label, "slug": method.slug, "env_steps_per_seed": record["env_steps"],
+                         "training_s": float(sum(h["seconds"] for h in records[:epoch])),
+                         "final": {k: v for k, v in runner.seed_figures(record).items() if k in shown},
+                         "complete": True})
+        else:
+            rows.append({"method": label, "slug": method.slug, "complete": False, "epochs_done": len(records),
+                         "epochs": epoch})
+    return rows
+
+
+def curves(runs: list[tuple[Method, list[dict], int]], extra_steps: int, path: pathlib.Path, title: str,
+           shown: Sequence[str]) -> None:
+    """Each shown metric against env steps per seed, mean ± std over seeds, one line per row."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(shown), figsize=(6 * len(shown), 4), squeeze=False)
+    color = 0
+    for method, records, budget_epochs in runs:
+        if not records:
+            continue
+        series = [(method.label, records[:budget_epochs], 0)]
+        if method.pretrained_label and len(records) > budget_epochs:
+            series.append((method.pretrained_label, records, extra_steps))
+        for label, part, shift in series:
+            steps = np.array([h["env_steps"] for h in part]) - shift
+            for ax, key in zip(axes[0], shown):
+                if key not in part[0]:
+                    continue
+                values = np.array([h[key] for h in part])  # (epochs, seeds)
+                mean, std = values.mean(axis=1), values.std(axis=1)
+                ax.plot(steps, mean, color=f"C{color % 10}", label=f"{label} ({values.shape[1]} seeds)")
+                ax.fill_between(steps, mean - std, mean + std, color=f"C{color % 10}", alpha=0.2)
+            color += 1
+    for ax, key in zip(axes[0], shown):
+        ax.set_xlabel("env steps per seed" + (" (pretrained: less its extra steps)" if extra_steps else ""))
+        ax.set_ylabel(key)
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+    fig.suptitle(f"{title}: mean ± std over seeds")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def markdown_rows(rows: list[dict], shown: Sequence[str]) -> list[str]:
+    """A table's header and one line per row: each shown metric as mean ± std over seeds."""
+    names = {"eval_success": "success", "eval_normalized_distance": "normalized final distance",
+             "eval_return": "return"}
+    lines = ["| method | " + " | ".join(names.get(k, k) for k in shown) + " | env steps per seed | training s |",
+             "|---|" + "---|" * (len(shown) + 2)]
+    for r in rows:
+        if not r["complete"]:
+            lines.append(f"| {r['method']} | not yet run ({r['epochs_done']} of {r['epochs']} epochs) |"
+                         + " |" * (len(shown) + 1))
+            continue
+        cells = [f"{r['final'][k]['mean']:.3f} ± {r['final'][k]['std']:.3f}" if k in r["final"] else "—" for k in shown]
+        lines.append(f"| {r['method']} | " + " | ".join(cells) + f" | {r['env_steps_per_seed']:,} | "
+                     f"{r['training_s']:.0f} |")
+    return lines
+
+
+def commit() -> str:
+    """The checkout's short commit, "?" outside a git checkout."""
+    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    return out.stdout.strip() or "?"
+
+
+@dataclasses.dataclass
+class Comparison:
+    """One comparison: ``methods[i]`` trains ``configs[i]`` for ``epochs_of(method)`` epochs."""
+
+    prefix: str  # the result files': <out>/<prefix>.json, .md and _curves.png
+    run_prefix: str  # the run folders': <runs>/<run_prefix>-<method slug>-<config hash>
+    title: str
+    methods: list[Method]
+    configs: list[C.Config]
+    budget_epochs: int
+    extra_epochs: int
+    shown: Sequence[str]
+    describe: Callable[[dict], str]  # the result's markdown
+    runs_dir: pathlib.Path
+    out: pathlib.Path
+    result_fields: dict  # written into the result beside its rows
+
+    def epochs_of(self, method: Method) -> int:
+        return self.budget_epochs + (self.extra_epochs if method.pretrained_label else 0)
+
+    def run_dir(self, method: Method, config: C.Config) -> pathlib.Path:
+        return self.runs_dir / f"{self.run_prefix}-{method.slug}-{config_hash(config, method.settings)}"
+
+    def run(self, time_limit_s: float | None) -> tuple[dict, bool]:
+        """Trains what is left, within ``time_limit_s``; returns the result and whether all finished."""
+        started = time.time()
+        self.out.mkdir(parents=True, exist_ok=True)
+        finished, trained_any = True, False
+        done, result = [], {}
+        for method, config in zip(self.methods, self.configs):
+            run_dir = self.run_dir(method, config)
+            epochs = self.epochs_of(method)
+            left = None if time_limit_s is None else max(time_limit_s - (time.time() - started), 0.0)
+            # as the runner's limit: a sitting trains at least one epoch, then stops past the limit
+            if finished and (left is None or left > 0 or not trained_any):
+                trained_any |= len(history(run_dir)) < epochs
+                train = method.train or train_in_runner
+                finished = train(config, run_dir, epochs, left)
+            else:
+                finished = False
+            done.append((method, history(run_dir), self.budget_epochs))
+            rows = [row for m, records, b in done for row in rows_of(m, records, b, self.extra_epochs, self.shown)]
+            result = {"device": runner.device_name(), "versions": runner._versions(), "commit": commit(),
+                      **self.result_fields, "rows": rows}
+            (self.out / f"{self.prefix}.json").write_text(json.dumps(result, indent=2) + "\n")
+            (self.out / f"{self.prefix}.md").write_text(self.describe(result))
+            curves(done, self.extra_epochs * self.configs[0].train.steps_per_epoch,
+                   self.out / f"{self.prefix}_curves.png", self.title, self.shown)
+        return result, finished
+
+
+def choose_methods(parser, all_methods: list[Method], chosen: str | None, scene: str) -> list[Method]:
+    """``--methods`` (comma-separated slugs) checked against ``all_methods``; exits 2 on an unknown one."""
+    if chosen is None:
+        return all_methods
+    slugs = [m.slug for m in all_methods]
+    unknown = [s for s in chosen.split(",") if s not in slugs]
+    if unknown:
+        parser.exit(2, f"error: unknown method(s) {', '.join(unknown)} for {scene}; known: {', '.join(slugs)}\n")
+    return [m for m in all_methods if m.slug in chosen.split(",")]

@@ -1,0 +1,210 @@
+"""The paper's Table 1 (its section 5.1, Fig. 3) on one scene: composite SAC against flat
+SAC, PPO and TRPO, and on Ant Random Goal, Ant Cross Maze and Pusher the composite's
+ablations (its section 5.2), each over the same seeds, budget and evaluation.
+
+Methods (the experiment's config, ``experiments.configs.EXPERIMENTS[scene]``, is the
+composite's; the others change only what the method changes):
+
+* composite SAC, the paper's variant, over the scene family's shipped skills;
+* its ablations: no attention, no BRNN, neither, and the authors' released variant;
+* flat SAC (the paper's SAC baseline): the same learner and settings, a 256x256 policy;
+* PPO: brax's own trainer on our scene (``experiments/brax_ppo.py``), evaluated by ours;
+* TRPO: ``composer.trpo``, written here (``experiments/trpo_method.py``).
+
+Every method has the composite's env-step budget per seed and is evaluated the same way
+after each epoch's worth of steps: the final distance over the initial one at the end of
+``train.eval_episodes`` deterministic episodes per seed, and success. Each method trains in
+its own run folder, ``runs/table1-<scene>-<method>-<config hash>``, read when complete and
+resumed when not, so the comparison spans sittings (``--time-limit``;
+``experiments/comparison.py``). Results: ``results/<scene>.json``, ``.md`` and
+``_curves.png``, rewritten after every method; ``results/table1.md`` gathers the scenes'
+rows beside the paper's numbers.
+
+    python -m experiments.table1 --env ant_random_goal [--methods composite,flat] [--time-limit 540]
+
+The point mass (``--env pointmass``) is the CPU stand-in; its results go to
+``results/pointmass_comparison.*``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import json
+import pathlib
+import sys
+
+import jax
+
+from composer import config as C
+from envs_mjx import registry
+from composer.trpo import TRPOConfig
+from experiments import brax_ppo, trpo_method
+from experiments.comparison import Comparison, Method, choose_methods, markdown_rows
+from experiments.configs import EXPERIMENTS, TABLE1_SCENES
+
+RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
+RUNS = pathlib.Path("runs")
+SHOWN = ("eval_normalized_distance", "eval_success")
+ABLATION_SCENES = ("ant_random_goal", "ant_cross_maze", "pusher", "pointmass")
+SCENES = TABLE1_SCENES + ("pointmass",)
+# The paper's Table 1: normalized final distance, mean ± std over ten trials.
+PAPER = {
+    "composite": {"ant_random_goal": (0.11, 0.05), "ant_cross_maze": (0.11, 0.02), "pusher": (0.14, 0.02),
+                  "halfcheetah_hurdle": (0.27, 0.22)},
+    "flat": {"ant_random_goal": (0.21, 0.08), "ant_cross_maze": (0.78, 0.06), "pusher": (0.17, 0.02),
+             "halfcheetah_hurdle": (0.79, 0.01)},
+    "trpo": {"ant_random_goal": (1.09, 0.15), "ant_cross_maze": (0.85, 0.15), "pusher": (0.64, 0.09),
+             "halfcheetah_hurdle": (0.87, 0.05)},
+    "ppo": {"ant_random_goal": (1.06, 0.11), "ant_cross_maze": (0.95, 0.07), "pusher": (0.71, 0.06),
+            "halfcheetah_hurdle": (0.88, 0.04)},
+}
+
+
+def methods(scene: str, ppo: brax_ppo.PPOConfig = brax_ppo.PPOConfig(), trpo: TRPOConfig = TRPOConfig()) -> list[Method]:
+    out = [Method("composite SAC (ours)", "composite", ())]
+    if scene in ABLATION_SCENES:
+        out += [Method("composite, no attention", "no-attention", ("composite.architecture=no_attention",)),
+                Method("composite, no BRNN", "no-brnn", ("composite.architecture=no_brnn",)),
+                Method("composite, no attention, no BRNN", "no-attention-no-brnn",
+                       ("composite.architecture=no_attention_no_brnn",)),
+                Method("composite, the authors' released variant", "released", ("composite.variant=released",))]
+    out += [Method("flat SAC", "flat", ("policy=flat",)),
+            Method("PPO (brax)", "ppo", ("policy=flat",), train=functools.partial(_train_ppo, ppo=ppo),
+                   settings=dataclasses.asdict(ppo)),
+            Method("TRPO", "trpo", ("policy=flat",), train=functools.partial(_train_trpo, trpo=trpo),
+                   settings=dataclasses.asdict(trpo))]
+    return out
+
+
+def _train_ppo(config, run_dir, epochs, time_limit_s, ppo):
+    return brax_ppo.train_ppo(config, ppo, run_dir, epochs, time_limit_s)
+
+
+def _train_trpo(config, run_dir, epochs, time_limit_s, trpo):
+    return trpo_method.train_trpo(config, trpo, run_dir, epochs, time_limit_s)
+
+
+def prefix(scene: str) -> str:
+    return f"{scene}_comparison" if scene == "pointmass" else scene
+
+
+def table(result: dict) -> str:
+    lines = [f"# {result['env']}: the paper's Table 1 methods", "",
+             f"Card: {result['device']}; jax {result['versions']['jax']}, mujoco {result['versions']['mujoco']}; "
+             f"{result['seeds']} seed(s) per method ({result['eval_episodes_per_seed']} deterministic evaluation "
+             f"episodes each); budget {result['budget_env_steps']:,} env steps per seed after the warm-up. "
+             f"Commit {result['commit']}. Normalized final distance: the distance to the target at an evaluation "
+             f"episode's end over its initial distance (lower is better; about 1 or more is failure). Training s: "
+             f"the epochs' own seconds (the first epoch's include its compile; SAC's seeds train side by side in "
+             f"one program, PPO's one after another).", ""]
+    lines += markdown_rows(result["rows"], SHOWN)
+    paper = [(label, PAPER[slug][result["env"]]) for slug, label in (("composite", "composite (ours)"),
+             ("flat", "SAC"), ("trpo", "TRPO"), ("ppo", "PPO")) if result["env"] in PAPER[slug]]
+    if paper:
+        lines += ["", "The paper's Table 1 (normalized final distance, 10 trials, 3M env steps): "
+                  + "; ".join(f"{label} {m:.2f} ± {s:.2f}" for label, (m, s) in paper) + "."]
+    return "\n".join(lines) + "\n"
+
+
+def gather(out: pathlib.Path) -> str:
+    """``results/table1.md``: each scene's rows (where measured) beside the paper's."""
+    lines = ["# Table 1: normalized final distance, ours beside the paper's", "",
+             "Each scene's figures come from its `results/<scene>.json` (card, seeds, budget and commit there); "
+             "the paper's are its Table 1 (10 trials, 3M env steps). Lower is better.", "",
+             "| method | " + " | ".join(TABLE1_SCENES) + " |", "|---|" + "---|" * len(TABLE1_SCENES)]
+    results = {s: json.loads((out / f"{s}.json").read_text()) for s in TABLE1_SCENES if (out / f"{s}.json").exists()}
+    slugs = []
+    for result in results.values():
+        slugs += [r["slug"] for r in result["rows"] if r["slug"] not in slugs]
+    for slug in slugs or ["composite"]:
+        cells = []
+        for scene in TABLE1_SCENES:
+            row = next((r for r in results.get(scene, {}).get("rows", []) if r["slug"] == slug), None)
+            ours = "—"
+            if row is not None and row["complete"] and "eval_normalized_distance" in row["final"]:
+                f = row["final"]["eval_normalized_distance"]
+                ours = f"{f['mean']:.2f} ± {f['std']:.2f} ({len(f['per_seed'])} seeds, {results[scene]['device']})"
+            paper = PAPER.get(slug, {}).get(scene)
+            cells.append(ours + (f"; paper {paper[0]:.2f} ± {paper[1]:.2f}" if paper else ""))
+        label = next((r["method"] for res in results.values() for r in res["rows"] if r["slug"] == slug), slug)
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env", default="ant_random_goal")
+    parser.add_argument("--out", default=str(RESULTS))
+    parser.add_argument("--runs", default=str(RUNS), help="where the methods' run folders live")
+    parser.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+                        help="stop after the epoch that ends past this many seconds; run again to go on")
+    parser.add_argument("--methods", default=None,
+                        help="comma-separated slugs of the methods to run (default: all of the scene's)")
+    parser.add_argument("--ppo", action="append", default=[], metavar="FIELD=VALUE",
+                        help="a brax PPO setting (experiments/brax_ppo.PPOConfig), e.g. --ppo num_envs=512; repeatable")
+    parser.add_argument("--trpo", action="append", default=[], metavar="FIELD=VALUE",
+                        help="a TRPO setting (composer.trpo.TRPOConfig), e.g. --trpo max_kl=0.02; repeatable")
+    parser.add_argument("overrides", nargs="*", help="section.field=value, for every method")
+    args = parser.parse_args(argv)
+    scene = registry.canonical(args.env)
+    if scene not in SCENES:
+        parser.exit(2, f"error: {args.env!r} is not one of Table 1's scenes; known: {', '.join(SCENES)}\n")
+    try:
+        ppo = _settings(brax_ppo.PPOConfig(), "--ppo", args.ppo)
+        trpo = _settings(TRPOConfig(), "--trpo", args.trpo)
+    except ValueError as err:
+        parser.exit(2, f"error: {err}\n")
+    chosen = choose_methods(parser, methods(scene, ppo, trpo), args.methods, scene)
+    try:
+        base = C.apply_overrides(EXPERIMENTS[scene], args.overrides)
+        configs = [C.validate(C.apply_overrides(base, list(m.overrides))) for m in chosen]
+    except C.ConfigError as err:
+        parser.exit(2, f"error: {err}\n")
+    fields = {"env": scene, "seeds": base.train.seeds, "eval_episodes_per_seed": base.train.eval_episodes,
+              "budget_env_steps": base.train.epochs * base.train.steps_per_epoch, "overrides": args.overrides,
+              "ppo": dataclasses.asdict(ppo), "trpo": dataclasses.asdict(trpo), "config": C.to_dict(base)}
+    out = pathlib.Path(args.out)
+    comparison = Comparison(prefix=prefix(scene), run_prefix=f"table1-{scene}", title=scene, methods=chosen,
+                            configs=configs, budget_epochs=base.train.epochs, extra_epochs=0, shown=SHOWN,
+                            describe=table, runs_dir=pathlib.Path(args.runs), out=out, result_fields=fields)
+    if jax.config.jax_compilation_cache_dir is None:
+        # brax builds PPO's programs afresh for each seed: the persistent cache compiles them once
+        jax.config.update("jax_compilation_cache_dir", str(pathlib.Path.home() / ".cache" / "composer" / "jax"))
+    result, finished = comparison.run(args.time_limit)
+    if scene in TABLE1_SCENES:
+        (out / "table1.md").write_text(gather(out))
+    print(table(result))
+    if not finished:
+        print("stopped by the time limit: run the same command again to go on")
+    return 0
+
+
+def _settings(defaults, flag: str, pairs: list[str]):
+    """``FIELD=VALUE`` pairs over the dataclass ``defaults``; a ValueError names a bad one and the fields."""
+    fields = [f.name for f in dataclasses.fields(defaults)]
+    changes = {}
+    for pair in pairs:
+        name, _, value = pair.partition("=")
+        if name not in fields or not value:
+            raise ValueError(f"{flag} {pair!r}: expected FIELD=VALUE with FIELD one of: {', '.join(fields)}")
+        default = getattr(defaults, name)
+        try:
+            if isinstance(default, bool):
+                if value.lower() not in ("true", "false"):
+                    raise ValueError
+                changes[name] = value.lower() == "true"
+            elif isinstance(default, tuple):
+                changes[name] = tuple(int(v) for v in value.split(","))
+            elif default is None:
+                changes[name] = None if value.lower() == "none" else int(value)
+            else:
+                changes[name] = type(default)(value)
+        except ValueError:
+            raise ValueError(f"{flag} {pair!r}: expected a value of type {type(default).__name__}") from None
+    return dataclasses.replace(defaults, **changes)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

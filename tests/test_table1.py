@@ -1,0 +1,111 @@
+"""Table 1's comparison (experiments/table1.py, `make reproduce ENV=ant_random_goal`): its
+methods and configs on the four scenes, the settings of brax's PPO and TRPO, brax's PPO
+through our evaluation, TRPO across two sittings, the gathered table, and bad input."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from composer import config as C
+from experiments import brax_ppo, table1
+from experiments.configs import EXPERIMENTS, TABLE1_SCENES
+
+
+@pytest.mark.parametrize("scene", TABLE1_SCENES)
+def test_every_scene_has_the_papers_methods_and_valid_configs(scene):
+    slugs = [m.slug for m in table1.methods(scene)]
+    ablations = ["no-attention", "no-brnn", "no-attention-no-brnn", "released"]
+    assert slugs == ["composite"] + (ablations if scene != "halfcheetah_hurdle" else []) + ["flat", "ppo", "trpo"]
+    for method in table1.methods(scene):
+        config = C.validate(C.apply_overrides(EXPERIMENTS[scene], list(method.overrides)))
+        assert config.env == scene and config.train.seeds == 10
+        assert config.train.epochs * config.train.steps_per_epoch <= 3_000_000  # the paper's budget per trial
+    assert {slug: scene in table1.PAPER[slug] for slug in table1.PAPER} == dict.fromkeys(table1.PAPER, True)
+
+
+def test_settings_parse_and_bad_ones_are_named():
+    ppo = table1._settings(brax_ppo.PPOConfig(), "--ppo", ["num_envs=512", "hidden=32,32", "normalize_observations=false"])
+    assert (ppo.num_envs, ppo.hidden, ppo.normalize_observations) == (512, (32, 32), False)
+    with pytest.raises(ValueError, match="FIELD one of: num_envs"):
+        table1._settings(brax_ppo.PPOConfig(), "--ppo", ["num_env=3"])
+    with pytest.raises(ValueError, match="expected a value of type float"):
+        table1._settings(brax_ppo.PPOConfig(), "--ppo", ["learning_rate=fast"])
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--env", "ant_maze"], "is not one of Table 1's scenes"),
+    (["--env", "pusher", "--methods", "flat,nope"], "unknown method(s) nope for pusher; known: composite"),
+    (["--env", "pusher", "--trpo", "max_kl=big"], "--trpo 'max_kl=big': expected a value of type float"),
+    (["--env", "pusher", "sac.batch_size=0"], "sac.batch_size"),
+])
+def test_bad_input_is_refused_in_one_line_and_writes_nothing(argv, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        table1.main(argv + ["--out", str(tmp_path / "results"), "--runs", str(tmp_path / "runs")])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())
+
+
+TINY = ["train.num_envs=4", "train.steps_per_epoch=64", "train.epochs=2", "train.warmup_steps=64",
+        "train.seeds=2", "train.eval_episodes=4", "train.episode_length=20"]
+TINY_TRPO = ["--trpo", "num_envs=4", "--trpo", "rollout_length=8", "--trpo", "hidden=8,8", "--trpo", "value_epochs=2"]
+
+
+def test_trpo_spans_two_sittings_and_a_third_trains_nothing(tmp_path):
+    out, runs = tmp_path / "results", tmp_path / "runs"
+    argv = ["--env", "pointmass", "--methods", "trpo", "--out", str(out), "--runs", str(runs), *TINY_TRPO, *TINY]
+    assert table1.main(argv + ["--time-limit", "0"]) == 0  # stops after its first epoch
+    (run_dir,) = runs.iterdir()
+    first = json.loads((out / "pointmass_comparison.json").read_text())
+    assert [(r["complete"], r.get("epochs_done")) for r in first["rows"]] == [(False, 1)]
+    assert table1.main(argv) == 0  # goes on from its checkpoint
+    logged = (run_dir / "log.jsonl").read_text().splitlines()
+    assert [json.loads(x)["epoch"] for x in logged] == [1, 2]
+    # 64 steps an epoch at 32 a TRPO iteration: 2 iterations an epoch
+    assert [json.loads(x)["env_steps"] for x in logged] == [64, 128]
+    (row,) = json.loads((out / "pointmass_comparison.json").read_text())["rows"]
+    assert row["complete"] and row["env_steps_per_seed"] == 128
+    assert len(row["final"]["eval_normalized_distance"]["per_seed"]) == 2
+    assert sorted(p.name for p in out.iterdir()) == ["pointmass_comparison.json", "pointmass_comparison.md",
+                                                     "pointmass_comparison_curves.png"]
+    assert table1.main(argv) == 0
+    assert (run_dir / "log.jsonl").read_text().splitlines() == logged
+
+
+def test_brax_ppo_trains_our_scene_and_reports_our_evaluation(tmp_path):
+    config = C.apply_overrides(EXPERIMENTS["pointmass"], TINY + ["train.seeds=1", "policy=flat"])
+    ppo = brax_ppo.PPOConfig(num_envs=4, batch_size=4, num_minibatches=2, unroll_length=2, hidden=(8, 8))
+    run_dir = tmp_path / "ppo"
+    assert brax_ppo.train_ppo(config, ppo, run_dir, 2, None)
+    records = [json.loads(x) for x in (run_dir / "log.jsonl").read_text().splitlines()]
+    assert [r["epoch"] for r in records] == [1, 2]
+    assert records[-1]["env_steps"] >= 128 and records[0]["env_steps"] < records[-1]["env_steps"]
+    for key in ("eval_normalized_distance", "eval_success", "eval_return"):
+        assert len(records[-1][key]) == 1  # one seed
+    assert 0.0 <= records[-1]["eval_success"][0] <= 1.0 and records[-1]["eval_normalized_distance"][0] > 0.0
+    before = (run_dir / "log.jsonl").read_text()
+    assert brax_ppo.train_ppo(config, ppo, run_dir, 2, None)  # its seeds are done: nothing trains
+    assert (run_dir / "log.jsonl").read_text() == before
+
+
+def test_the_gathered_table_puts_ours_beside_the_papers(tmp_path):
+    row = {"method": "composite SAC (ours)", "slug": "composite", "complete": True, "env_steps_per_seed": 100,
+           "training_s": 1.0, "final": {"eval_normalized_distance": {"mean": 0.5, "std": 0.1, "per_seed": [0.4, 0.6]}}}
+    (tmp_path / "pusher.json").write_text(json.dumps({"device": "NVIDIA H100", "rows": [row]}))
+    text = table1.gather(tmp_path)
+    line = next(x for x in text.splitlines() if x.startswith("| composite SAC (ours)"))
+    cells = [c.strip() for c in line.split("|")[2:-1]]
+    assert cells[TABLE1_SCENES.index("pusher")] == "0.50 ± 0.10 (2 seeds, NVIDIA H100); paper 0.14 ± 0.02"
+    assert cells[TABLE1_SCENES.index("ant_random_goal")] == "—; paper 0.11 ± 0.05"
+
+
+def test_make_reproduce_runs_table1_on_its_scenes(tmp_path, capsys):
+    from experiments import reproduce
+
+    with pytest.raises(SystemExit) as exit_info:
+        reproduce.main(["--env", "ant_random_goal", "--methods", "nope", "--out", str(tmp_path / "r")])
+    assert exit_info.value.code == 2
+    assert "unknown method(s) nope for ant_random_goal" in capsys.readouterr().err
