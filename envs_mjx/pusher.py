@@ -1,9 +1,11 @@
 """The paper's 2-D pusher: push the puck down, push it left, and push it to the bottom left.
 
-Observation (12): the three joint angles, their velocities, the fingertip's xy, the puck's
-xy and the goal's xy. The skills see all of it (the paper's 𝒢 is empty here), so the goal
-is in the skill state: push-left's goal is straight left of the puck's start at x = -1,
-push-down's straight below it at y = -1, and the task's is (-1, -1).
+Observation: the three joint angles, their velocities, the fingertip's xy and the puck's xy
+(10, the skill state), then in the composition task the goal's xy (12). The skills do not
+see a goal: push-left's line is x = -1 and push-down's y = -1 wherever the puck starts, so
+the skill state says all they need. (They once saw a goal, (puck x at the start, -1) for
+push down, and the composition task's (-1, -1) then lay outside what push down had seen: it
+did not move the puck at all; results/oracle_weights.md.) The task's goal is (-1, -1).
 
 Reward -‖puck - goal‖ - 0.1·‖fingertip - puck‖ - 0.1·‖a‖² (the paper's coefficients, the
 action normalised); the skills measure the puck's distance to their line only. Episodes of
@@ -33,12 +35,17 @@ def fingertip(qpos: jax.Array) -> jax.Array:
     return jnp.stack([jnp.sum(lengths * jnp.cos(angles)), jnp.sum(lengths * jnp.sin(angles))])
 
 
+SKILL_STATE_SIZE = 10
+
+
 class _Pusher(MjxScene):
     episode_length = 150
     goal_cost, arm_cost, control_cost = 1.0, 0.1, 0.1
+    goal_size = 0  # how much of the goal the observation ends with: 2 in the composition task
 
     def __init__(self):
-        super().__init__(load_model("pusher2d.xml"), n_frames=5, split=ObservationSplit(skill=12, goal=0))
+        super().__init__(load_model("pusher2d.xml"), n_frames=5,
+                         split=ObservationSplit(skill=SKILL_STATE_SIZE, goal=self.goal_size))
 
     def goal_for(self, puck: jax.Array) -> jax.Array:
         raise NotImplementedError
@@ -47,7 +54,8 @@ class _Pusher(MjxScene):
         raise NotImplementedError
 
     def _obs(self, data, goal):
-        return jnp.concatenate([data.qpos[:3], data.qvel[:3], fingertip(data.qpos), data.qpos[3:5], goal])
+        state = [data.qpos[:3], data.qvel[:3], fingertip(data.qpos), data.qpos[3:5]]
+        return jnp.concatenate(state + ([goal] if self.goal_size else []))
 
     def reset(self, rng: jax.Array) -> State:
         kj, kp = jax.random.split(rng)
@@ -111,6 +119,7 @@ class Pusher(_Pusher):
     """The composition task: push the puck to the bottom left, (-1, -1)."""
 
     name = "pusher"
+    goal_size = 2
 
     def goal_for(self, puck):
         return jnp.array(TASK_GOAL)

@@ -8,7 +8,15 @@ run and jump by whether a hurdle is near. The action is the paper variant's dete
 composite, tanh(sum_i w_i mu_i). What this reaches is what the composite policy could reach
 by learning the weights alone: if it fails, the skills, not the learner, are what limits.
 
+The exploration probes weigh the skills as an untrained composite explores, with no regard
+for the target: ``gumbel`` draws gumbel-softmax weights of equal scores afresh every step
+(temperature 0.5, the paper variant's noise while collecting, whose scores start near equal),
+``gumbel_every=K`` the same noise drawn every K steps and held between, ``held`` one skill
+per episode, ``uniform`` equal weights. How far they carry the agent says
+how much a learner that starts there sees of the scene.
+
     python -m experiments.oracle_weights --scene ant_random_goal [--episodes 8]
+    python -m experiments.oracle_weights --write results   # every row of STANDARD, to oracle_weights.{json,md}
 """
 
 from __future__ import annotations
@@ -74,12 +82,36 @@ def _switching_weights(names, first: str, switch_at: float):
     return weights
 
 
+EXPLORATION = ("gumbel", "held", "uniform")
+GUMBEL_TEMPERATURE = 0.5
+
+
+def _exploration_weights(mode: str, count: int):
+    def weights(scene, obs, key, episode_key, t):
+        shape = obs.shape[:-1] + (count,)
+        if mode == "gumbel":
+            return jax.nn.softmax(jax.random.gumbel(key, shape) / GUMBEL_TEMPERATURE, axis=-1)
+        if mode.startswith("gumbel_every="):  # the noise of the step that began the K-step block
+            block = t // int(mode.split("=")[1])
+            noise = jax.vmap(lambda k: jax.random.gumbel(jax.random.fold_in(k, block), (count,)))(episode_key)
+            return jax.nn.softmax(noise / GUMBEL_TEMPERATURE, axis=-1)
+        if mode == "held":  # the same skill for the whole episode: drawn from the episode's key
+            pick = jax.vmap(lambda k: jax.random.randint(k, (), 0, count))(episode_key)
+            return jax.nn.one_hot(pick, count)
+        return jnp.full(shape, 1.0 / count)
+
+    return weights
+
+
 def run(scene_name: str, episodes: int, weights: str = "pointing") -> dict:
     scene = registry.make(scene_name)
     family = registry.skill_family(scene_name)
     names = registry.skill_names(family)
     skill_set = skill_files.load_set(family, names)
-    if family == "ant":
+    exploring = weights in EXPLORATION or weights.startswith("gumbel_every=")
+    if exploring:
+        weigh = _exploration_weights(weights, len(names))
+    elif family == "ant":
         weigh = _ant_weights(names, scene_name.startswith("ant_cross_maze"))
     elif family == "pusher" and weights.startswith("constant="):
         weigh = _constant_weights(float(weights.split("=")[1]))
@@ -90,30 +122,41 @@ def run(scene_name: str, episodes: int, weights: str = "pointing") -> dict:
     else:
         raise SystemExit(f"error: no hand-set weights for {scene_name}; known: ant_random_goal, ant_cross_maze, pusher")
 
-    def act(obs):
+    if not exploring:
+        hand_set = weigh
+        weigh = lambda scene, obs, key, episode_key, t: hand_set(scene, obs)  # noqa: E731
+
+    def act(obs, key, episode_keys, t):
         means, _ = skill_set.distributions(obs[..., : scene.split.skill])
-        w = weigh(scene, obs)
+        w = weigh(scene, obs, key, episode_keys, t)
         return jnp.tanh(jnp.sum(w[..., None] * means, axis=-2)), w
 
     @jax.jit
     def rollout(keys):
         state = jax.vmap(scene.reset)(keys)
+        start = _position(state)
 
-        def step(state, _):
-            action, w = act(state.obs)
+        def step(state, key_and_t):
+            key, t = key_and_t
+            action, w = act(state.obs, key, keys, t)
             nxt = jax.vmap(scene.step)(state, action)
             return nxt, (nxt.metrics["distance"], w)
 
-        final, (dist, w) = jax.lax.scan(step, state, None, length=scene.episode_length)
-        return final, dist, w
+        step_keys = jax.random.split(jax.random.fold_in(keys[0], 1), scene.episode_length)
+        final, (dist, w) = jax.lax.scan(step, state, (step_keys, jnp.arange(scene.episode_length)))
+        return final, dist, w, jnp.linalg.norm(_position(final) - start, axis=-1)
 
-    final, dist, w = jax.device_get(rollout(jax.random.split(jax.random.key(0), episodes)))
+    def _position(state):  # the agent's (or Pusher's puck's) xy
+        return state.pipeline_state.qpos[:, 3:5] if family == "pusher" else state.pipeline_state.qpos[:, :2]
+
+    final, dist, w, moved = jax.device_get(rollout(jax.random.split(jax.random.key(0), episodes)))
     normalized = np.asarray(final.metrics["distance"]) / np.asarray(final.info["initial_distance"])
     best = np.min(np.asarray(dist), axis=0) / np.asarray(final.info["initial_distance"])
     out = {"scene": scene_name, "weights": weights, "skills": names, "episodes": episodes, "steps": int(scene.episode_length),
            "final_normalized_distance": {"mean": float(normalized.mean()), "std": float(normalized.std()),
                                          "per_episode": normalized.round(3).tolist()},
            "closest_normalized_distance": {"mean": float(best.mean()), "per_episode": best.round(3).tolist()},
+           "moved_from_start": {"mean": float(np.mean(moved)), "per_episode": np.asarray(moved).round(2).tolist()},
            "mean_weights": np.asarray(w).mean(axis=(0, 1)).round(3).tolist(), "device": jax.devices()[0].device_kind}
     if "success" in final.metrics:
         out["final_success"] = float(np.mean(final.metrics["success"]))
@@ -122,14 +165,52 @@ def run(scene_name: str, episodes: int, weights: str = "pointing") -> dict:
     return out
 
 
+# What results/oracle_weights.* holds: (scene, weights) rows.
+STANDARD = [("ant_random_goal", "pointing"), ("ant_cross_maze", "pointing"), ("pusher", "pointing"),
+            ("pusher", "constant=0"), ("pusher", "constant=1"), ("pusher", "left_then_down=-0.7"),
+            ("pusher", "down_then_left=-0.7"), ("ant_random_goal", "gumbel"), ("ant_random_goal", "gumbel_every=10"),
+            ("ant_random_goal", "gumbel_every=50"), ("ant_random_goal", "held"), ("ant_random_goal", "uniform")]
+
+
+def write(folder: str, episodes: int) -> None:
+    import pathlib
+    import subprocess
+
+    rows = []
+    for scene, weights in STANDARD:
+        rows.append(run(scene, 6 if scene == "ant_cross_maze" else episodes, weights))
+        print(json.dumps({k: rows[-1][k] for k in ("scene", "weights", "final_normalized_distance")}), flush=True)
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    out = pathlib.Path(folder)
+    (out / "oracle_weights.json").write_text(json.dumps({"commit": commit or "?", "rows": rows}, indent=1) + "\n")
+    lines = ["# Can the shipped skills solve the composition tasks? Hand-set weights, no learning", "",
+             f"`python -m experiments.oracle_weights --write results` ({rows[0]['device']}, commit {commit}; "
+             "the weights are described in the script's docstring). Episodes run their full length (they do not stop "
+             "at the goal), so *closest* is the best the weights reached and *final* where the agent was at the end; "
+             "*moved* is how far the agent (Pusher: the puck) ended from its start.", "",
+             "| scene | weights | episodes | closest normalized distance | final normalized distance (mean ± std) "
+             "| success at the end | moved (m) |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        f = r["final_normalized_distance"]
+        lines.append(f"| {r['scene']} | {r['weights']} | {r['episodes']} | {r['closest_normalized_distance']['mean']:.3f} "
+                     f"| {f['mean']:.3f} ± {f['std']:.3f} | {r.get('final_success', float('nan')):.2f} "
+                     f"| {r['moved_from_start']['mean']:.2f} |")
+    (out / "oracle_weights.md").write_text("\n".join(lines) + "\n")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scene", default="ant_random_goal")
     parser.add_argument("--episodes", type=int, default=8)
     parser.add_argument("--weights", default="pointing",
-                        help="pointing (default); for Pusher also constant=W (W on the first skill) or "
+                        help="pointing (default), the exploration probes gumbel, held and uniform; for Pusher also constant=W (W on the first skill) or "
                              "down_then_left=X, left_then_down=X (the first skill until the puck passes X along its axis)")
+    parser.add_argument("--write", metavar="FOLDER", default=None,
+                        help="run every standard row and write FOLDER/oracle_weights.{json,md}")
     args = parser.parse_args(argv)
+    if args.write:
+        write(args.write, args.episodes)
+        return 0
     print(json.dumps(run(args.scene, args.episodes, args.weights), indent=1))
     return 0
 

@@ -22,7 +22,7 @@ def _avals(tree):
 
 @pytest.mark.parametrize("family,skill,size,action", [
     ("halfcheetah_hurdle", None, 19, 6), ("halfcheetah", "run", 17, 6), ("halfcheetah", "jump", 17, 6),
-    ("pusher", None, 12, 3), ("pusher", "down", 12, 3), ("pusher", "left", 12, 3),
+    ("pusher", None, 12, 3), ("pusher", "down", 10, 3), ("pusher", "left", 10, 3),
 ])
 def test_shapes_and_no_recompile(family, skill, size, action):
     env = registry.make_skill_task(family, skill) if skill else registry.make(family)
@@ -38,7 +38,9 @@ def test_registry_entries():
     assert registry.skill_names("halfcheetah_hurdle") == ["run", "jump"]
     assert registry.skill_names("pusher") == ["down", "left"]
     assert registry.make("halfcheetah_hurdle").split.goal == 2
-    assert registry.make("pusher").split.goal == 0  # the skills see the goal too
+    # the skills see the arm and the puck, not the goal
+    assert registry.make("pusher").split == registry.make("pusher").split.__class__(skill=10, goal=2)
+    assert registry.make_skill_task("pusher", "down").split.goal == 0
     with pytest.raises(ValueError, match="known"):
         P.PusherPush("up")
 
@@ -182,7 +184,8 @@ def test_pusher_reward_by_hand(scene):
     # the skills measure the distance to their line only
     down = scene("pusher", "down")
     st = down.reset(jax.random.key(7))
-    np.testing.assert_allclose(st.obs[10:12], (float(st.pipeline_state.qpos[3]), -1.0))
+    np.testing.assert_allclose(st.info["goal"], (float(st.pipeline_state.qpos[3]), -1.0))
+    np.testing.assert_allclose(st.obs, s.reset(jax.random.key(7)).obs[:10])  # the task's without its goal
     nd = down.step(st, action)
     np.testing.assert_allclose(nd.metrics["distance"], abs(float(nd.pipeline_state.qpos[4]) + 1.0), rtol=1e-5)
 
