@@ -208,6 +208,22 @@ class Comparison:
         return result, finished
 
 
+def argument_parser(description: str, default_env: str, results: pathlib.Path, runs: pathlib.Path):
+    """The options every comparison takes (``--env``, ``--out``, ``--runs``, ``--time-limit``,
+    ``--methods``); the caller adds its own, then the positional overrides."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env", default=default_env)
+    parser.add_argument("--out", default=str(results))
+    parser.add_argument("--runs", default=str(runs), help="where the methods' run folders live")
+    parser.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+                        help="stop after the epoch that ends past this many seconds; run again to go on")
+    parser.add_argument("--methods", default=None,
+                        help="comma-separated slugs of the methods to run (default: all of the scene's)")
+    return parser
+
+
 def choose_methods(parser, all_methods: list[Method], chosen: str | None, scene: str) -> list[Method]:
     """``--methods`` (comma-separated slugs) checked against ``all_methods``; exits 2 on an unknown one."""
     if chosen is None:

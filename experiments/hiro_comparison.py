@@ -31,14 +31,13 @@ distance against env steps, mean and spread over seeds).
 
 from __future__ import annotations
 
-import argparse
 import math
 import pathlib
 import sys
 
 from composer import config as C
 from envs_mjx import registry
-from experiments.comparison import Comparison, Method, choose_methods, markdown_rows, rows_of  # noqa: F401
+from experiments.comparison import Comparison, Method, argument_parser, choose_methods, markdown_rows, rows_of  # noqa: F401
 from experiments.configs import EXPERIMENTS, SKILLS
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -79,14 +78,7 @@ def table(result: dict) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--env", default="ant_push")
-    parser.add_argument("--out", default=str(RESULTS))
-    parser.add_argument("--runs", default=str(RUNS), help="where the methods' run folders live")
-    parser.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
-                        help="stop after the epoch that ends past this many seconds; run again to go on")
-    parser.add_argument("--methods", default=None,
-                        help="comma-separated slugs of the methods to run (default: all of the scene's)")
+    parser = argument_parser(__doc__, "ant_push", RESULTS, RUNS)
     parser.add_argument("--pretrain-steps", type=int, default=None,
                         help="extra env steps per seed of the pretrained row (default: the skills' training steps)")
     parser.add_argument("overrides", nargs="*", help="section.field=value, for every method")

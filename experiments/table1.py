@@ -28,7 +28,6 @@ The point mass (``--env pointmass``) is the CPU stand-in; its results go to
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import functools
 import json
@@ -41,7 +40,7 @@ from composer import config as C
 from envs_mjx import registry
 from composer.trpo import TRPOConfig
 from experiments import brax_ppo, trpo_method
-from experiments.comparison import Comparison, Method, choose_methods, markdown_rows
+from experiments.comparison import Comparison, Method, argument_parser, choose_methods, markdown_rows
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -134,14 +133,7 @@ def gather(out: pathlib.Path) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--env", default="ant_random_goal")
-    parser.add_argument("--out", default=str(RESULTS))
-    parser.add_argument("--runs", default=str(RUNS), help="where the methods' run folders live")
-    parser.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
-                        help="stop after the epoch that ends past this many seconds; run again to go on")
-    parser.add_argument("--methods", default=None,
-                        help="comma-separated slugs of the methods to run (default: all of the scene's)")
+    parser = argument_parser(__doc__, "ant_random_goal", RESULTS, RUNS)
     parser.add_argument("--ppo", action="append", default=[], metavar="FIELD=VALUE",
                         help="a brax PPO setting (experiments/brax_ppo.PPOConfig), e.g. --ppo num_envs=512; repeatable")
     parser.add_argument("--trpo", action="append", default=[], metavar="FIELD=VALUE",
