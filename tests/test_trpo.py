@@ -25,6 +25,23 @@ from composer.trpo import TRPOConfig, losses, make_train
 from composer.trpo.learner import init_stats, update_stats
 from composer.trpo.networks import GaussianPolicy
 
+
+@pytest.fixture(scope="module", autouse=True)
+def no_persistent_cache():
+    """This file's programs compile afresh, outside jax's persistent cache: in the full suite
+    (not alone) writing TRPO's point-mass programs to the cache, and reading them back, crashed
+    XLA:CPU with a segfault inside jax's compilation_cache (twice, in put_executable_and_time
+    and get_executable_and_time). Unexplained; the compiles cost about 45 s either way on CI,
+    whose cache starts empty."""
+    from jax._src import compilation_cache  # reset_cache: jax latches whether the cache is used
+
+    jax.config.update("jax_enable_compilation_cache", False)
+    compilation_cache.reset_cache()
+    yield
+    jax.config.update("jax_enable_compilation_cache", True)
+    compilation_cache.reset_cache()
+
+
 # The point mass (episodes of 50 steps, goal 5 away, success within 1 ends the episode):
 # 16 envs x 50 steps = 800 env steps per iteration, 40 iterations = 32k steps, small
 # networks; the paper's trust region (max_kl 0.01) and the other defaults.
