@@ -37,15 +37,20 @@ class Policy(NamedTuple):
     weight_noise: Callable | None = None
 
 
-def sample_each(policy: Policy, params, obs: jax.Array, keys: jax.Array, features=None):
+def sample_each(policy: Policy, params, obs: jax.Array, keys: jax.Array, features=None, weight_noise=None):
     """``policy.sample`` with one key per row of ``obs``: the noise a row gets does not depend
     on the rows batched with it, so a batch split over devices draws what it draws whole.
-    ``features``: ``policy.features(obs)`` already computed, or ``None`` (or ``()``)."""
-    if features is None or not jax.tree.leaves(features):
-        out = jax.vmap(lambda o, k: policy.sample(params, o[None], k))(obs, keys)
-    else:
-        one = lambda f: jax.tree.map(lambda x: x[None], f)  # noqa: E731
-        out = jax.vmap(lambda o, f, k: policy.sample(params, o[None], k, one(f)))(obs, features, keys)
+    ``features``: ``policy.features(obs)`` already computed, or ``None`` (or ``()``).
+    ``weight_noise``: one row of the composite's weight noise per row of ``obs`` to use instead
+    of drawing it (``Policy.weight_noise``), or ``None``."""
+    one = lambda tree: jax.tree.map(lambda x: x[None], tree)  # noqa: E731
+    cached = None if features is None or not jax.tree.leaves(features) else features
+    extra = {} if weight_noise is None else {"weight_noise": weight_noise}
+
+    def row(o, f, k, e):
+        return policy.sample(params, o[None], k, None if f is None else one(f), **one(e))
+
+    out = jax.vmap(row, in_axes=(0, None if cached is None else 0, 0, 0))(obs, cached, keys, extra)
     return jax.tree.map(lambda x: x[:, 0], out)
 
 

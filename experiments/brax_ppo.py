@@ -25,6 +25,7 @@ import time
 import jax
 
 from composer import config as C
+from composer import runner
 from composer.training import make_evaluation
 from composer.types import Learner
 from envs_mjx import registry
@@ -56,9 +57,6 @@ class PPOConfig:
     hidden: tuple[int, ...] = (64, 64, 64, 64)  # brax's default policy MLP for PPO ant
     activation: str = "relu"  # the paper's; brax's default is swish
 
-    def steps_per_iteration(self) -> int:
-        return self.batch_size * self.num_minibatches * self.unroll_length
-
 
 def _seed_log(run_dir: pathlib.Path, seed: int) -> pathlib.Path:
     return run_dir / f"seed_{seed}.jsonl"
@@ -79,6 +77,7 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     (run_dir / "config.json").write_text(json.dumps({"config": C.to_dict(config), "ppo": dataclasses.asdict(ppo),
                                                      "epochs": epochs}, indent=2) + "\n")
     env = registry.make(config.env)
+    eval_env = runner.evaluation_scene(config, env)
     episode_length = config.train.episode_length or env.episode_length
     steps = epochs * config.train.steps_per_epoch
     started = time.time()
@@ -100,7 +99,7 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
                 learner = Learner(init=None, act=None, update=None,
                                   act_deterministic=lambda p, obs: (make_policy(p, deterministic=True)(
                                       obs, jax.random.key(0))[0], {}))
-                evaluate = jax.jit(make_evaluation(env, learner, episode_length, config.train.eval_episodes)[1])
+                evaluate = jax.jit(make_evaluation(eval_env, learner, episode_length, config.train.eval_episodes)[1])
             figures = jax.device_get(evaluate(params, jax.random.key(1000 * seed + len(records))))
             now = time.time()
             records.append({"epoch": len(records) + 1, "env_steps": int(step), "seconds": now - last[0],

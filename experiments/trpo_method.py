@@ -21,20 +21,17 @@ import jax
 import numpy as np
 
 from composer import config as C
+from composer import runner
 from composer.checkpoint import Checkpointer
 from composer.trpo import TRPOConfig, make_train
 from envs_mjx import registry
+from experiments.comparison import history
 
 
 def trpo_config(config: C.Config, trpo: TRPOConfig) -> TRPOConfig:
     """``trpo`` with the comparison's evaluation (episodes, episode limit)."""
     return dataclasses.replace(trpo, eval_episodes=config.train.eval_episodes,
                                episode_length=config.train.episode_length)
-
-
-def _history(run_dir: pathlib.Path) -> list[str]:
-    path = run_dir / "log.jsonl"
-    return [line for line in path.read_text().splitlines() if line.strip()] if path.exists() else []
 
 
 def train_trpo(config: C.Config, trpo: TRPOConfig, run_dir: pathlib.Path, epochs: int,
@@ -45,7 +42,7 @@ def train_trpo(config: C.Config, trpo: TRPOConfig, run_dir: pathlib.Path, epochs
     epoch that ends past ``time_limit_s``."""
     trpo = trpo_config(config, trpo)
     env = registry.make(config.env)
-    eval_env = env if registry.evaluated_as_trained(config.env) else registry.make_evaluation(config.env)
+    eval_env = runner.evaluation_scene(config, env)
     trainer = make_train(env, trpo, eval_env)
     iterations = max(1, math.ceil(config.train.steps_per_epoch / trainer.steps_per_iteration))
     keys = jax.random.split(jax.random.key(config.train.seed), config.train.seeds)
@@ -58,7 +55,7 @@ def train_trpo(config: C.Config, trpo: TRPOConfig, run_dir: pathlib.Path, epochs
     evaluate = jax.jit(jax.vmap(trainer.evaluate))
 
     run_dir.mkdir(parents=True, exist_ok=True)
-    done = len(_history(run_dir))
+    done = len(history(run_dir))
     if done >= epochs:
         return True
     checkpoints = Checkpointer(run_dir / "checkpoints", max_to_keep=1)

@@ -218,3 +218,17 @@ def pytest_collection_modifyitems(session, config, items):
     if waiting and jax.device_count() < 4:
         items[:] = [item for item in items if item not in waiting] + waiting
         waiting[0].module.start_four_device_run()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def release_compiled_programs():
+    """Drops jax's in-memory caches of compiled programs after each test file. Every XLA:CPU
+    executable keeps its own memory mappings, and the suite's programs, all kept, outgrew the
+    kernel's limit on mappings per process (vm.max_map_count, 65,530 here: three test files
+    alone reached 25k): late in the suite XLA then aborted or segfaulted in whatever test was
+    compiling. A program a later file needs again comes back from the persistent cache."""
+    yield
+    jax.clear_caches()
+    import gc
+
+    gc.collect()

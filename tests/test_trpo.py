@@ -25,23 +25,6 @@ from composer.trpo import TRPOConfig, losses, make_train
 from composer.trpo.learner import init_stats, update_stats
 from composer.trpo.networks import GaussianPolicy
 
-
-@pytest.fixture(scope="module", autouse=True)
-def no_persistent_cache():
-    """This file's programs compile afresh, outside jax's persistent cache: in the full suite
-    (not alone) writing TRPO's point-mass programs to the cache, and reading them back, crashed
-    XLA:CPU with a segfault inside jax's compilation_cache (twice, in put_executable_and_time
-    and get_executable_and_time). Unexplained; the compiles cost about 45 s either way on CI,
-    whose cache starts empty."""
-    from jax._src import compilation_cache  # reset_cache: jax latches whether the cache is used
-
-    jax.config.update("jax_enable_compilation_cache", False)
-    compilation_cache.reset_cache()
-    yield
-    jax.config.update("jax_enable_compilation_cache", True)
-    compilation_cache.reset_cache()
-
-
 # The point mass (episodes of 50 steps, goal 5 away, success within 1 ends the episode):
 # 16 envs x 50 steps = 800 env steps per iteration, 40 iterations = 32k steps, small
 # networks; the paper's trust region (max_kl 0.01) and the other defaults.
@@ -260,14 +243,7 @@ def test_running_statistics_merge_batches_exactly():
 
 
 @pytest.fixture(scope="module")
-def trainer(pointmass, request):
-    # Run with the whole suite, XLA:CPU crashed compiling this fixture's programs three times
-    # (a segfault writing them to jax's cache, one reading them, an abort compiling them with
-    # the cache off); run alone, the file passed every time. Unexplained: these tests run when
-    # this file is run by itself (pytest tests/test_trpo.py), and test_table1 trains TRPO on the
-    # point mass within the suite.
-    if any(item.path.name != "test_trpo.py" for item in request.session.items):
-        pytest.skip("TRPO's point-mass programs crash XLA:CPU in the full suite; run tests/test_trpo.py alone")
+def trainer(pointmass):
     assert pointmass.episode_length == 50
     return make_train(pointmass, LEARN)
 

@@ -152,13 +152,7 @@ def held_weight_noise(policy: Policy, hold: int) -> Memory:
         fresh = memory["age"] >= hold
         drawn = jax.vmap(lambda k: policy.weight_noise(k, ()))(k_noise)
         noise = jnp.where(fresh[:, None], drawn, memory["noise"])
-        one = lambda tree: jax.tree.map(lambda x: x[None], tree)  # noqa: E731
-        if features is None or not jax.tree.leaves(features):
-            sample = lambda o, k, g: policy.sample(state.policy_params, o[None], k, None, g[None])  # noqa: E731
-            action = jax.vmap(sample)(obs, k_sample, noise)[0][:, 0]
-        else:
-            sample = lambda o, f, k, g: policy.sample(state.policy_params, o[None], k, one(f), g[None])  # noqa: E731
-            action = jax.vmap(sample)(obs, features, k_sample, noise)[0][:, 0]
+        action = sample_each(policy, state.policy_params, obs, k_sample, features, noise)[0]
         age = jnp.where(fresh, 1, memory["age"] + 1)
         return action, {"noise": noise, "age": age}, ()
 
