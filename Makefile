@@ -51,8 +51,8 @@ bench: install  ## scene and training throughput, JSON and tables under results/
 reproduce: install  ## the paper experiment for ENV, JSON and table under results/
 	$(PY) -m experiments.reproduce --env $(ENV) $(ARGS)
 
-ablations: install  ## the paper's ablation study on ENV, to results/<ENV>_ablations.{json,md}
-	$(PY) -m experiments.ablations --env $(ENV) $(ARGS)
+ablations: install  ## the paper's ablation study on ENV: Table 1's composite rows and flat SAC (experiments/table1.py)
+	$(PY) -m experiments.table1 --env $(ENV) --methods composite,no-attention,no-brnn,no-attention-no-brnn,released,flat $(ARGS)
 
 clean:
 	rm -rf runs .pytest_cache

@@ -152,9 +152,15 @@ def markdown_rows(rows: list[dict], shown: Sequence[str]) -> list[str]:
 
 
 def commit() -> str:
-    """The checkout's short commit, "?" outside a git checkout."""
-    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
-    return out.stdout.strip() or "?"
+    """The checkout's short commit, "?" outside a git checkout, with "+changes" when tracked
+    files other than results/ differ from it (the figures then come from code no commit holds)."""
+    code = pathlib.Path(__file__).resolve().parent.parent  # this code's checkout, wherever it runs from
+    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=code)
+    if not out.stdout.strip():
+        return "?"
+    changed = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!results"], capture_output=True, text=True,
+                             cwd=code)
+    return out.stdout.strip() + ("+changes" if changed.stdout.strip() else "")
 
 
 @dataclasses.dataclass

@@ -24,6 +24,7 @@ from composer import config as C
 from composer import runner
 from envs_mjx.registry import canonical
 from experiments import hiro_comparison, table1
+from experiments.comparison import commit
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -69,6 +70,7 @@ def main(argv=None) -> int:
                        "threshold": threshold, "met": ok})
     summary["criteria"] = checks
     summary["config"] = C.to_dict(config)
+    summary["commit"] = commit()
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / f"{args.env}.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -88,7 +90,8 @@ def table(env: str, summary: dict) -> str:
         "",
         f"Card: {summary['device']}; jax {summary['versions']['jax']}, mujoco {summary['versions']['mujoco']}; "
         f"{summary['env_steps_per_seed']:,} env steps per seed; wall-clock {summary['wall_clock_s']:.0f} s "
-        f"(compile included); {summary['eval_episodes_per_seed']} evaluation episodes per seed.",
+        f"(compile included); {summary['eval_episodes_per_seed']} evaluation episodes per seed; commit "
+        f"{summary.get('commit', '?')}.",
         "",
         "| metric | mean | std | min | max |",
         "|---|---|---|---|---|",

@@ -25,6 +25,17 @@ def test_every_scene_has_the_papers_methods_and_valid_configs(scene):
     assert {slug: scene in table1.PAPER[slug] for slug in table1.PAPER} == dict.fromkeys(table1.PAPER, True)
 
 
+@pytest.mark.parametrize("scene", table1.SCENES)
+def test_the_baselines_make_enough_policy_iterations_in_each_scenes_budget(scene):
+    # on-policy learners spend their budget in batches: too large a batch for a scene's budget
+    # leaves them a handful of updates, an unfair baseline
+    ppo, trpo = table1.baselines(scene)
+    budget = EXPERIMENTS[scene].train.epochs * EXPERIMENTS[scene].train.steps_per_epoch
+    assert budget // (ppo.batch_size * ppo.num_minibatches * ppo.unroll_length) >= 30
+    assert budget // (trpo.num_envs * trpo.rollout_length) >= 30
+    assert (ppo.batch_size * ppo.num_minibatches) % ppo.num_envs == 0  # brax's requirement
+
+
 def test_settings_parse_and_bad_ones_are_named():
     ppo = table1._settings(brax_ppo.PPOConfig(), "--ppo", ["num_envs=512", "hidden=32,32", "normalize_observations=false"])
     assert (ppo.num_envs, ppo.hidden, ppo.normalize_observations) == (512, (32, 32), False)
