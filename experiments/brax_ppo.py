@@ -35,17 +35,16 @@ from envs_mjx.wrappers import brax_training_wrap
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
     """brax's PPO settings. Defaults: the paper's Table 4 where it says (discount 0.99, ReLU
-    networks), else brax's published ant settings (its training notebook: learning rate
-    3e-4, entropy 1e-2, unroll 5, 4 passes, normalized observations, reward scaling 10) with
-    fewer envs and a smaller batch, so that a budget of about 1M env steps still makes ~100
-    policy iterations (brax's 4,096 envs, batch 2,048 x 32 minibatches x unroll 5 spend 0.33M
-    steps on each). The paper's "batch size 1000" is the samples per iteration of its TRPO
-    and PPO; brax's batch counts unrolls (here 256 x 8 x 5 = 10,240 steps per iteration)."""
+    networks, a batch of 1000 samples per policy iteration: here 32 x 4 minibatches x unroll 8
+    = 1,024 env steps, 32 envs), else brax's published ant settings (its training notebook:
+    learning rate 3e-4, entropy 1e-2, 4 passes, normalized observations, reward scaling 10).
+    brax's batch counts unrolls; its ant notebook's 4,096 envs, batch 2,048 x 32 minibatches
+    x unroll 5 spend 0.33M env steps on one iteration, 3 in Table 1's budget of 1M."""
 
-    num_envs: int = 256
-    batch_size: int = 256
-    num_minibatches: int = 8
-    unroll_length: int = 5
+    num_envs: int = 32
+    batch_size: int = 32
+    num_minibatches: int = 4
+    unroll_length: int = 8
     num_updates_per_batch: int = 4
     learning_rate: float = 3e-4
     entropy_cost: float = 1e-2

@@ -61,22 +61,6 @@ PAPER = {
 }
 
 
-# The baselines' settings per scene, where they differ from their defaults (which are sized
-# for Table 1's budget of about 1M env steps). The point mass trains 33k env steps per seed: at
-# the defaults PPO would make 3 policy iterations (10,240 env steps each) and TRPO 8 (4,096), so
-# there each iterates on about 1k env steps instead (PPO 16 envs x batch 32 x 4 minibatches x
-# unroll 5 = 640; TRPO 16 envs x 64 = 1,024): 50 and 32 iterations.
-BASELINES = {
-    "pointmass": (dataclasses.replace(brax_ppo.PPOConfig(), num_envs=16, batch_size=32, num_minibatches=4),
-                  dataclasses.replace(TRPOConfig(), num_envs=16, rollout_length=64)),
-}
-
-
-def baselines(scene: str) -> tuple[brax_ppo.PPOConfig, TRPOConfig]:
-    """PPO's and TRPO's settings on ``scene`` before any --ppo/--trpo changes."""
-    return BASELINES.get(scene, (brax_ppo.PPOConfig(), TRPOConfig()))
-
-
 def methods(scene: str, ppo: brax_ppo.PPOConfig = brax_ppo.PPOConfig(), trpo: TRPOConfig = TRPOConfig()) -> list[Method]:
     out = [Method("composite SAC (ours)", "composite", ())]
     if scene in ABLATION_SCENES:
@@ -160,9 +144,8 @@ def main(argv=None) -> int:
     if scene not in SCENES:
         parser.exit(2, f"error: {args.env!r} is not one of Table 1's scenes; known: {', '.join(SCENES)}\n")
     try:
-        ppo_defaults, trpo_defaults = baselines(scene)
-        ppo = _settings(ppo_defaults, "--ppo", args.ppo)
-        trpo = _settings(trpo_defaults, "--trpo", args.trpo)
+        ppo = _settings(brax_ppo.PPOConfig(), "--ppo", args.ppo)
+        trpo = _settings(TRPOConfig(), "--trpo", args.trpo)
     except ValueError as err:
         parser.exit(2, f"error: {err}\n")
     chosen = choose_methods(parser, methods(scene, ppo, trpo), args.methods, scene)
