@@ -161,9 +161,7 @@ def main(argv=None) -> int:
     comparison = Comparison(prefix=prefix(scene), run_prefix=f"table1-{scene}", title=scene, methods=chosen,
                             configs=configs, budget_epochs=base.train.epochs, extra_epochs=0, shown=SHOWN,
                             describe=table, runs_dir=pathlib.Path(args.runs), out=out, result_fields=fields)
-    if jax.config.jax_compilation_cache_dir is None:
-        # brax builds PPO's programs afresh for each seed: the persistent cache compiles them once
-        jax.config.update("jax_compilation_cache_dir", str(pathlib.Path.home() / ".cache" / "composer" / "jax"))
+    use_persistent_compile_cache()
     result, finished = comparison.run(args.time_limit)
     if scene in TABLE1_SCENES:
         (out / "table1.md").write_text(gather(out))
@@ -171,6 +169,13 @@ def main(argv=None) -> int:
     if not finished:
         print("stopped by the time limit: run the same command again to go on")
     return 0
+
+
+def use_persistent_compile_cache() -> None:
+    """brax builds PPO's programs afresh for each seed: jax's persistent cache (unless one is
+    set already) compiles them once."""
+    if jax.config.jax_compilation_cache_dir is None:
+        jax.config.update("jax_compilation_cache_dir", str(pathlib.Path.home() / ".cache" / "composer" / "jax"))
 
 
 def _settings(defaults, flag: str, pairs: list[str]):

@@ -10,7 +10,7 @@ import pytest
 
 from composer import config as C
 from composer.trpo import TRPOConfig
-from experiments import brax_ppo, table1
+from experiments import brax_ppo, table1, tune_baselines
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
 
@@ -121,3 +121,45 @@ def test_make_reproduce_runs_table1_on_its_scenes(tmp_path, capsys):
         reproduce.main(["--env", "ant_random_goal", "--methods", "nope", "--out", str(tmp_path / "r")])
     assert exit_info.value.code == 2
     assert "unknown method(s) nope for ant_random_goal" in capsys.readouterr().err
+
+
+def test_tuning_a_baseline_tries_every_combination_once(tmp_path):
+    out, runs = tmp_path / "results", tmp_path / "runs"
+    argv = ["--env", "pointmass", "--method", "trpo", "--grid", "max_kl=0.01,0.05", "--out", str(out),
+            "--runs", str(runs), "--trpo", "num_envs=4", "--trpo", "rollout_length=8", "--trpo", "value_epochs=2",
+            "--trpo", "hidden=4", *TINY]
+    assert tune_baselines.main(argv) == 0
+    result = json.loads((out / "pointmass_comparison_trpo_tuning.json").read_text())
+    assert [(s["max_kl"], s["hidden"]) for s in result["settings"]] == [(0.01, [4]), (0.05, [4])]
+    assert [r["complete"] for r in result["rows"]] == [True] * 2 and len(list(runs.iterdir())) == 2
+    assert "Best by normalized final distance: TRPO: " in (out / "pointmass_comparison_trpo_tuning.md").read_text()
+    logs = sorted((d / "log.jsonl").read_text() for d in runs.iterdir())
+    assert tune_baselines.main(argv) == 0  # every combination is done: nothing trains again
+    assert sorted((d / "log.jsonl").read_text() for d in runs.iterdir()) == logs
+    # the combination Table 1 runs by itself is the same run folder
+    assert table1.main(["--env", "pointmass", "--methods", "trpo", "--out", str(out), "--runs", str(runs),
+                        "--trpo", "num_envs=4", "--trpo", "rollout_length=8", "--trpo", "value_epochs=2",
+                        "--trpo", "hidden=4", *TINY]) == 0
+    assert len(list(runs.iterdir())) == 2
+
+
+def test_a_grid_is_every_combination_with_the_first_field_slowest():
+    assert tune_baselines.grid(["max_kl=0.01,0.05", "hidden=8,8;4"]) == [
+        ["max_kl=0.01", "hidden=8,8"], ["max_kl=0.01", "hidden=4"], ["max_kl=0.05", "hidden=8,8"],
+        ["max_kl=0.05", "hidden=4"]]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--method", "sac", "--grid", "max_kl=1"], "--method 'sac': expected one of ppo, trpo"),
+    (["--method", "trpo"], "give at least one --grid"),
+    (["--method", "trpo", "--grid", "max_kl"], "--grid 'max_kl': expected FIELD=V1,V2"),
+    (["--method", "trpo", "--grid", "max_kl=0.1,big"], "expected a value of type float"),
+    (["--method", "ppo", "--grid", "kl=0.1"], "FIELD one of: num_envs"),
+])
+def test_tuning_refuses_bad_input_in_one_line_and_writes_nothing(argv, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        tune_baselines.main(["--env", "pointmass", *argv, "--out", str(tmp_path / "r"), "--runs", str(tmp_path / "x")])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())

@@ -1,0 +1,110 @@
+"""Tuning a Table 1 baseline (PPO or TRPO) on one scene: every combination of a grid of its
+settings, each trained like its Table 1 row (the scene's seeds, budget and evaluation), in a
+table that says what was tried and how each did, so that a baseline's row in
+``results/<scene>.md`` comes with its tuning record.
+
+    python -m experiments.tune_baselines --env pointmass --method ppo \\
+        --grid learning_rate=3e-4,1e-3 --grid entropy_cost=1e-2,1e-3 [--time-limit 540]
+
+Each combination trains in Table 1's run folder for those settings
+(``runs/table1-<scene>-<method>-<hash>``): the default combination is Table 1's own run,
+and a stopped sitting resumes. Results: ``results/<scene>_<method>_tuning.{json,md}`` and
+``_curves.png`` (the point mass: ``pointmass_comparison_<method>_tuning.*``), rewritten after
+each combination; the best by normalized final distance is named. ``--ppo``/``--trpo`` set
+the fields the grid does not vary.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import pathlib
+import sys
+
+from composer import config as C
+from composer.trpo import TRPOConfig
+from envs_mjx import registry
+from experiments import brax_ppo, table1
+from experiments.comparison import Comparison, argument_parser, markdown_rows
+from experiments.configs import EXPERIMENTS
+
+BASELINES = ("ppo", "trpo")
+
+
+def grid(pairs: list[str]) -> list[list[str]]:
+    """``FIELD=V1,V2`` pairs -> every combination as a list of ``FIELD=V`` (the first pair varies slowest).
+    A tuple field's values are separated by ``;`` (``hidden=64,64;32,32``)."""
+    axes = []
+    for pair in pairs:
+        name, _, values = pair.partition("=")
+        split = values.split(";") if ";" in values else values.split(",")
+        if not name or not values or not all(split):
+            raise ValueError(f"--grid {pair!r}: expected FIELD=V1,V2,...")
+        axes.append([f"{name}={v}" for v in split])
+    return [list(combination) for combination in itertools.product(*axes)]
+
+
+def table(result: dict) -> str:
+    lines = [f"# {result['env']}: tuning {result['method']}", "",
+             f"Card: {result['device']}; jax {result['versions']['jax']}; {result['seeds']} seed(s) per setting, "
+             f"budget {result['budget_env_steps']:,} env steps per seed, Table 1's evaluation; commit "
+             f"{result['commit']}. Varied: {', '.join(result['grid'])}; every other setting as in "
+             f"`{result['settings_class']}` with {result['fixed'] or 'no changes'}.", ""]
+    lines += markdown_rows(result["rows"], table1.SHOWN)
+    done = [r for r in result["rows"] if r["complete"] and "eval_normalized_distance" in r["final"]]
+    if done:
+        best = min(done, key=lambda r: r["final"]["eval_normalized_distance"]["mean"])
+        lines += ["", f"Best by normalized final distance: {best['method']}."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argument_parser(__doc__, "pointmass", table1.RESULTS, table1.RUNS)
+    parser.add_argument("--method", required=True, help="the baseline to tune: " + " or ".join(BASELINES))
+    parser.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2",
+                        help="values to try for one of the baseline's settings; repeatable (every combination)")
+    parser.add_argument("--ppo", action="append", default=[], metavar="FIELD=VALUE")
+    parser.add_argument("--trpo", action="append", default=[], metavar="FIELD=VALUE")
+    parser.add_argument("overrides", nargs="*", help="section.field=value, for every setting")
+    args = parser.parse_args(argv)
+    scene = registry.canonical(args.env)
+    if scene not in table1.SCENES:
+        parser.exit(2, f"error: {args.env!r} is not one of Table 1's scenes; known: {', '.join(table1.SCENES)}\n")
+    if args.method not in BASELINES:
+        parser.exit(2, f"error: --method {args.method!r}: expected one of {', '.join(BASELINES)}\n")
+    if args.methods is not None:
+        parser.exit(2, "error: --methods does not apply here; --method names the baseline to tune\n")
+    if not args.grid:
+        parser.exit(2, "error: give at least one --grid FIELD=V1,V2\n")
+    flag, defaults = ("--ppo", brax_ppo.PPOConfig()) if args.method == "ppo" else ("--trpo", TRPOConfig())
+    fixed = args.ppo if args.method == "ppo" else args.trpo
+    try:
+        combinations = grid(args.grid)
+        settings = [table1._settings(defaults, flag, fixed + combination) for combination in combinations]
+        base = C.validate(C.apply_overrides(EXPERIMENTS[scene], args.overrides))
+    except (ValueError, C.ConfigError) as err:
+        parser.exit(2, f"error: {err}\n")
+    methods, configs = [], []
+    for combination, chosen in zip(combinations, settings):
+        kwargs = {"ppo": chosen} if args.method == "ppo" else {"trpo": chosen}
+        (method,) = [m for m in table1.methods(scene, **kwargs) if m.slug == args.method]
+        methods.append(dataclasses.replace(method, label=f"{method.label}: {', '.join(combination)}"))
+        configs.append(C.validate(C.apply_overrides(base, list(method.overrides))))
+    fields = {"env": scene, "method": args.method, "grid": args.grid, "fixed": fixed,
+              "settings_class": type(defaults).__name__, "seeds": base.train.seeds,
+              "budget_env_steps": base.train.epochs * base.train.steps_per_epoch, "overrides": args.overrides,
+              "settings": [dataclasses.asdict(s) for s in settings], "config": C.to_dict(base)}
+    comparison = Comparison(prefix=f"{table1.prefix(scene)}_{args.method}_tuning", run_prefix=f"table1-{scene}",
+                            title=f"{scene}: tuning {args.method}", methods=methods, configs=configs,
+                            budget_epochs=base.train.epochs, extra_epochs=0, shown=table1.SHOWN, describe=table,
+                            runs_dir=pathlib.Path(args.runs), out=pathlib.Path(args.out), result_fields=fields)
+    table1.use_persistent_compile_cache()
+    result, finished = comparison.run(args.time_limit)
+    print(table(result))
+    if not finished:
+        print("stopped by the time limit: run the same command again to go on")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
