@@ -58,6 +58,20 @@ def history(run_dir: pathlib.Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.exists() else []
 
 
+def release_compiled_programs() -> None:
+    """Drops jax's in-memory compiled programs, between methods (and brax PPO's seeds, whose
+    programs brax builds afresh each time). On XLA:CPU each kept program holds its own memory
+    mappings: a PPO tuning sweep of 8 settings x 3 seeds in one process crashed past the
+    kernel's limit on mappings (LLVM "Cannot allocate memory", then a segfault) in its 23rd
+    seed. A program needed again comes back from the persistent cache."""
+    import gc
+
+    import jax
+
+    jax.clear_caches()
+    gc.collect()
+
+
 def train_in_runner(config: C.Config, run_dir: pathlib.Path, epochs: int, time_limit_s: float | None,
                     log=print) -> bool:
     """Trains (or resumes) ``run_dir`` with ``composer.runner`` up to ``epochs``; True when it got there."""
@@ -201,6 +215,7 @@ class Comparison:
                 trained_any |= len(history(run_dir)) < epochs
                 train = method.train or train_in_runner
                 finished = train(config, run_dir, epochs, left)
+                release_compiled_programs()
             else:
                 finished = False
             done.append((method, history(run_dir), self.budget_epochs))
