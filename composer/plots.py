@@ -32,33 +32,46 @@ def learning_curve(history: list[dict], path: pathlib.Path, keys=("eval_success"
 
 
 def attention_paths(paths: list[dict], skill_names: list[str], path: pathlib.Path, goals=None,
-                    position_cost=None) -> pathlib.Path:
-    """Each path: ``xy`` (T, 2) and ``weights`` (T, N) up to the end of its episode.
+                    position_cost=None, axes=("x", "y"), marks_x=None) -> pathlib.Path:
+    """Each path: ``xy`` (T, 2) and ``weights`` (T, N) up to the end of its episode, and
+    optionally ``goal`` (2,), its own goal.
 
     Left: the paths over the position-cost contours with the goals; right: one weight map
-    per path, a row per skill and a column per step (as the paper's Fig. 6).
+    per path, a row per skill and a column per step (as the paper's Fig. 6). ``axes``
+    names the path's two coordinates; ``axes != ("x", "y")`` is a side view (no equal
+    aspect, limits from the data), where ``marks_x`` draws vertical bars (the hurdles).
     """
     n = len(paths)
     fig = plt.figure(figsize=(12, 2.2 * max(n, 2)))
     grid = fig.add_gridspec(n, 2, width_ratios=[1.0, 1.6])
     ax = fig.add_subplot(grid[:, 0])
+    plane = tuple(axes) == ("x", "y")
     extent = [np.abs(p["xy"]).max() for p in paths] + ([np.abs(np.asarray(goals)).max()] if goals is not None else [])
+    extent += [np.abs(np.asarray(p["goal"])).max() for p in paths if "goal" in p]
     lim = 1.15 * max(max(extent), 1.0)
-    if position_cost is not None:
+    if position_cost is not None and plane:
         xs = np.linspace(-lim, lim, 120)
         X, Y = np.meshgrid(xs, xs)
         ax.contourf(X, Y, position_cost(X, Y), levels=20, cmap="Greys", alpha=0.5)
+    for x in marks_x if marks_x is not None else ():
+        ax.axvline(x, color="red", lw=3, alpha=0.6)
     for i, p in enumerate(paths):
         ax.plot(p["xy"][:, 0], p["xy"][:, 1], color=f"C{i}", lw=2, label=f"path {i + 1}")
         ax.plot(*p["xy"][0], "o", color=f"C{i}")
+        if "goal" in p:
+            ax.plot(*np.asarray(p["goal"]), "*", color=f"C{i}", ms=14, mec="black")
     if goals is not None:
         goals = np.asarray(goals)
         ax.plot(goals[:, 0], goals[:, 1], "o", color="red", ms=9, label="goals")
-    ax.set_xlim(-lim, lim)
-    ax.set_ylim(-lim, lim)
-    ax.set_aspect("equal")
+    if plane:
+        ax.set_xlim(-lim, lim)
+        ax.set_ylim(-lim, lim)
+        ax.set_aspect("equal")
+    ax.set_xlabel(axes[0])
+    ax.set_ylabel(axes[1])
     ax.legend(fontsize=8, loc="lower right")
-    ax.set_title("paths from the origin")
+    ax.set_title("paths (dot: start" + (", star: its goal)" if any("goal" in p for p in paths) else ")")
+                 + (", bars: hurdles" if marks_x is not None else ""))
     for i, p in enumerate(paths):
         wax = fig.add_subplot(grid[i, 1])
         im = wax.imshow(p["weights"].T, aspect="auto", cmap="viridis", vmin=0.0, vmax=1.0, interpolation="nearest")

@@ -296,7 +296,7 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
         plots.learning_curve(history, run_dir / "learning_curve.png",
                              keys=[k for k in ("eval_success", "eval_normalized_distance", "eval_return")
                                    if k in history[-1]])
-    if skill_set is not None and hasattr(env, "goals") and config.composite.architecture in C.WEIGHTED_ARCHITECTURES:
+    if skill_set is not None and draws_paths(env) and config.composite.architecture in C.WEIGHTED_ARCHITECTURES:
         depict_attention(env, trainer, ts, skill_set.names, run_dir / "attention.png")
     summary["run_dir"] = str(run_dir)
     summary["final_state"] = ts
@@ -371,20 +371,41 @@ def _versions() -> dict:
             "python": sys.version.split()[0]}
 
 
-def depict_attention(env, trainer, ts, skill_names, path, episodes: int = 32):
-    """One deterministic path per goal from the first seed's policy, with its weights."""
+def draws_paths(env) -> bool:
+    """Whether the scene says where its observations put the agent (``path_xy``)."""
+    try:
+        env.path_xy(np.zeros((env.observation_size,), np.float32))
+    except NotImplementedError:
+        return False
+    return True
+
+
+def depict_attention(env, trainer, ts, skill_names, path, episodes: int = 32, shown: int = 3):
+    """Deterministic paths from the first seed's policy, with their weights: one per goal
+    where the scene has a fixed set (``env.goals``), else its first ``shown`` episodes, each
+    with its own goal where that is a point of the path's plane."""
     learner_state = jax.tree.map(lambda x: x[0], ts.learner)
     final, traj = jax.jit(trainer.rollout, static_argnums=2)(learner_state, jax.random.key(7), episodes)
     final, traj = jax.device_get((final, traj))
-    goals = np.asarray(final.info["goal"])
+    fixed = hasattr(env, "goals")
+    goals = np.asarray(final.info["goal"]) if "goal" in final.info else None
+    plane = getattr(env, "path_axes", ("x", "y")) == ("x", "y")
     paths, seen = [], []
     for ep in range(episodes):
-        if any(np.allclose(goals[ep], g) for g in seen):
+        if fixed and any(np.allclose(goals[ep], g) for g in seen):
             continue
-        seen.append(goals[ep])
+        if not fixed and len(paths) == shown:
+            break
         steps = int(np.asarray(traj["alive"])[:, ep].sum())
         xy = np.asarray(env.path_xy(np.asarray(traj["obs"])[: steps + 1, ep]))
         paths.append({"xy": xy, "weights": np.asarray(traj["policy"]["weights"])[:steps, ep]})
+        if fixed:
+            seen.append(goals[ep])
+        elif goals is not None and plane and goals.shape[-1] == 2:
+            paths[-1]["goal"] = goals[ep]
+    if not fixed:
+        return plots.attention_paths(paths, skill_names, path, axes=getattr(env, "path_axes", ("x", "y")),
+                                     marks_x=getattr(env, "path_marks_x", None))
     cost = lambda X, Y: np.min([np.hypot(X - g[0], Y - g[1]) for g in np.asarray(env.goals)], axis=0)  # noqa: E731
     return plots.attention_paths(paths, skill_names, path, goals=np.asarray(env.goals), position_cost=cost)
 

@@ -159,6 +159,15 @@ class CheetahHurdle(_Cheetah):
         self._hurdle_geoms = np.array([model.geom(f"hurdle_{i}").id for i in range(len(HURDLES))])
         self._goal = jnp.array(GOAL)
 
+    # pictures of a path draw it in the plane the cheetah runs in, with the counted bars
+    path_axes = ("back foot x", "torso height")
+    path_marks_x = HURDLES
+
+    def path_xy(self, obs):
+        # the observation has the torso's height first (qpos[1]; qpos[0], x, is left out) and
+        # ends with the next bar's x and the back foot's distance to it
+        return jnp.stack([obs[..., -2] - obs[..., -1], obs[..., 0]], axis=-1)
+
     def back_foot_x(self, data) -> jax.Array:
         """The back foot's x after the step (forward kinematics at the new qpos)."""
         return mjx.kinematics(self.mjx_model, data).xpos[self._foot_body["bfoot"], 0]

@@ -53,6 +53,10 @@ class _Pusher(MjxScene):
     def goal_distance(self, puck, goal) -> jax.Array:
         raise NotImplementedError
 
+    def path_xy(self, obs):
+        # the pictures follow the puck, what the task moves: the skill state ends with it
+        return obs[..., 8:10]
+
     def _obs(self, data, goal):
         state = [data.qpos[:3], data.qvel[:3], fingertip(data.qpos), data.qpos[3:5]]
         return jnp.concatenate(state + ([goal] if self.goal_size else []))

@@ -47,3 +47,20 @@ def test_the_drawn_path_is_where_the_agent_is(name):
         state = step(state, jax.random.uniform(k, (scene.action_size,), minval=-1, maxval=1))
     np.testing.assert_allclose(scene.path_xy(state.obs), state.pipeline_state.qpos[:2], atol=1e-6)
     assert float(np.abs(state.pipeline_state.qpos[:2]).max()) > 1e-3  # it moved: the check can tell
+
+
+def test_the_drawn_path_is_the_puck_for_the_pusher_and_the_side_view_for_the_hurdle():
+    # the pusher's puck (qpos[3:5]; random arm motions leave it in place, so the check is that
+    # it is not the fingertip), the cheetah's back foot x (forward kinematics) and torso height
+    for name, where, other in (
+            ("pusher", lambda s, data: data.qpos[3:5], lambda s, state: np.asarray(state.obs[6:8])),
+            ("halfcheetah_hurdle", lambda s, data: np.array([s.back_foot_x(data), data.qpos[1]]),
+             lambda s, state: start)):
+        scene = registry.make(name)
+        state = jax.jit(scene.reset)(jax.random.key(0))
+        start = np.asarray(scene.path_xy(state.obs))
+        step = jax.jit(scene.step)
+        for k in jax.random.split(jax.random.key(1), 12):
+            state = step(state, jax.random.uniform(k, (scene.action_size,), minval=-1, maxval=1))
+        np.testing.assert_allclose(scene.path_xy(state.obs), where(scene, state.pipeline_state), atol=1e-5)
+        assert float(np.abs(np.asarray(scene.path_xy(state.obs)) - other(scene, state)).max()) > 1e-3, name

@@ -275,3 +275,32 @@ def test_checkpoint_of_other_shapes_is_named_before_reading(first_run, tmp_path)
                                                       r"the config makes \(2, 8, 4\) float32"):
         _run(None, resume=str(run_dir))
     assert _snapshot(run_dir) == before
+
+
+def test_a_composite_run_on_a_scene_without_a_goal_set_draws_its_attention(tmp_path):
+    """The Pusher has no fixed goals (each episode draws one): the picture shows a few
+    episodes' puck paths, each with its own goal, and their weights."""
+    config = C.apply_overrides(
+        dataclasses.replace(TINY_FLAT, runs_dir=str(tmp_path), run_name="pusher"),
+        ["env=pusher", "policy=composite", "composite.lstm_units=8", "composite.attention_units=8",
+         "composite.decoder_layers=16", "train.seeds=1", "train.epochs=1"],
+    )
+    _run(config)
+    assert (tmp_path / "pusher" / "attention.png").stat().st_size > 10_000
+
+
+def test_a_side_view_picture_marks_its_bars_and_labels_its_axes(tmp_path):
+    from composer import plots
+
+    paths = [{"xy": np.stack([np.linspace(0, 12, 40), 0.6 + 0.1 * np.sin(np.arange(40))], axis=1),
+              "weights": np.full((39, 2), 0.5)}]
+    out = plots.attention_paths(paths, ["run", "jump"], tmp_path / "side.png", axes=("back foot x", "torso height"),
+                                marks_x=(3.0, 7.0, 11.0))
+    import matplotlib.image
+
+    picture = matplotlib.image.imread(out)
+    reddish = (picture[..., 0] > 0.8) & (picture[..., 1] < 0.6) & (picture[..., 2] < 0.6)
+    assert reddish.sum() > 500  # the bars are drawn (a plane picture of the same path has none)
+    plots.attention_paths(paths, ["run", "jump"], tmp_path / "plane.png")
+    plane = matplotlib.image.imread(tmp_path / "plane.png")
+    assert ((plane[..., 0] > 0.8) & (plane[..., 1] < 0.6) & (plane[..., 2] < 0.6)).sum() < reddish.sum() / 10
