@@ -61,6 +61,9 @@ def main(argv=None) -> int:
 
     report.add_arguments(sub.add_parser("report", help="write a run folder's HTML page (report.html)"))
     render.add_arguments(sub.add_parser("video", help="write a run's evaluation video (RUN/video.gif)"))
+    attention = sub.add_parser("attention", help="draw a composite run's attention picture from its newest checkpoint")
+    attention.add_argument("run", help="a run folder (with config.json and checkpoints)")
+    attention.add_argument("--out", help="where to write the picture (default: RUN/attention.png)")
     args = parser.parse_args(argv)
 
     try:
@@ -71,6 +74,11 @@ def main(argv=None) -> int:
             return report.command(args)
         if args.command == "video":
             return render.command(args)
+        if args.command == "attention":
+            from composer import runner
+
+            print(runner.draw_attention(args.run, args.out))
+            return 0
         if args.command == "scenes":
             for name in known_scenes():
                 print(f"{name:28s} skills: {skill_family(name)}")

@@ -380,6 +380,21 @@ def draws_paths(env) -> bool:
     return True
 
 
+def draw_attention(run_dir: str | pathlib.Path, out: str | pathlib.Path | None = None, log=print) -> pathlib.Path:
+    """Draws a run's attention picture afresh from its newest checkpoint (default
+    ``RUN/attention.png``): for runs that predate a scene's picture, or a later checkpoint.
+    A run without weights to draw is a ConfigError, raised before anything is written."""
+    restored = load_run(run_dir, log)
+    config = restored.config
+    if restored.skill_set is None or config.composite.architecture not in C.WEIGHTED_ARCHITECTURES:
+        raise C.ConfigError(f"{run_dir} has no skill weights to draw: it needs policy=composite with one of "
+                            f"the architectures {', '.join(C.WEIGHTED_ARCHITECTURES)}")
+    if not draws_paths(restored.env):
+        raise C.ConfigError(f"{config.env} does not say where its agent is (path_xy): no picture to draw")
+    path = pathlib.Path(out) if out else pathlib.Path(run_dir) / "attention.png"
+    return depict_attention(restored.env, restored.trainer, restored.train_state, restored.skill_set.names, path)
+
+
 def depict_attention(env, trainer, ts, skill_names, path, episodes: int = 32, shown: int = 3):
     """Deterministic paths from the first seed's policy, with their weights: one per goal
     where the scene has a fixed set (``env.goals``), else its first ``shown`` episodes, each

@@ -304,3 +304,14 @@ def test_a_side_view_picture_marks_its_bars_and_labels_its_axes(tmp_path):
     plots.attention_paths(paths, ["run", "jump"], tmp_path / "plane.png")
     plane = matplotlib.image.imread(tmp_path / "plane.png")
     assert ((plane[..., 0] > 0.8) & (plane[..., 1] < 0.6) & (plane[..., 2] < 0.6)).sum() < reddish.sum() / 10
+
+
+def test_drawing_the_attention_of_a_flat_run_is_refused_in_one_line(first_run, capsys):
+    from composer import cli
+
+    run_dir = first_run[1]
+    before = _snapshot(run_dir)
+    assert cli.main(["attention", str(run_dir)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "has no skill weights to draw" in err[0]
+    assert _snapshot(run_dir) == before
