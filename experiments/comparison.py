@@ -229,6 +229,15 @@ class Comparison:
         return result, finished
 
 
+    def run_and_print(self, time_limit_s: float | None) -> dict:
+        """``run``, then the result's table on stdout and, when the time limit stopped it, how to go on."""
+        result, finished = self.run(time_limit_s)
+        print(self.describe(result))
+        if not finished:
+            print("stopped by the time limit: run the same command again to go on")
+        return result
+
+
 def argument_parser(description: str, default_env: str, results: pathlib.Path, runs: pathlib.Path):
     """The options every comparison takes (``--env``, ``--out``, ``--runs``, ``--time-limit``,
     ``--methods``); the caller adds its own, then the positional overrides."""

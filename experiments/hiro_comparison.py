@@ -107,10 +107,7 @@ def main(argv=None) -> int:
                             configs=configs, budget_epochs=base.train.epochs, extra_epochs=extra_epochs, shown=SHOWN,
                             describe=table, runs_dir=pathlib.Path(args.runs), out=pathlib.Path(args.out),
                             result_fields=fields)
-    result, finished = comparison.run(args.time_limit)
-    print(table(result))
-    if not finished:
-        print("stopped by the time limit: run the same command again to go on")
+    comparison.run_and_print(args.time_limit)
     return 0
 
 

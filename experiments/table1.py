@@ -162,12 +162,9 @@ def main(argv=None) -> int:
                             configs=configs, budget_epochs=base.train.epochs, extra_epochs=0, shown=SHOWN,
                             describe=table, runs_dir=pathlib.Path(args.runs), out=out, result_fields=fields)
     use_persistent_compile_cache()
-    result, finished = comparison.run(args.time_limit)
+    comparison.run_and_print(args.time_limit)
     if scene in TABLE1_SCENES:
         (out / "table1.md").write_text(gather(out))
-    print(table(result))
-    if not finished:
-        print("stopped by the time limit: run the same command again to go on")
     return 0
 
 

@@ -99,10 +99,7 @@ def main(argv=None) -> int:
                             budget_epochs=base.train.epochs, extra_epochs=0, shown=table1.SHOWN, describe=table,
                             runs_dir=pathlib.Path(args.runs), out=pathlib.Path(args.out), result_fields=fields)
     table1.use_persistent_compile_cache()
-    result, finished = comparison.run(args.time_limit)
-    print(table(result))
-    if not finished:
-        print("stopped by the time limit: run the same command again to go on")
+    comparison.run_and_print(args.time_limit)
     return 0
 
 
