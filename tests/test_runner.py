@@ -277,16 +277,19 @@ def test_checkpoint_of_other_shapes_is_named_before_reading(first_run, tmp_path)
     assert _snapshot(run_dir) == before
 
 
-def test_a_composite_run_on_a_scene_without_a_goal_set_draws_its_attention(tmp_path):
+def test_a_composite_on_a_scene_without_a_goal_set_has_its_attention_drawn(tmp_path):
     """The Pusher has no fixed goals (each episode draws one): the picture shows a few
-    episodes' puck paths, each with its own goal, and their weights."""
-    config = C.apply_overrides(
-        dataclasses.replace(TINY_FLAT, runs_dir=str(tmp_path), run_name="pusher"),
-        ["env=pusher", "policy=composite", "composite.lstm_units=8", "composite.attention_units=8",
-         "composite.decoder_layers=16", "train.seeds=1", "train.epochs=1"],
-    )
-    _run(config)
-    assert (tmp_path / "pusher" / "attention.png").stat().st_size > 10_000
+    episodes' puck paths, each with its own goal, and their weights (an untrained composite:
+    the drawing, not the learning, is under test)."""
+    import types
+
+    config = C.apply_overrides(TINY_FLAT, ["env=pusher", "policy=composite", "composite.lstm_units=8",
+                                           "composite.attention_units=8", "composite.decoder_layers=16"])
+    env, skill_set, learner, trainer = runner.build(config)
+    assert runner.draws_paths(env)
+    state = types.SimpleNamespace(learner=jax.tree.map(lambda x: x[None], learner.init(jax.random.key(0))))
+    out = runner.depict_attention(env, trainer, state, skill_set.names, tmp_path / "attention.png", episodes=3)
+    assert out.stat().st_size > 10_000
 
 
 def test_a_side_view_picture_marks_its_bars_and_labels_its_axes(tmp_path):
