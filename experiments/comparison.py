@@ -205,7 +205,7 @@ class Comparison:
         started = time.time()
         self.out.mkdir(parents=True, exist_ok=True)
         finished, trained_any = True, False
-        done, result = [], {}
+        result = {}
         for method, config in zip(self.methods, self.configs):
             run_dir = self.run_dir(method, config)
             epochs = self.epochs_of(method)
@@ -218,15 +218,21 @@ class Comparison:
                 release_compiled_programs()
             else:
                 finished = False
-            done.append((method, history(run_dir), self.budget_epochs))
-            rows = [row for m, records, b in done for row in rows_of(m, records, b, self.extra_epochs, self.shown)]
-            result = {"device": runner.device_name(), "versions": runner._versions(), "commit": commit(),
-                      **self.result_fields, "rows": rows}
-            (self.out / f"{self.prefix}.json").write_text(json.dumps(result, indent=2) + "\n")
-            (self.out / f"{self.prefix}.md").write_text(self.describe(result))
-            curves(done, self.extra_epochs * self.configs[0].train.steps_per_epoch,
-                   self.out / f"{self.prefix}_curves.png", self.title, self.shown)
+            result = self.write()
         return result, finished
+
+    def write(self) -> dict:
+        """The result files from every method's run folder as it stands (a method not yet
+        trained, or partly, is a row saying how far it got)."""
+        done = [(m, history(self.run_dir(m, c)), self.budget_epochs) for m, c in zip(self.methods, self.configs)]
+        rows = [row for m, records, b in done for row in rows_of(m, records, b, self.extra_epochs, self.shown)]
+        result = {"device": runner.device_name(), "versions": runner._versions(), "commit": commit(),
+                  **self.result_fields, "rows": rows}
+        (self.out / f"{self.prefix}.json").write_text(json.dumps(result, indent=2) + "\n")
+        (self.out / f"{self.prefix}.md").write_text(self.describe(result))
+        curves(done, self.extra_epochs * self.configs[0].train.steps_per_epoch,
+               self.out / f"{self.prefix}_curves.png", self.title, self.shown)
+        return result
 
 
     def run_and_print(self, time_limit_s: float | None) -> dict:

@@ -128,6 +128,11 @@ def test_tuning_a_baseline_tries_every_combination_once(tmp_path):
     argv = ["--env", "pointmass", "--method", "trpo", "--grid", "max_kl=0.01,0.05", "--out", str(out),
             "--runs", str(runs), "--trpo", "num_envs=4", "--trpo", "rollout_length=8", "--trpo", "value_epochs=2",
             "--trpo", "hidden=4", *TINY]
+    assert tune_baselines.main(argv + ["--time-limit", "0"]) == 0  # one epoch of the first combination
+    result = json.loads((out / "pointmass_comparison_trpo_tuning.json").read_text())
+    # every combination has its row from the first write on, saying how far it got
+    assert [(r["complete"], r["epochs_done"]) for r in result["rows"]] == [(False, 1), (False, 0)]
+    assert "not yet run (0 of 2 epochs)" in (out / "pointmass_comparison_trpo_tuning.md").read_text()
     assert tune_baselines.main(argv) == 0
     result = json.loads((out / "pointmass_comparison_trpo_tuning.json").read_text())
     assert [(s["max_kl"], s["hidden"]) for s in result["settings"]] == [(0.01, [4]), (0.05, [4])]
