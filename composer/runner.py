@@ -371,6 +371,19 @@ def _versions() -> dict:
             "python": sys.version.split()[0]}
 
 
+def release_compiled_programs() -> None:
+    """Drops jax's in-memory compiled programs; a program needed again comes back from the
+    persistent cache. On XLA:CPU each kept program holds its own memory mappings, and a long
+    process outgrows the kernel's limit on them (vm.max_map_count, 65,530 here): a PPO tuning
+    sweep of 8 settings x 3 seeds crashed in its 23rd seed (LLVM "Cannot allocate memory",
+    then a segfault), the test suite late in its run. Comparisons call it between methods
+    (brax PPO between seeds, whose programs brax builds afresh), the tests between files."""
+    import gc
+
+    jax.clear_caches()
+    gc.collect()
+
+
 def draws_paths(env) -> bool:
     """Whether the scene says where its observations put the agent (``path_xy``)."""
     try:
@@ -404,7 +417,7 @@ def depict_attention(env, trainer, ts, skill_names, path, episodes: int = 32, sh
     final, traj = jax.device_get((final, traj))
     fixed = hasattr(env, "goals")
     goals = np.asarray(final.info["goal"]) if "goal" in final.info else None
-    plane = getattr(env, "path_axes", ("x", "y")) == ("x", "y")
+    axes = getattr(env, "path_axes", ("x", "y"))
     paths, seen = [], []
     for ep in range(episodes):
         if fixed and any(np.allclose(goals[ep], g) for g in seen):
@@ -416,11 +429,10 @@ def depict_attention(env, trainer, ts, skill_names, path, episodes: int = 32, sh
         paths.append({"xy": xy, "weights": np.asarray(traj["policy"]["weights"])[:steps, ep]})
         if fixed:
             seen.append(goals[ep])
-        elif goals is not None and plane and goals.shape[-1] == 2:
+        elif goals is not None and axes == ("x", "y") and goals.shape[-1] == 2:
             paths[-1]["goal"] = goals[ep]
     if not fixed:
-        return plots.attention_paths(paths, skill_names, path, axes=getattr(env, "path_axes", ("x", "y")),
-                                     marks_x=getattr(env, "path_marks_x", None))
+        return plots.attention_paths(paths, skill_names, path, axes=axes, marks_x=getattr(env, "path_marks_x", None))
     cost = lambda X, Y: np.min([np.hypot(X - g[0], Y - g[1]) for g in np.asarray(env.goals)], axis=0)  # noqa: E731
     return plots.attention_paths(paths, skill_names, path, goals=np.asarray(env.goals), position_cost=cost)
 

@@ -30,7 +30,6 @@ from composer.training import make_evaluation
 from composer.types import Learner
 from envs_mjx import registry
 from envs_mjx.wrappers import brax_training_wrap
-from experiments.comparison import release_compiled_programs
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,7 +118,7 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
             seed=config.train.seed + seed, policy_params_fn=evaluated,
         )
         path.write_text("".join(json.dumps(r) + "\n" for r in records))
-        release_compiled_programs()
+        runner.release_compiled_programs()
     _join(run_dir, config.train.seeds)
     return True
 

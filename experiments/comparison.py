@@ -58,20 +58,6 @@ def history(run_dir: pathlib.Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.exists() else []
 
 
-def release_compiled_programs() -> None:
-    """Drops jax's in-memory compiled programs, between methods (and brax PPO's seeds, whose
-    programs brax builds afresh each time). On XLA:CPU each kept program holds its own memory
-    mappings: a PPO tuning sweep of 8 settings x 3 seeds in one process crashed past the
-    kernel's limit on mappings (LLVM "Cannot allocate memory", then a segfault) in its 23rd
-    seed. A program needed again comes back from the persistent cache."""
-    import gc
-
-    import jax
-
-    jax.clear_caches()
-    gc.collect()
-
-
 def train_in_runner(config: C.Config, run_dir: pathlib.Path, epochs: int, time_limit_s: float | None,
                     log=print) -> bool:
     """Trains (or resumes) ``run_dir`` with ``composer.runner`` up to ``epochs``; True when it got there."""
@@ -172,8 +158,8 @@ def commit() -> str:
     out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=code)
     if not out.stdout.strip():
         return "?"
-    changed = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!results"], capture_output=True, text=True,
-                             cwd=code)
+    changed = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!results"],
+                             capture_output=True, text=True, cwd=code)
     return out.stdout.strip() + ("+changes" if changed.stdout.strip() else "")
 
 
@@ -215,7 +201,7 @@ class Comparison:
                 trained_any |= len(history(run_dir)) < epochs
                 train = method.train or train_in_runner
                 finished = train(config, run_dir, epochs, left)
-                release_compiled_programs()
+                runner.release_compiled_programs()
             else:
                 finished = False
             result = self.write()
@@ -233,7 +219,6 @@ class Comparison:
         curves(done, self.extra_epochs * self.configs[0].train.steps_per_epoch,
                self.out / f"{self.prefix}_curves.png", self.title, self.shown)
         return result
-
 
     def run_and_print(self, time_limit_s: float | None) -> dict:
         """``run``, then the result's table on stdout and, when the time limit stopped it, how to go on."""

@@ -222,13 +222,11 @@ def pytest_collection_modifyitems(session, config, items):
 
 @pytest.fixture(scope="module", autouse=True)
 def release_compiled_programs():
-    """Drops jax's in-memory caches of compiled programs after each test file. Every XLA:CPU
-    executable keeps its own memory mappings, and the suite's programs, all kept, outgrew the
-    kernel's limit on mappings per process (vm.max_map_count, 65,530 here: three test files
-    alone reached 25k): late in the suite XLA then aborted or segfaulted in whatever test was
-    compiling. A program a later file needs again comes back from the persistent cache."""
+    """Drops jax's compiled programs after each test file (runner.release_compiled_programs):
+    kept for the whole suite, their memory mappings outgrew vm.max_map_count (test_ant,
+    test_scenes and test_hiro alone reached 21-23k), and late in the suite XLA then aborted or
+    segfaulted in whatever test was compiling."""
     yield
-    jax.clear_caches()
-    import gc
+    from composer import runner
 
-    gc.collect()
+    runner.release_compiled_programs()

@@ -292,7 +292,7 @@ def test_a_composite_on_a_scene_without_a_goal_set_has_its_attention_drawn(tmp_p
     assert out.stat().st_size > 10_000
 
 
-def test_a_side_view_picture_marks_its_bars_and_labels_its_axes(tmp_path):
+def test_a_side_view_picture_marks_its_bars(tmp_path):
     from composer import plots
 
     paths = [{"xy": np.stack([np.linspace(0, 12, 40), 0.6 + 0.1 * np.sin(np.arange(40))], axis=1),
