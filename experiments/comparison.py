@@ -179,6 +179,9 @@ class Comparison:
     runs_dir: pathlib.Path
     out: pathlib.Path
     result_fields: dict  # written into the result beside its rows
+    # the slugs this sitting trains (``--methods``; None: all). The result files list every
+    # method all the same, so a sitting for some methods keeps the others' rows.
+    train_only: frozenset[str] | None = None
 
     def epochs_of(self, method: Method) -> int:
         return self.budget_epochs + (self.extra_epochs if method.pretrained_label else 0)
@@ -193,6 +196,8 @@ class Comparison:
         finished, trained_any = True, False
         result = {}
         for method, config in zip(self.methods, self.configs):
+            if self.train_only is not None and method.slug not in self.train_only:
+                continue
             run_dir = self.run_dir(method, config)
             epochs = self.epochs_of(method)
             left = None if time_limit_s is None else max(time_limit_s - (time.time() - started), 0.0)
@@ -205,7 +210,7 @@ class Comparison:
             else:
                 finished = False
             result = self.write()
-        return result, finished
+        return result or self.write(), finished
 
     def write(self) -> dict:
         """The result files from every method's run folder as it stands (a method not yet
@@ -245,12 +250,13 @@ def argument_parser(description: str, default_env: str, results: pathlib.Path, r
     return parser
 
 
-def choose_methods(parser, all_methods: list[Method], chosen: str | None, scene: str) -> list[Method]:
-    """``--methods`` (comma-separated slugs) checked against ``all_methods``; exits 2 on an unknown one."""
+def choose_methods(parser, all_methods: list[Method], chosen: str | None, scene: str) -> frozenset[str] | None:
+    """The slugs ``--methods`` names (comma-separated), checked against ``all_methods``, for
+    ``Comparison.train_only``; None for all; exits 2 on an unknown one."""
     if chosen is None:
-        return all_methods
+        return None
     slugs = [m.slug for m in all_methods]
     unknown = [s for s in chosen.split(",") if s not in slugs]
     if unknown:
         parser.exit(2, f"error: unknown method(s) {', '.join(unknown)} for {scene}; known: {', '.join(slugs)}\n")
-    return [m for m in all_methods if m.slug in chosen.split(",")]
+    return frozenset(chosen.split(","))

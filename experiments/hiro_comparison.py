@@ -87,12 +87,13 @@ def main(argv=None) -> int:
     if scene not in HIRO_SCENES:
         parser.exit(2, f"error: {args.env!r} is not one of HIRO's scenes; known: {', '.join(HIRO_SCENES)} "
                        f"(and antmaze, antpush, antfall)\n")
-    chosen = choose_methods(parser, methods(scene), args.methods, scene)
+    every = methods(scene)
+    chosen = choose_methods(parser, every, args.methods, scene)
     if args.pretrain_steps is not None and args.pretrain_steps < 0:
         parser.exit(2, f"error: --pretrain-steps must be at least 0, got {args.pretrain_steps}\n")
     try:
         base = C.apply_overrides(EXPERIMENTS[scene], args.overrides)
-        configs = [C.validate(C.apply_overrides(base, list(m.overrides))) for m in chosen]
+        configs = [C.validate(C.apply_overrides(base, list(m.overrides))) for m in every]
     except C.ConfigError as err:
         parser.exit(2, f"error: {err}\n")
     steps_per_epoch = base.train.steps_per_epoch
@@ -103,10 +104,10 @@ def main(argv=None) -> int:
               "pretrain_env_steps": extra_epochs * steps_per_epoch,
               "pretrain_source": "the skills' training steps" if args.pretrain_steps is None else "--pretrain-steps",
               "overrides": args.overrides, "config": C.to_dict(base)}
-    comparison = Comparison(prefix=f"hiro_{scene}", run_prefix=f"hiro-{scene}", title=scene, methods=chosen,
+    comparison = Comparison(prefix=f"hiro_{scene}", run_prefix=f"hiro-{scene}", title=scene, methods=every,
                             configs=configs, budget_epochs=base.train.epochs, extra_epochs=extra_epochs, shown=SHOWN,
                             describe=table, runs_dir=pathlib.Path(args.runs), out=pathlib.Path(args.out),
-                            result_fields=fields)
+                            result_fields=fields, train_only=chosen)
     comparison.run_and_print(args.time_limit)
     return 0
 

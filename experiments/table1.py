@@ -148,19 +148,21 @@ def main(argv=None) -> int:
         trpo = _settings(TRPOConfig(), "--trpo", args.trpo)
     except ValueError as err:
         parser.exit(2, f"error: {err}\n")
-    chosen = choose_methods(parser, methods(scene, ppo, trpo), args.methods, scene)
+    every = methods(scene, ppo, trpo)
+    chosen = choose_methods(parser, every, args.methods, scene)
     try:
         base = C.apply_overrides(EXPERIMENTS[scene], args.overrides)
-        configs = [C.validate(C.apply_overrides(base, list(m.overrides))) for m in chosen]
+        configs = [C.validate(C.apply_overrides(base, list(m.overrides))) for m in every]
     except C.ConfigError as err:
         parser.exit(2, f"error: {err}\n")
     fields = {"env": scene, "seeds": base.train.seeds, "eval_episodes_per_seed": base.train.eval_episodes,
               "budget_env_steps": base.train.epochs * base.train.steps_per_epoch, "overrides": args.overrides,
               "ppo": dataclasses.asdict(ppo), "trpo": dataclasses.asdict(trpo), "config": C.to_dict(base)}
     out = pathlib.Path(args.out)
-    comparison = Comparison(prefix=prefix(scene), run_prefix=f"table1-{scene}", title=scene, methods=chosen,
+    comparison = Comparison(prefix=prefix(scene), run_prefix=f"table1-{scene}", title=scene, methods=every,
                             configs=configs, budget_epochs=base.train.epochs, extra_epochs=0, shown=SHOWN,
-                            describe=table, runs_dir=pathlib.Path(args.runs), out=out, result_fields=fields)
+                            describe=table, runs_dir=pathlib.Path(args.runs), out=out, result_fields=fields,
+                            train_only=chosen)
     use_persistent_compile_cache()
     comparison.run_and_print(args.time_limit)
     if scene in TABLE1_SCENES:

@@ -63,14 +63,15 @@ def test_make_reproduce_runs_the_comparison_and_a_second_sitting_goes_on(tmp_pat
     assert reproduce.main(argv + ["--pretrain-steps", "200", "--time-limit", "0"]) == 0
     (run_dir,) = runs.iterdir()
     first = json.loads((out / "hiro_pointmass_maze.json").read_text())
-    assert [r["complete"] for r in first["rows"]] == [True, False]
+    assert [r["complete"] for r in first["rows"] if r["slug"] == "flat"] == [True, False]
     assert reproduce.main(argv + ["--pretrain-steps", "200"]) == 0  # resumes the same folder
     assert list(runs.iterdir()) == [run_dir]
     logged = (run_dir / "log.jsonl").read_text().splitlines()
     assert len(logged) == 2
     result = json.loads((out / "hiro_pointmass_maze.json").read_text())
-    assert [r["method"] for r in result["rows"]] == ["HIRO (flat low level)", "HIRO (flat), pretrained"]
-    assert [r["env_steps_per_seed"] for r in result["rows"]] == [json.loads(x)["env_steps"] for x in logged]
+    flat = [r for r in result["rows"] if r["slug"] == "flat"]
+    assert [r["method"] for r in flat] == ["HIRO (flat low level)", "HIRO (flat), pretrained"]
+    assert [r["env_steps_per_seed"] for r in flat] == [json.loads(x)["env_steps"] for x in logged]
     assert sorted(p.name for p in out.iterdir()) == ["hiro_pointmass_maze.json", "hiro_pointmass_maze.md",
                                                      "hiro_pointmass_maze_curves.png"]
     assert "| HIRO (flat), pretrained |" in (out / "hiro_pointmass_maze.md").read_text()

@@ -72,13 +72,16 @@ def test_trpo_spans_two_sittings_and_a_third_trains_nothing(tmp_path):
     assert table1.main(argv + ["--time-limit", "0"]) == 0  # stops after its first epoch
     (run_dir,) = runs.iterdir()
     first = json.loads((out / "pointmass_comparison.json").read_text())
-    assert [(r["complete"], r.get("epochs_done")) for r in first["rows"]] == [(False, 1)]
+    assert [(r["complete"], r.get("epochs_done")) for r in first["rows"] if r["slug"] == "trpo"] == [(False, 1)]
+    # the methods this sitting does not train are listed, as not started
+    assert {r["slug"]: r.get("epochs_done") for r in first["rows"] if r["slug"] != "trpo"} == {
+        m.slug: 0 for m in table1.methods("pointmass") if m.slug != "trpo"}
     assert table1.main(argv) == 0  # goes on from its checkpoint
     logged = (run_dir / "log.jsonl").read_text().splitlines()
     assert [json.loads(x)["epoch"] for x in logged] == [1, 2]
     # 64 steps an epoch at 32 a TRPO iteration: 2 iterations an epoch
     assert [json.loads(x)["env_steps"] for x in logged] == [64, 128]
-    (row,) = json.loads((out / "pointmass_comparison.json").read_text())["rows"]
+    (row,) = [r for r in json.loads((out / "pointmass_comparison.json").read_text())["rows"] if r["slug"] == "trpo"]
     assert row["complete"] and row["env_steps_per_seed"] == 128
     assert len(row["final"]["eval_normalized_distance"]["per_seed"]) == 2
     assert sorted(p.name for p in out.iterdir()) == ["pointmass_comparison.json", "pointmass_comparison.md",
