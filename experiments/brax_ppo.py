@@ -34,10 +34,11 @@ from envs_mjx.wrappers import brax_training_wrap
 
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
-    """brax's PPO settings. Defaults: the paper's Table 4 where it says (discount 0.99, a batch of 1000 samples per policy iteration: here 32 x 4 minibatches x unroll 8
-    = 1,024 env steps, 32 envs), else brax's published ant settings (its training notebook:
-    learning rate 3e-4, entropy 1e-2, 4 passes, normalized observations, reward scaling 10),
-    except the activation (below).
+    """brax's PPO settings. Defaults: the paper's Table 4 where it says (discount 0.99, a batch
+    of 1000 samples per policy iteration: here 32 x 4 minibatches x unroll 8 = 1,024 env
+    steps, 32 envs), else brax's published ant settings (its training notebook:
+    entropy 1e-2, 4 passes, normalized observations, reward scaling 10), except the activation
+    and the learning rate (below, each with its tuning).
     brax's batch counts unrolls; its ant notebook's 4,096 envs, batch 2,048 x 32 minibatches
     x unroll 5 spend 0.33M env steps on one iteration, 3 in Table 1's budget of 1M."""
 
@@ -46,7 +47,10 @@ class PPOConfig:
     num_minibatches: int = 4
     unroll_length: int = 8
     num_updates_per_batch: int = 4
-    learning_rate: float = 3e-4
+    # brax's ant notebook uses 3e-4; 1e-3 was best in both tunings so far (with tanh, CPU):
+    # point mass 0.177 +- 0.002 against 0.256 +- 0.057 (3 seeds x 32k env steps), Pusher
+    # 0.849 +- 0.331 against 0.958 +- 0.240 (2 seeds x 77k) (results/*_ppo_tuning.md)
+    learning_rate: float = 1e-3
     entropy_cost: float = 1e-2
     discounting: float = 0.99
     reward_scaling: float = 10.0
@@ -56,7 +60,7 @@ class PPOConfig:
     hidden: tuple[int, ...] = (64, 64, 64, 64)  # brax's default policy MLP for PPO ant
     # between hidden layers. The paper's Table 4 says ReLU (brax's default is swish); tanh is
     # the default because with ReLU PPO learnt nothing on the point mass. One seed each, these
-    # defaults otherwise, normalized distance of 32 deterministic episodes (CPU): ReLU 4x64
+    # defaults otherwise with learning rate 3e-4, normalized distance of 32 deterministic episodes (CPU): ReLU 4x64
     # 1.04 at 41k env steps, 0.96 at 205k; ReLU 2x256 0.98 at 123k; tanh 4x64 0.57 at 25k,
     # 0.18 at 49k; tanh 2x64 0.17 at 41k. TRPO showed the same (TRPOConfig.activation);
     # results/*_ppo_tuning.* hold the seeded comparisons.
