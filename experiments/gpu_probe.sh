@@ -5,6 +5,8 @@
 #   experiments/gpu_probe.sh SCENE SECONDS "name:override override ..." ["name:..." ...]
 #
 # e.g. experiments/gpu_probe.sh ant_random_goal 110 "paper:" "hold25:sac.weight_noise_hold=25"
+# Back here, `python -m experiments.probe_table FOLDER --commit C` puts the summaries in one table
+# (the run folders stay on the GPU host, so name the variants by what they change).
 # Every variant shares PROBE_BASE (the issue 16 probe's settings: 128 envs, one update per 4
 # env steps, batch 256, reward scale 5, learned alpha, 2 seeds).
 set -u
