@@ -4,7 +4,8 @@ or the same command on a CPU). Each row is a variant's final evaluation, mean ±
 seeds with the per-seed values, and its env steps, seconds and device; the overrides that
 tell the variants apart are read from their configs.
 
-    python -m experiments.probe_table results/cpu/ant_random_goal_probe --commit 9fe28e0
+    python -m experiments.probe_table results/cpu/ant_random_goal_probe --commit 9fe28e0 \
+        --run paper=runs/table1-ant_random_goal-composite-5f7851f9
 
 writes ``results/cpu/ant_random_goal_probe.md`` beside the folder.
 """
@@ -30,11 +31,13 @@ def _flat(tree: dict, prefix: str = "") -> dict:
 
 
 def differences(configs: dict[str, dict]) -> dict[str, str]:
-    """Per variant, the config fields (section.field=value) in which the variants differ."""
-    flat = {name: _flat(config) for name, config in configs.items()}
-    keys = sorted({k for f in flat.values() for k in f})
-    varying = [k for k in keys if len({json.dumps(f.get(k)) for f in flat.values()}) > 1 and k != "run_name"]
-    return {name: ", ".join(f"{k}={json.dumps(f.get(k))}" for k in varying) or "—" for name, f in flat.items()}
+    """Per variant, the config fields (section.field=value) in which the variants differ (a
+    variant whose config is not here says so; the others are compared among themselves)."""
+    flat = {name: _flat(config) for name, config in configs.items() if config}
+    keys = sorted({k for f in flat.values() for k in f} - {"run_name", "runs_dir"})
+    varying = [k for k in keys if len({json.dumps(f.get(k)) for f in flat.values()}) > 1]
+    return {name: ", ".join(f"{k}={json.dumps(flat[name].get(k))}" for k in varying) or "—"
+            if name in flat else "(its config is not here)" for name in configs}
 
 
 def _config(summary: dict) -> dict:
@@ -43,12 +46,17 @@ def _config(summary: dict) -> dict:
     return json.loads(path.read_text()) if summary.get("run_dir") and path.exists() else {}
 
 
-def table(folder: pathlib.Path, commit: str | None) -> str:
+def table(folder: pathlib.Path, commit: str | None, runs: dict[str, pathlib.Path] | None = None) -> str:
+    """The folder's summaries, and ``runs`` (name: a run folder, its summary.json and config.json)."""
     summaries = {p.stem: json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))}
+    for name, run_dir in (runs or {}).items():
+        summaries[name] = {**json.loads((run_dir / "summary.json").read_text()), "run_dir": str(run_dir)}
     changed = differences({name: _config(s) for name, s in summaries.items()})
     first = next(iter(summaries.values()))
     lines = [f"# {first['env']}: probe `{folder.name}`", "",
-             f"Made from the run summaries in `{folder.name}/` (one per variant) by `python -m experiments.probe_table`"
+             f"Made from the run summaries in `{folder.name}/` (one per variant)"
+             + (f" and the run folders {', '.join(f'`{p.name}` ({n})' for n, p in runs.items())}" if runs else "")
+             + " by `python -m experiments.probe_table`"
              + (f"; the code at commit {commit}" if commit else "") + ". Final deterministic evaluation, mean ± std "
              f"over seeds (per seed in brackets).", "",
              "| variant | differs in | " + " | ".join(SHOWN) + " | env steps per seed | seconds | device |",
@@ -69,12 +77,21 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("folder")
     parser.add_argument("--commit", default=None, help="the commit whose code trained the variants")
+    parser.add_argument("--run", action="append", default=[], metavar="NAME=RUN_DIR",
+                        help="one more variant: a run folder (its summary.json), e.g. a Table 1 run; repeatable")
     args = parser.parse_args(argv)
     folder = pathlib.Path(args.folder)
     if not folder.is_dir() or not any(folder.glob("*.json")):
         parser.exit(2, f"error: {folder} is not a folder of run summaries (<variant>.json from composer train "
                        f"--results)\n")
-    text = table(folder, args.commit)
+    runs = {}
+    for pair in args.run:
+        name, _, path = pair.partition("=")
+        if not name or not (pathlib.Path(path) / "summary.json").exists():
+            parser.exit(2, f"error: --run {pair!r}: expected NAME=RUN_DIR with RUN_DIR a finished run folder "
+                           f"(holding summary.json)\n")
+        runs[name] = pathlib.Path(path)
+    text = table(folder, args.commit, runs)
     folder.with_suffix(".md").write_text(text)
     print(text)
     return 0

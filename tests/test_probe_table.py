@@ -49,3 +49,20 @@ def test_an_empty_or_missing_folder_is_refused_and_nothing_is_written(tmp_path, 
     assert empty.value.code == 2
     assert capsys.readouterr().err.count("is not a folder of run summaries") == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["empty"]
+
+
+def test_a_run_folder_joins_as_a_variant_and_a_bad_one_is_refused(tmp_path, capsys):
+    folder = variant(tmp_path, "fixed", {"init_alpha": 0.2}, [0.75, 0.75])
+    table1_run = tmp_path / "runs" / "table1-composite"
+    table1_run.mkdir()
+    (table1_run / "config.json").write_text(json.dumps({"env": "ant_random_goal", "sac": {"init_alpha": 0.1}}))
+    (table1_run / "summary.json").write_text(json.dumps(summary(table1_run, [0.5, 0.5])))
+    assert probe_table.main([str(folder), "--run", f"paper={table1_run}"]) == 0
+    text = (tmp_path / "probe.md").read_text()
+    assert "| paper | sac.init_alpha=0.1 | 0.500 ± 0.000 [0.50, 0.50] |" in text
+    assert "| fixed | sac.init_alpha=0.2 |" in text
+    (tmp_path / "probe.md").unlink()
+    with pytest.raises(SystemExit) as bad:
+        probe_table.main([str(folder), "--run", f"paper={tmp_path / 'nowhere'}"])
+    assert bad.value.code == 2 and "expected NAME=RUN_DIR" in capsys.readouterr().err
+    assert not (tmp_path / "probe.md").exists()
