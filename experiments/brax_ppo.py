@@ -62,8 +62,8 @@ class PPOConfig:
     # the default because with ReLU PPO learnt nothing on the point mass. One seed each, these
     # defaults otherwise with learning rate 3e-4, normalized distance of 32 deterministic episodes (CPU): ReLU 4x64
     # 1.04 at 41k env steps, 0.96 at 205k; ReLU 2x256 0.98 at 123k; tanh 4x64 0.57 at 25k,
-    # 0.18 at 49k; tanh 2x64 0.17 at 41k. TRPO showed the same (TRPOConfig.activation);
-    # results/*_ppo_tuning.* hold the seeded comparisons.
+    # 0.18 at 49k; tanh 2x64 0.17 at 41k. TRPO also did better with tanh, by less
+    # (TRPOConfig.activation); results/*_ppo_tuning.* hold the seeded comparisons.
     activation: str = "tanh"
 
 

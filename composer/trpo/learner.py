@@ -67,6 +67,8 @@ class TRPOConfig:
     # between hidden layers. The paper's Table 4 says ReLU; tanh is the default because it
     # learnt faster: on tests/test_trpo.py's point mass (2 seeds x 32k env steps) TRPO with
     # ReLU ended at normalized distances 0.69 and 0.87, with tanh about 0.17 (CPU, this code).
+    # At Table 1's sizes the gap is smaller (results/*_trpo_tuning.md, CPU): point mass 0.172
+    # (ReLU) against 0.169 (tanh), Pusher 0.378 +- 0.140 against 0.275 +- 0.073.
     activation: str = "tanh"
     # the policy's initial standard deviation exp(init_log_std) = 1, the action range's
     # half-width: broad exploration at first, TRPO then narrows it within the trust region
