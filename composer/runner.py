@@ -252,6 +252,7 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
              if config.tensorboard else None)
 
     bar = _progress(range(start, t.epochs), progress)
+    warnings: list[str] = []
     started = time.time()
     for e in bar:
         tic = time.time()
@@ -281,6 +282,10 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
         if out_of_time or (e + 1) % t.checkpoint_every == 0 or e + 1 == t.epochs:
             checkpointer.save(e + 1, ts, {"epoch": e + 1})
         _postfix(bar, record)
+        warning = None if warnings else unreached_entropy_warning(config, history, env.action_size)
+        if warning is not None:  # said once a run
+            warnings.append(warning)
+            log(warning)
         if out_of_time:
             log(f"time limit of {time_limit_s:.0f} s reached after epoch {e + 1} of {t.epochs}; stopping")
             break
@@ -291,6 +296,7 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     summary = summarize(config, history, time.time() - started)
     summary["trials"] = labels
     summary["stopped_by_time_limit"] = len(history) < t.epochs
+    summary["warnings"] = warnings
     _write_atomic(run_dir / "summary.json", json.dumps(summary, indent=2) + "\n")
     if history:
         plots.learning_curve(history, run_dir / "learning_curve.png",
@@ -311,6 +317,40 @@ def trial_params(tasks: dict | None, seeds: int) -> tuple[dict, list[str]]:
     stacked = jax.tree.map(lambda *x: np.repeat(np.stack([np.asarray(v, np.float32) for v in x]), seeds, axis=0),
                            *[tasks[n] for n in names])
     return stacked, [f"{n}/seed{s}" for n in names for s in range(seeds)]
+
+
+# How far a learned alpha must have grown, and over how many epochs of entropy under target,
+# before a run says its target entropy looks out of the policy's reach.
+ALPHA_GROWTH_WARNING = 100.0
+ENTROPY_WARNING_EPOCHS = 3
+
+
+def unreached_entropy_warning(config: C.Config, history: list[dict], action_size: int) -> str | None:
+    """A one-line warning when SAC's learned alpha has grown ``ALPHA_GROWTH_WARNING`` times over
+    its start while every one of the last ``ENTROPY_WARNING_EPOCHS`` epochs' mean log pi stayed
+    above -target_entropy (entropy under target) and alpha rose in each, for any trial; else None.
+    Under Adam log alpha then climbs by about the learning rate per update without end: the
+    paper variant's composite over near-deterministic skills cannot reach SAC's -|A| on the
+    ant scenes (results/composite_entropy.md)."""
+    if config.learner != "sac" or not config.sac.learn_alpha or len(history) < ENTROPY_WARNING_EPOCHS:
+        return None
+    recent = history[-ENTROPY_WARNING_EPOCHS:]
+    if any("alpha" not in h or "log_prob" not in h for h in recent):
+        return None
+    target = -float(action_size) if config.sac.target_entropy is None else float(config.sac.target_entropy)
+    alpha = np.asarray([np.atleast_1d(h["alpha"]) for h in recent], dtype=float)  # (epochs, trials)
+    log_prob = np.asarray([np.atleast_1d(h["log_prob"]) for h in recent], dtype=float)
+    rising = np.all(np.diff(alpha, axis=0) > 0, axis=0) if len(recent) > 1 else np.ones(alpha.shape[1], bool)
+    flagged = (np.all(log_prob > -target, axis=0) & rising
+               & (alpha[-1] >= ALPHA_GROWTH_WARNING * config.sac.init_alpha))
+    if not np.any(flagged):
+        return None
+    trial = int(np.argmax(alpha[-1] * flagged))
+    return (f"warning: alpha grew from {config.sac.init_alpha:g} to {alpha[-1, trial]:.3g} (trial {trial}) while "
+            f"log pi stayed above {-target:g} for {ENTROPY_WARNING_EPOCHS} epochs: the policy does not reach "
+            f"sac.target_entropy={target:g}, so the entropy bonus grows without end "
+            f"(experiments/composite_entropy.py measures a composite's reach); lower sac.target_entropy "
+            f"or set sac.learn_alpha=false")
 
 
 def seed_figures(record: dict) -> dict:

@@ -122,6 +122,16 @@ POINTMASS_MAZE = Config(
 # - learned alpha from 0.1 (the paper's released SAC v1 fixes the temperature);
 # - a replay of 500k per trial (the paper: 1M): with the skills' outputs cached beside each
 #   transition, ten trials' replay is about 4 GB, and a checkpoint (for --time-limit) writes it.
+# - the temperature's target entropy (TABLE1_TARGET_ENTROPY) where SAC's -|A| is out of the
+#   composite's reach or within half a nat of it (results/composite_entropy.md): the paper
+#   variant's entropy given its weights is the frozen skills' spread shrunk by the blend, and
+#   on the ant scenes no weighting reaches -8 (the highest measured: -8.4 on Random Goal,
+#   -8.9 on Cross Maze), so a learned alpha grows by about the learning rate in log alpha per
+#   update (Adam) without end, 1.1 and 6.7 after 19k updates on the CPU, until the entropy
+#   bonus outweighs the reward. There the target is -2|A|, which every weighting reaches, so
+#   alpha falls and the gumbel noise on the weights explores (the CPU probe: 0.32 +- 0.08
+#   against 0.44 +- 0.01, results/cpu/ant_random_goal_probe.md). The flat baselines and the
+#   composites that output their own Gaussian keep -|A| (table1.methods).
 # Not yet measured on a GPU at these settings (results/<scene>.md will say what was tried).
 TABLE1 = Config(
     env="ant_random_goal",
@@ -133,9 +143,19 @@ TABLE1 = Config(
                       checkpoint_every=5),
 )
 TABLE1_SCENES = ("ant_random_goal", "ant_cross_maze", "pusher", "halfcheetah_hurdle")
+# sac.target_entropy per Table 1 scene (None: SAC's -|A|, which the Hurdle's composite reaches
+# by 1.9 nats); Pusher's highest measured entropy is -2.9, 0.1 nat above its -3.
+TABLE1_TARGET_ENTROPY = {"ant_random_goal": -16.0, "ant_cross_maze": -16.0, "pusher": -6.0,
+                         "halfcheetah_hurdle": None}
+
+
+def _table1(scene: str) -> Config:
+    return dataclasses.replace(TABLE1, env=scene, sac=dataclasses.replace(
+        TABLE1.sac, target_entropy=TABLE1_TARGET_ENTROPY[scene]))
+
 
 EXPERIMENTS = {"pointmass": POINTMASS, "pointmass_maze": POINTMASS_MAZE,
-               **{scene: dataclasses.replace(TABLE1, env=scene) for scene in TABLE1_SCENES},
+               **{scene: _table1(scene) for scene in TABLE1_SCENES},
                "ant_maze": HIRO_ANT, "ant_push": dataclasses.replace(HIRO_ANT, env="ant_push"),
                "ant_fall": dataclasses.replace(HIRO_ANT, env="ant_fall")}
 # HIRO's low-torque ant (gear 30) acts every 0.1 s: 0.99 already looks 10 s ahead.

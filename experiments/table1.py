@@ -62,17 +62,21 @@ PAPER = {
 
 
 def methods(scene: str, ppo: brax_ppo.PPOConfig = brax_ppo.PPOConfig(), trpo: TRPOConfig = TRPOConfig()) -> list[Method]:
+    # The experiment's sac.target_entropy is set for the paper variant's blend of the skills
+    # (experiments/configs.py, TABLE1_TARGET_ENTROPY); policies with their own Gaussian or the
+    # released mixture keep SAC's usual -|A|.
+    own = "sac.target_entropy=null"
     out = [Method("composite SAC (ours)", "composite", ())]
     if scene in ABLATION_SCENES:
-        out += [Method("composite, no attention", "no-attention", ("composite.architecture=no_attention",)),
+        out += [Method("composite, no attention", "no-attention", ("composite.architecture=no_attention", own)),
                 Method("composite, no BRNN", "no-brnn", ("composite.architecture=no_brnn",)),
                 Method("composite, no attention, no BRNN", "no-attention-no-brnn",
-                       ("composite.architecture=no_attention_no_brnn",)),
-                Method("composite, the authors' released variant", "released", ("composite.variant=released",))]
-    out += [Method("flat SAC", "flat", ("policy=flat",)),
-            Method("PPO (brax)", "ppo", ("policy=flat",), train=functools.partial(_train_ppo, ppo=ppo),
+                       ("composite.architecture=no_attention_no_brnn", own)),
+                Method("composite, the authors' released variant", "released", ("composite.variant=released", own))]
+    out += [Method("flat SAC", "flat", ("policy=flat", own)),
+            Method("PPO (brax)", "ppo", ("policy=flat", own), train=functools.partial(_train_ppo, ppo=ppo),
                    settings=dataclasses.asdict(ppo)),
-            Method("TRPO", "trpo", ("policy=flat",), train=functools.partial(_train_trpo, trpo=trpo),
+            Method("TRPO", "trpo", ("policy=flat", own), train=functools.partial(_train_trpo, trpo=trpo),
                    settings=dataclasses.asdict(trpo))]
     return out
 
