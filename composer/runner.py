@@ -469,12 +469,15 @@ def depict_attention(env, trainer, ts, skill_names, path, episodes: int = 32, sh
         paths.append({"xy": xy, "weights": np.asarray(traj["policy"]["weights"])[:steps, ep]})
         if fixed:
             seen.append(goals[ep])
-        elif goals is not None and axes == ("x", "y") and goals.shape[-1] == 2:
-            paths[-1]["goal"] = goals[ep]
+        if goals is not None and axes == ("x", "y") and goals.shape[-1] == 2:
+            paths[-1]["goal"] = goals[ep]  # a star on it, in the path's colour
     if not fixed:
         return plots.attention_paths(paths, skill_names, path, axes=axes, marks_x=getattr(env, "path_marks_x", None))
     cost = lambda X, Y: np.min([np.hypot(X - g[0], Y - g[1]) for g in np.asarray(env.goals)], axis=0)  # noqa: E731
-    return plots.attention_paths(paths, skill_names, path, goals=np.asarray(env.goals), position_cost=cost)
+    walls = [(w.center[0] - w.half[0], w.center[1] - w.half[1], w.center[0] + w.half[0], w.center[1] + w.half[1])
+             for w in getattr(getattr(env, "layout", None), "walls", ())]
+    return plots.attention_paths(paths, skill_names, path, goals=np.asarray(env.goals), position_cost=cost,
+                                 walls=walls or None)
 
 
 def _progress(iterable, enabled: bool):

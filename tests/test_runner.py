@@ -309,6 +309,23 @@ def test_a_side_view_picture_marks_its_bars(tmp_path):
     assert ((plane[..., 0] > 0.8) & (plane[..., 1] < 0.6) & (plane[..., 2] < 0.6)).sum() < reddish.sum() / 10
 
 
+def test_a_maze_picture_draws_its_walls(tmp_path):
+    from composer import plots
+    import matplotlib.image
+
+    paths = [{"xy": np.stack([np.linspace(0, 8, 40), np.zeros(40)], axis=1), "weights": np.full((39, 4), 0.25),
+              "goal": np.array([12.0, 0.0])}]
+    names = ["up", "down", "left", "right"]
+    walls = [(-12.0, -12.0, -6.0, 12.0), (-2.0, 2.0, 4.0, 3.0)]  # (x_low, y_low, x_high, y_high)
+    dark = []
+    for name, drawn in (("walls", walls), ("open", None)):
+        plots.attention_paths(paths, names, tmp_path / f"{name}.png", goals=np.array([[12.0, 0.0]]), walls=drawn)
+        picture = matplotlib.image.imread(tmp_path / f"{name}.png")
+        grey = (np.abs(picture[..., 0] - picture[..., 2]) < 0.05) & (picture[..., 0] < 0.5)
+        dark.append(int(grey.sum()))
+    assert dark[0] > 2 * dark[1]  # the walls' dark grey, absent from the open picture
+
+
 def test_drawing_the_attention_of_a_flat_run_is_refused_in_one_line(first_run, capsys):
     from composer import cli
 
