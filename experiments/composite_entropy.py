@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
-import subprocess
 import sys
 
 import jax
@@ -33,6 +32,7 @@ import numpy as np
 from composer import distributions as D
 from composer import skills as skill_files
 from envs_mjx import registry
+from experiments import comparison
 
 RANDOM_WEIGHTINGS = 64
 SCENES = ("ant_random_goal", "ant_cross_maze", "pusher", "halfcheetah_hurdle", "pointmass")
@@ -116,17 +116,9 @@ def measure(scene_name: str, envs: int = 32, steps: int = 200, segment: int = 50
     }
 
 
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                              check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def write(folder: str, scenes=SCENES) -> None:
     out = [measure(s) for s in scenes]
-    commit = _commit()
+    commit = comparison.commit()
     path = pathlib.Path(folder)
     path.mkdir(parents=True, exist_ok=True)
     (path / "composite_entropy.json").write_text(json.dumps({"commit": commit, "rows": out}, indent=1) + "\n")
