@@ -5,7 +5,7 @@ with the frozen skills' (mu_i, sigma_i): given the weights, its spread is the sk
 shrunk by the blend (an even blend of N skills keeps 1/sqrt(N) of it), and its squash
 depends on where the blended mean lies, so its entropy moves only within the range the skills
 allow. SAC's learned temperature rises while the policy's entropy is under its target (minus
-the action size by default), by about the learning rate in log alpha per update under Adam:
+the action size by default), by up to the learning rate in log alpha per update under Adam:
 if no weighting reaches the target, alpha only grows, and the entropy bonus comes to outweigh
 the reward.
 

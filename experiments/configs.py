@@ -126,8 +126,8 @@ POINTMASS_MAZE = Config(
 #   composite's reach or within half a nat of it (results/composite_entropy.md): the paper
 #   variant's entropy given its weights is the frozen skills' spread shrunk by the blend, and
 #   on the ant scenes no weighting reaches -8 (the highest measured: -8.4 on Random Goal,
-#   -8.9 on Cross Maze), so a learned alpha grows by about the learning rate in log alpha per
-#   update (Adam) without end, 1.1 and 6.7 after 19k updates on the CPU, until the entropy
+#   -8.9 on Cross Maze), so a learned alpha grows by up to the learning rate in log alpha per
+#   update (Adam), without end, 1.1 and 6.7 after 19k updates on the CPU, until the entropy
 #   bonus outweighs the reward. There the target is -2|A|, which every weighting reaches, so
 #   alpha falls and the gumbel noise on the weights explores (the CPU probe: 0.32 +- 0.08
 #   against 0.44 +- 0.01, results/cpu/ant_random_goal_probe.md). The flat baselines and the
