@@ -169,7 +169,8 @@ def test_cli_scene_without_a_tuned_config_gets_the_defaults():
     assert cfg == C.Config(env="ant_maze_low_torque")
     # Table 1's scenes have theirs
     assert cli._experiment("ant_cross_maze", configs.EXPERIMENTS, registry.known_scenes()) == \
-        dataclasses.replace(configs.TABLE1, env="ant_cross_maze")
+        dataclasses.replace(configs.TABLE1, env="ant_cross_maze",
+                            sac=dataclasses.replace(configs.TABLE1.sac, target_entropy=-16.0))
     # HIRO's scenes have theirs, under the names users type too
     assert cli._experiment("antpush", configs.EXPERIMENTS, registry.known_scenes()) is configs.EXPERIMENTS["ant_push"]
     assert cli._experiment("ant", configs.SKILLS, registry.known_skill_families()) is configs.ANT_SKILLS
