@@ -329,7 +329,7 @@ def unreached_entropy_warning(config: C.Config, history: list[dict], action_size
     """A one-line warning when SAC's learned alpha has grown ``ALPHA_GROWTH_WARNING`` times over
     its start while every one of the last ``ENTROPY_WARNING_EPOCHS`` epochs' mean log pi stayed
     above -target_entropy (entropy under target) and alpha rose in each, for any trial; else None.
-    Under Adam log alpha then climbs by about the learning rate per update without end: the
+    Under Adam log alpha then climbs by up to the learning rate per update, without end: the
     paper variant's composite over near-deterministic skills cannot reach SAC's -|A| on the
     ant scenes (results/composite_entropy.md)."""
     if config.learner != "sac" or not config.sac.learn_alpha or len(history) < ENTROPY_WARNING_EPOCHS:
@@ -337,7 +337,7 @@ def unreached_entropy_warning(config: C.Config, history: list[dict], action_size
     recent = history[-ENTROPY_WARNING_EPOCHS:]
     if any("alpha" not in h or "log_prob" not in h for h in recent):
         return None
-    target = -float(action_size) if config.sac.target_entropy is None else float(config.sac.target_entropy)
+    target = sac.target_entropy(config.sac, action_size)
     alpha = np.asarray([np.atleast_1d(h["alpha"]) for h in recent], dtype=float)  # (epochs, trials)
     log_prob = np.asarray([np.atleast_1d(h["log_prob"]) for h in recent], dtype=float)
     rising = np.all(np.diff(alpha, axis=0) > 0, axis=0) if len(recent) > 1 else np.ones(alpha.shape[1], bool)

@@ -38,12 +38,14 @@ RANDOM_WEIGHTINGS = 64
 SCENES = ("ant_random_goal", "ant_cross_maze", "pusher", "halfcheetah_hurdle", "pointmass")
 
 
-def weightings(count: int) -> dict[str, np.ndarray]:
-    """Named weight vectors over ``count`` skills: each one-hot, the first two even, all even."""
+def weightings(names: list[str]) -> dict[str, np.ndarray]:
+    """Weight vectors over the skills ``names``, by label: each one-hot, the first two even
+    (with more than two skills), all even."""
+    count = len(names)
     eye = np.eye(count, dtype=np.float32)
-    named = {f"one-hot {i}": eye[i] for i in range(count)}
+    named = {f"one-hot {n}": eye[i] for i, n in enumerate(names)}
     if count > 2:
-        named["even blend of two"] = (eye[0] + eye[1]) / 2
+        named[f"even blend of {names[0]} and {names[1]}"] = (eye[0] + eye[1]) / 2
     named[f"even blend of all {count}"] = np.full(count, 1.0 / count, np.float32)
     return named
 
@@ -91,11 +93,7 @@ def measure(scene_name: str, envs: int = 32, steps: int = 200, segment: int = 50
     states = collect_skill_states(scene, skill_set, key, envs, steps, segment)
     means, log_stds = jax.jit(skill_set.distributions)(states)
     rows = {}
-    for label, w in weightings(len(names)).items():
-        for i, n in enumerate(names):
-            label = label.replace(f"one-hot {i}", f"one-hot {n}")
-        if label == "even blend of two":
-            label = f"even blend of {names[0]} and {names[1]}"
+    for label, w in weightings(names).items():
         lp = blend_log_prob(jax.random.fold_in(key, len(rows) + 1), jnp.asarray(w), means, log_stds, samples)
         rows[label] = float(jnp.mean(lp))
     random_w = jax.random.dirichlet(jax.random.fold_in(key, 999), jnp.ones(len(names)), (RANDOM_WEIGHTINGS,))

@@ -43,11 +43,12 @@ def test_blend_log_prob_maps_over_a_batch_of_weightings():
 
 
 def test_the_weightings_are_each_one_hot_and_the_even_blends():
-    named = composite_entropy.weightings(4)
+    named = composite_entropy.weightings(["up", "down", "left", "right"])
     assert len(named) == 6
     for w in named.values():
         assert w.sum() == pytest.approx(1.0)
-    assert named["even blend of two"].tolist() == [0.5, 0.5, 0.0, 0.0]
+    assert named["one-hot left"].tolist() == [0.0, 0.0, 1.0, 0.0]
+    assert named["even blend of up and down"].tolist() == [0.5, 0.5, 0.0, 0.0]
 
 
 @pytest.mark.parametrize("scene", TABLE1_SCENES)

@@ -37,11 +37,16 @@ class SACState(NamedTuple):
     steps: jax.Array
 
 
+def target_entropy(config: SACConfig, action_size: int) -> float:
+    """The entropy the learned temperature aims for: ``config.target_entropy``, or minus the action size."""
+    return -float(action_size) if config.target_entropy is None else float(config.target_entropy)
+
+
 def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACConfig,
                  axis_name: str | None = None) -> Learner:
     nets = make_networks(policy, config.hidden, config.value_network)
     optimizer = optax.adam(config.learning_rate)
-    target_entropy = -float(action_size) if config.target_entropy is None else float(config.target_entropy)
+    entropy_target = target_entropy(config, action_size)
 
     def init(key):
         kp, kq, kv = jax.random.split(key, 3)
@@ -113,7 +118,7 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
         if config.learn_alpha:
             with jax.named_scope("alpha"):
                 a_loss, a_grad = jax.value_and_grad(losses.alpha_loss)(log_alpha, pi_info["log_prob"],
-                                                                       target_entropy)
+                                                                       entropy_target)
                 log_alpha, alpha_opt = step(log_alpha, alpha_opt, a_grad)
             metrics.update(alpha_loss=a_loss)
         metrics.update(alpha=jnp.exp(log_alpha))
