@@ -112,7 +112,8 @@ def prepare_ours(policy: str, scene: str, num_envs: int, updates: int, vec_steps
     left to the caller, so several rows' XLA compiles can run side by side in threads."""
     config = bench_config(policy, scene, num_envs, updates, vec_steps, overrides)
     _, _, _, trainer = runner.build(config)
-    ts = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), 1))
+    # one program trains every seed (vmapped), as the runner does; a variant can set train.seeds
+    ts = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), config.train.seeds))
     return Prepared(config, ts, jax.jit(jax.vmap(trainer.epoch), donate_argnums=0).lower(ts))
 
 
@@ -123,6 +124,7 @@ def time_ours(policy: str, scene: str, num_envs: int, updates: int, vec_steps: i
         prepared = prepare_ours(policy, scene, num_envs, updates, vec_steps, overrides).compile()
     ts, compiled, compile_s = prepared.state, prepared.compiled, prepared.compile_s
     batch = C.batch_size(prepared.config)
+    seeds = prepared.config.train.seeds
     prepared.state = None  # donated below
     tic = time.perf_counter()
     ts, m = compiled(ts)
@@ -139,8 +141,9 @@ def time_ours(policy: str, scene: str, num_envs: int, updates: int, vec_steps: i
             "overrides": list(overrides),
             "num_envs": num_envs, "updates_per_vec_step": updates, "batch": batch, "compile_s": compile_s,
             "compiled_alongside": compiled_alongside, "vec_steps": vec_steps,
-            "first_epoch_s": warm_s, "median_epoch_s": t, "epoch_times_s": times,
-            "env_steps_per_s": num_envs * vec_steps / t, "updates_per_s": vec_steps * updates / t,
+            "seeds": seeds, "first_epoch_s": warm_s, "median_epoch_s": t, "epoch_times_s": times,
+            # summed over the seeds the program trains side by side (1 unless a variant sets more)
+            "env_steps_per_s": seeds * num_envs * vec_steps / t, "updates_per_s": seeds * vec_steps * updates / t,
             "peak_memory_bytes": _memory(compiled)}
 
 
@@ -204,7 +207,9 @@ def write(calls: list[dict], out: pathlib.Path) -> None:
     head = ["# Training throughput: composer SAC against brax's SAC", "",
             "Steady state, batch 256, one trial. Ratios are within one call (same card, same process). Our "
             "compile is the epoch program's; our memory is XLA's figure for it. brax's rate is its "
-            "`training/sps` (training epochs only). Made by `python -m experiments.bench`.", ""]
+            "`training/sps` (training epochs only). A variant that sets `train.seeds` (e.g. `seeds10`) trains "
+            "that many seeds in one vmapped program, as `composer train` does; its rates are summed over them. "
+            "Made by `python -m experiments.bench`.", ""]
     body = "\n\n".join(table(c) for c in reversed(calls))
     md = out.with_suffix(".md")
     md.with_suffix(".md.tmp").write_text("\n".join(head) + body + "\n")

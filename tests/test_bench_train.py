@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import jax
 import pytest
 
 from experiments import bench, profile_update
@@ -100,3 +101,14 @@ def test_scene_profile_refuses_an_unknown_scene(tmp_path, capsys):
     assert exit_info.value.code == 2
     assert "unknown scene(s) no_such_scene; known:" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
+
+
+def test_a_seeds_variant_trains_its_seeds_in_one_program_and_sums_their_rates():
+    # tiny flat point-mass rows on the CPU: the program's state carries one row per seed, and the
+    # reported env steps/s count every seed's env steps over the same epoch time
+    three = bench.prepare_ours("flat", "pointmass", 4, 1, 2, ("train.seeds=3",)).compile()
+    assert {x.shape[0] for x in jax.tree.leaves(three.state) if x.ndim} == {3}
+    row = bench.time_ours("flat", "pointmass", 4, 1, 2, 1, "seeds3", ("train.seeds=3",), prepared=three)
+    assert row["seeds"] == 3
+    assert row["env_steps_per_s"] == pytest.approx(3 * 4 * 2 / row["median_epoch_s"])
+    assert row["updates_per_s"] == pytest.approx(3 * 2 * 1 / row["median_epoch_s"])
