@@ -37,8 +37,12 @@ train: install  ## make train ENV=pointmass ARGS="train.seeds=5"
 skills: install  ## retrain and save a scene's skills
 	$(PY) -m composer skills --env $(ENV) $(ARGS)
 
+# The suite's time is mostly XLA compiles, one core each: two pytest workers (a test file per
+# worker, so its module fixtures build once) take about half the time on CI's two cores.
+# TEST_WORKERS=0 runs it in this one process.
+TEST_WORKERS ?= 2
 test: install system-deps
-	$(PY) -m pytest tests -q $(ARGS)
+	$(PY) -m pytest tests -q -n $(TEST_WORKERS) --dist loadfile $(ARGS)
 
 report: install  ## make report RUN=runs/<name>: the run's report.html (and its video.gif first, with VIDEO=1)
 	$(if $(VIDEO),$(PY) -m composer video $(RUN) &&) $(PY) -m composer report $(RUN)
