@@ -10,11 +10,16 @@
 set -u
 OUT=${OUT:?set OUT to the folder that comes back}
 what=$1; shift
-nvidia-smi --query-gpu=name --format=csv,noheader > "$OUT/card.txt" 2>/dev/null || echo cpu > "$OUT/card.txt"
-python -c "import jax, mujoco, brax; print('jax', jax.__version__, 'mujoco', mujoco.__version__, 'brax', brax.__version__)" >> "$OUT/card.txt"
+# several invocations may share one call (one $OUT): the card is written once, and the bench
+# continues the file the first one brought or made
+if [ ! -e "$OUT/card.txt" ]; then
+  nvidia-smi --query-gpu=name --format=csv,noheader > "$OUT/card.txt" 2>/dev/null || echo cpu > "$OUT/card.txt"
+  python -c "import jax, mujoco, brax; print('jax', jax.__version__, 'mujoco', mujoco.__version__, 'brax', brax.__version__)" >> "$OUT/card.txt"
+  git rev-parse --short HEAD >> "$OUT/card.txt" 2>/dev/null
+fi
 case $what in
   profile) python -m experiments.profile_update --scene "$1" --out "$OUT" >> "$OUT/command.log" 2>&1 ;;
-  bench) cp results/bench_train.json "$OUT/" 2>/dev/null
+  bench) [ -e "$OUT/bench_train.json" ] || cp results/bench_train.json "$OUT/" 2>/dev/null
          python -m experiments.bench --out "$OUT" "$@" >> "$OUT/command.log" 2>&1 ;;
   scenes) python -m experiments.profile_scene --out "$OUT" "$@" >> "$OUT/command.log" 2>&1 ;;
   *) echo "unknown: $what (profile, bench or scenes)"; exit 2 ;;
