@@ -1,8 +1,9 @@
 """Shared, session-scoped fixtures: every compiled program the suite needs more than once.
 
 The machine this runs on has two CPU cores, so the suite keeps everything tiny and builds
-each scene, policy and trainer once per pytest worker (`make test` runs two, a file each). XLA programs also go to jax's persistent compilation
-cache (outside the repository), so a second run of the suite skips most compiles.
+each scene, policy and trainer once per pytest worker (`make test` runs two, a file each).
+XLA programs also go to jax's persistent compilation cache (outside the repository), so a
+second run of the suite skips most compiles.
 """
 
 from __future__ import annotations
