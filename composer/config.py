@@ -51,6 +51,11 @@ class SACConfig:
     # carried the ant 1.4 m in 20 s (untrained scores, results/oracle_weights.md); held for
     # the episode, one skill carried it 25 m. The losses still draw fresh noise per sample.
     weight_noise_hold: int = 1
+    # Run the policy once over the batch's s and s' rows (2 x batch rows) instead of once for
+    # the critic's target at s' and once for the actor at s: the same update to float
+    # rounding, in fewer, larger kernels (the composite's update is latency-bound on a GPU,
+    # results/PERF.md). Off until the bench shows it pays (`--variant fused=sac.fused_policy_pass=true`).
+    fused_policy_pass: bool = False
 
 
 @dataclass(frozen=True)
@@ -251,6 +256,9 @@ def validate(config: Config) -> Config:
         raise ConfigError(f"td3.loss {d.loss!r} is not one of: {', '.join(TD3_LOSSES)}")
     if h.goal_space not in GOAL_SPACES:
         raise ConfigError(f"hiro.goal_space {h.goal_space!r} is not one of: {', '.join(GOAL_SPACES)}")
+    if config.sac.fused_policy_pass and config.sac.value_network:
+        raise ConfigError("sac.fused_policy_pass fuses the actor's pass with the twin-Q target's at s'; "
+                          "with sac.value_network=true the target reads V, so set one of them false")
     if config.learner == "hiro" and t.devices > 1:
         raise ConfigError("learner hiro runs on one device (train.devices=1): its goal relabelling reads "
                           "whole c-step segments of the replay, which data parallelism splits by env")

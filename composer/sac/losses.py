@@ -21,12 +21,22 @@ def critic_loss(q_params, target_q_params, policy_params, alpha, batch: Transiti
                 discount: float, reward_scale: float, target_v_params=None):
     if nets.value is not None:
         next_value = nets.value.apply(target_v_params, batch.next_obs)
-    else:
-        next_action, next_log_prob, _ = sample_each(nets.policy, policy_params, batch.next_obs, keys,
-                                                    batch.next_obs_features)
-        next_q = nets.critic.apply(target_q_params, batch.next_obs, next_action)
-        next_value = jnp.min(next_q, axis=0) - alpha * next_log_prob
-    target = reward_scale * batch.reward + discount * batch.discount * next_value
+        return _regress_on(q_params, batch, nets, reward_scale * batch.reward + discount * batch.discount * next_value)
+    next_action, next_log_prob, _ = sample_each(nets.policy, policy_params, batch.next_obs, keys,
+                                                batch.next_obs_features)
+    return critic_loss_given_next(q_params, target_q_params, alpha, batch, next_action, next_log_prob, nets,
+                                  discount, reward_scale)
+
+
+def critic_loss_given_next(q_params, target_q_params, alpha, batch: Transition, next_action, next_log_prob,
+                           nets: SACNetworks, discount: float, reward_scale: float):
+    """The twin-Q loss with the policy's action and log-probability at s' already drawn."""
+    next_q = nets.critic.apply(target_q_params, batch.next_obs, next_action)
+    next_value = jnp.min(next_q, axis=0) - alpha * next_log_prob
+    return _regress_on(q_params, batch, nets, reward_scale * batch.reward + discount * batch.discount * next_value)
+
+
+def _regress_on(q_params, batch: Transition, nets: SACNetworks, target):
     q = nets.critic.apply(q_params, batch.obs, batch.action)
     loss = 0.5 * jnp.mean(jnp.sum((q - jax.lax.stop_gradient(target)) ** 2, axis=0))
     return loss, {"q_mean": jnp.mean(q)}
@@ -42,7 +52,13 @@ def value_loss(v_params, q_params, policy_params, alpha, batch: Transition, keys
 
 def actor_loss(policy_params, q_params, alpha, batch: Transition, keys, nets: SACNetworks):
     action, log_prob, _ = sample_each(nets.policy, policy_params, batch.obs, keys, batch.obs_features)
-    q = jnp.min(nets.critic.apply(q_params, batch.obs, action), axis=0)
+    return actor_loss_given_sample(action, log_prob, q_params, alpha, batch.obs, nets)
+
+
+def actor_loss_given_sample(action, log_prob, q_params, alpha, obs, nets: SACNetworks):
+    """The policy's loss as a function of its sample at s (its gradient w.r.t. the sample is
+    what ``sac.fused_policy_pass`` pulls back through the policy)."""
+    q = jnp.min(nets.critic.apply(q_params, obs, action), axis=0)
     loss = jnp.mean(alpha * log_prob - q)
     return loss, {"log_prob": jnp.mean(log_prob)}
 
