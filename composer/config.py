@@ -103,6 +103,12 @@ class HIROConfig:
     # Off-policy correction: relabel each replayed goal with the most likely of this many
     # candidates (the original, the achieved displacement, and draws around it); 1 turns it off.
     correction_candidates: int = 10
+    # Low-level gradient steps per high-level one. HIRO's reference trains the low level
+    # every env step and the high level every 10 (train_uvf.num_collect_per_meta_update);
+    # with the low level at about its rate per simulated second (the ant's 1 update per 4
+    # steps of 0.02 s: 12.5 a second against its 10), 10 keeps the high level at its rate
+    # too. 1: both levels at every step.
+    high_update_period: int = 10
 
 
 @dataclass(frozen=True)
@@ -223,6 +229,7 @@ def validate(config: Config) -> Config:
         "hiro.high_level_seconds": h.high_level_seconds,
         "hiro.goal_range": h.goal_range,
         "hiro.correction_candidates": h.correction_candidates,
+        "hiro.high_update_period": h.high_update_period,
         "sac.learning_rate": s.learning_rate,
         "sac.init_alpha": s.init_alpha,
         "sac.reward_scale": s.reward_scale,

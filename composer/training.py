@@ -179,8 +179,24 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
         steps = jnp.asarray(warmup_vec_steps * n, jnp.int32)
         return TrainState(learner_state, buffer, env_state, key, steps, jnp.zeros((), jnp.int32), memory)
 
+    periodic = learner.periodic
+
+    def periodic_step(learner_state, buffer, key, index):
+        """``periodic.update`` on its own batch where ``index`` is a multiple of its period;
+        elsewhere the state as it is and zero metrics (a lax.cond on the loop's count)."""
+        def run(state):
+            k_sample, k_loss = jax.random.split(key)
+            batch = periodic.sample(buffer, k_sample, batch_size)
+            return periodic.update(state, batch, keys_for(k_loss, batch_size, dp))
+
+        def skip(state):
+            shapes = jax.eval_shape(run, state)[1]
+            return state, jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
+
+        return jax.lax.cond(index % periodic.period == 0, run, skip, learner_state)
+
     def epoch(ts: TrainState):
-        def vec_step(ts: TrainState, _):
+        def vec_step(ts: TrainState, t):
             # (the named scopes label the kernels in a profile: experiments/profile_update.py)
             key, k_act, k_update = jax.random.split(ts.key, 3)
             with jax.named_scope("act"):
@@ -194,7 +210,10 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
             with jax.named_scope("replay_insert"):
                 buffer = replay.insert(ts.buffer, transition(ts.env_state, action, next_state, obs_features, extras))
 
-            def one_update(learner_state, k):
+            def one_update(learner_state, x):
+                k, index = x
+                if periodic is not None:
+                    k, k_periodic = jax.random.split(k)
                 with jax.named_scope("replay_sample"):
                     k_sample, k_loss = jax.random.split(k)
                     if learner.sample is not None:
@@ -203,15 +222,25 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
                         batch = replay.sample(buffer, k_sample, batch_size, dp.axis_name, dp.devices)
                     loss_keys = keys_for(k_loss, batch_size, dp)
                 learner_state, metrics = learner.update(learner_state, batch, loss_keys)
-                finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(v)) for v in jax.tree.leaves(metrics)]))
-                return learner_state, (metrics, finite)
+                ran, periodic_metrics = jnp.zeros((), jnp.float32), {}
+                if periodic is not None:
+                    ran = (index % periodic.period == 0).astype(jnp.float32)
+                    learner_state, periodic_metrics = periodic_step(learner_state, buffer, k_periodic, index)
+                leaves = jax.tree.leaves((metrics, periodic_metrics))
+                finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(v)) for v in leaves]))
+                return learner_state, (metrics, periodic_metrics, ran, finite)
 
-            learner_state, (metrics, finite) = jax.lax.scan(
-                one_update, ts.learner, jax.random.split(k_update, config.updates_per_step)
+            # the update's index within the epoch, which PeriodicUpdate counts by
+            first = t * config.updates_per_step
+            learner_state, (metrics, periodic_metrics, ran, finite) = jax.lax.scan(
+                one_update, ts.learner,
+                (jax.random.split(k_update, config.updates_per_step), first + jnp.arange(config.updates_per_step))
             )
             done = next_state.done
             step_stats = {
                 "metrics": _mean_tree(metrics),
+                "periodic_sum": jax.tree.map(lambda m: jnp.sum(m, axis=0), periodic_metrics),
+                "periodic_count": jnp.sum(ran),
                 "all_finite": jnp.all(finite),
                 "reward": dp.mean(jnp.mean(next_state.reward)),
                 "episodes": dp.sum(jnp.sum(done)),
@@ -220,10 +249,14 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
             new_ts = TrainState(learner_state, buffer, next_state, key, ts.env_steps + n, ts.epoch, memory)
             return new_ts, step_stats
 
-        ts, stats = jax.lax.scan(vec_step, ts, None, length=vec_steps)
+        ts, stats = jax.lax.scan(vec_step, ts, jnp.arange(vec_steps))
         bad = jnp.nonzero(~stats["all_finite"], size=1, fill_value=-1)[0][0]
         episodes = jnp.sum(stats["episodes"])
         out = dict(_mean_tree(stats["metrics"]))
+        if periodic is not None:  # the mean over the periodic updates that ran
+            count = jnp.sum(stats["periodic_count"])
+            out.update(jax.tree.map(lambda m: jnp.sum(m, axis=0) / jnp.maximum(count, 1.0), stats["periodic_sum"]))
+            out["periodic_updates"] = count
         out.update(
             reward=jnp.mean(stats["reward"]),
             episodes=episodes,

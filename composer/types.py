@@ -61,7 +61,9 @@ class Learner(NamedTuple):
       it in the replay at insert time so that no update recomputes it
     - ``memory``: ``None``, or a ``Memory`` (then the loop acts through it, not ``act``)
     - ``sample``: ``None`` (uniform transitions), or ``(buffer, key, batch_size) -> batch``:
-      what ``update`` learns from (HIRO: transitions and c-step segments)
+      what ``update`` learns from
+    - ``periodic``: ``None``, or a ``PeriodicUpdate``: a second update the loop runs after
+      every ``period``-th of ``update``'s steps (HIRO's high level)
     """
 
     init: Any
@@ -71,6 +73,20 @@ class Learner(NamedTuple):
     features: Any = None
     memory: Any = None
     sample: Any = None
+    periodic: Any = None
+
+
+class PeriodicUpdate(NamedTuple):
+    """An update the loop runs once per ``period`` of the learner's own gradient steps, on
+    its own batch: ``sample(buffer, key, batch_size) -> batch``, then ``update(state, batch,
+    keys) -> (state, metrics)`` on the state the step before it left. The steps are counted
+    from each epoch's start (the loop's count, the same in every trial, so a skipped update
+    costs nothing under vmap); the epoch's metrics average the updates that ran.
+    HIRO trains its high level so, as its reference code does (once per 10 low-level steps)."""
+
+    period: int
+    sample: Any
+    update: Any
 
 
 def start_memory(learner: Learner, num_envs: int):

@@ -237,7 +237,7 @@ def main(argv=None) -> int:
                         help="compile this many of our consecutive rows side by side (threads) before timing "
                              "them one at a time; their compile times are then each under that contention")
     parser.add_argument("--variant", action="append", default=[],
-                        help="NAME=override[,override]: also time our composite with these config overrides")
+                        help="NAME=override[,override]: also time our composite (SAC's or HIRO's) with these config overrides")
     parser.add_argument("--vec-steps", type=int, default=50, help="vectorised env steps per timed epoch")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--time-limit", type=float, default=float("inf"), help="start no row after this many s")
@@ -289,7 +289,7 @@ def main(argv=None) -> int:
                 continue
             jobs.append(((our_label(policy, label=args.label), scene, num_envs, updates),
                          ("ours", policy, scene, num_envs, updates, "", ())))
-            if policy == "composite":
+            if policy.endswith("composite"):  # SAC's or HIRO's
                 for name, overrides in variants:
                     jobs.append(((our_label(policy, name, args.label), scene, num_envs, updates),
                                  ("ours", policy, scene, num_envs, updates, name, tuple(overrides))))

@@ -159,11 +159,28 @@ def test_the_loop_restarts_the_goal_at_each_episode_start():
     assert 0.0 < metrics["high_usable"] <= 1.0
 
 
+@pytest.mark.parametrize("period", [1, 5])
+def test_the_high_level_trains_once_per_period_of_low_level_steps(period):
+    """14 low-level steps in the epoch (14 vec steps x 1 update): the high level trains at
+    steps 0, period, 2 period, ... of them (HIRO's reference: once per 10)."""
+    env, _ = parts()
+    config = dataclasses.replace(CONFIG, hiro=dataclasses.replace(CONFIG.hiro, high_update_period=period))
+    p = hiro.make_parts(env, flat_policy(env.action_size, config.td3.hidden), config)
+    trainer = make_train(env, p.learner, config.train, config.td3.batch_size)
+    before = jax.jit(trainer.init)(jax.random.key(0))
+    after, metrics = jax.jit(trainer.epoch)(before)
+    low_steps, high_steps = 14, -(-14 // period)
+    assert int(after.learner.low.steps - before.learner.low.steps) == low_steps
+    assert int(after.learner.high.steps - before.learner.high.steps) == high_steps
+    assert int(metrics["periodic_updates"]) == high_steps
+    assert np.isfinite(metrics["high_q_loss"]) and 0.0 < metrics["high_usable"] <= 1.0
+
+
 def test_high_level_batch_sums_its_segments_rewards_and_ends_where_they_end():
     ts, _ = trained_state()
     env, p = parts()
     buffer = jax.tree.map(jnp.asarray, ts.buffer)
-    batch = p.learner.sample(buffer, jax.random.key(2), 64)
+    batch = p.learner.periodic.sample(buffer, jax.random.key(2), 64)
     high, usable, _ = p.high_transitions(ts.learner.low.policy_params, batch["segment"], batch["written"],
                                          jax.random.key(3))
     data = jax.device_get(buffer.data)
@@ -215,7 +232,7 @@ def test_relabelling_with_a_composite_low_level_is_the_same_with_its_context(com
     policy, _ = composite_factory("attention", "paper")
     with_context = hiro.make_parts(env, policy, CONFIG)
     without = hiro.make_parts(env, policy._replace(context=None), CONFIG)
-    batch = with_context.learner.sample(jax.tree.map(jnp.asarray, ts.buffer), jax.random.key(2), 64)
+    batch = with_context.learner.periodic.sample(jax.tree.map(jnp.asarray, ts.buffer), jax.random.key(2), 64)
     low_params = with_context.learner.init(jax.random.key(4)).low.policy_params
 
     def relabel(p):

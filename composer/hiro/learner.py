@@ -7,10 +7,11 @@ in between the goal is carried (g' = s + g - s'). The low level acts on [its ski
 goal / range]. The replay keeps every step with the goal pursued and the steps since it
 was set, so a c-step segment is c consecutive rows of one env's column.
 
-One update trains
-- the low level (TD3) on uniformly drawn steps, rewarded -‖s + g - s'‖ and bootstrapping
-  from the carried goal;
-- the high level (TD3) on drawn segments: from the segment's first observation, its goal
+The loop trains
+- the low level (TD3) at every update, on uniformly drawn steps, rewarded -‖s + g - s'‖ and
+  bootstrapping from the carried goal;
+- the high level (TD3) once per ``hiro.high_update_period`` low-level steps (the loop's
+  ``PeriodicUpdate``; HIRO's reference: once per 10), on drawn segments: from the segment's first observation, its goal
   relabelled (off-policy correction) with the candidate under which the current low level
   most likely repeats the segment's actions, 0.1 x the env's rewards summed over the
   segment, and the observation after its last step. A segment an episode's end cut short
@@ -30,7 +31,7 @@ from composer.config import Config
 from composer.hiro import goals as G
 from composer.policies import Policy, flat_policy
 from composer.td3.networks import deterministic_action
-from composer.types import Learner, Memory, Transition
+from composer.types import Learner, Memory, PeriodicUpdate, Transition
 
 
 class HIROState(NamedTuple):
@@ -113,15 +114,14 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
         action, info = low.act_deterministic(state.low, low_obs(obs, goal))
         return action, {**info, "goal": goal}, GoalMemory(goal, here, (memory.step + 1) % c)
 
-    def sample(buffer: replay.ReplayBuffer, key, batch_size: int) -> dict:
-        """Uniform steps for the low level; for the high level the segments of uniformly drawn
-        steps (each step's segment starts ``step`` rows before it), one row longer than c so
-        that a segment's end can be told from the replay's head."""
-        k_low, k_slot = jax.random.split(key)
-        row, env_column = replay.sample_slots(buffer, k_slot, batch_size)
+    def sample_segments(buffer: replay.ReplayBuffer, key, batch_size: int) -> dict:
+        """The high level's batch: the segments of uniformly drawn steps (each step's segment
+        starts ``step`` rows before it), one row longer than c so that a segment's end can
+        be told from the replay's head. (The low level learns from uniform steps.)"""
+        row, env_column = replay.sample_slots(buffer, key, batch_size)
         start = (row - buffer.data.extras["step"][row, env_column]) % replay.rows(buffer)
         segment, written = replay.window(buffer, start, env_column, c + 1)
-        return {"low": replay.sample(buffer, k_low, batch_size), "segment": segment, "written": written}
+        return {"segment": segment, "written": written}
 
     def low_transitions(batch: Transition) -> Transition:
         here, there, goal = position(batch.obs), position(batch.next_obs), batch.extras["goal"]
@@ -165,22 +165,28 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
                            discount=at_last(segment.discount), next_obs=next_obs)
         return batch, usable.astype(jnp.float32), best == 0
 
-    def update(state: HIROState, batch: dict, keys):
-        k_low, k_high, k_relabel = jnp.moveaxis(jax.vmap(lambda k: jax.random.split(k, 3))(keys), 1, 0)
+    def update(state: HIROState, batch: Transition, keys):
+        """The low level's step, on uniformly replayed steps."""
         with jax.named_scope("low_level"):
-            low_batch = low_transitions(batch["low"])
-            low_state, low_metrics = low.update(state.low, low_batch, k_low)
+            low_batch = low_transitions(batch)
+            low_state, low_metrics = low.update(state.low, low_batch, keys)
+        metrics = {**{f"low_{k}": v for k, v in low_metrics.items()}, "low_reward": jnp.mean(low_batch.reward)}
+        return state._replace(low=low_state), metrics
+
+    def update_high(state: HIROState, batch: dict, keys):
+        """The high level's step, on replayed segments relabelled under the current low level;
+        the loop runs it once per ``hiro.high_update_period`` low-level steps."""
+        k_high, k_relabel = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
         with jax.named_scope("high_level"):
-            high_batch, usable, kept = high_transitions(low_state.policy_params, batch["segment"], batch["written"],
+            high_batch, usable, kept = high_transitions(state.low.policy_params, batch["segment"], batch["written"],
                                                         k_relabel[0])
             high_state, high_metrics = high.update(state.high, high_batch, k_high, usable)
-        metrics = {**{f"low_{k}": v for k, v in low_metrics.items()},
-                   **{f"high_{k}": v for k, v in high_metrics.items()},
-                   "low_reward": jnp.mean(low_batch.reward),
+        metrics = {**{f"high_{k}": v for k, v in high_metrics.items()},
                    "high_usable": jnp.mean(usable),
                    "relabel_kept_original": jnp.sum(usable * kept) / jnp.maximum(jnp.sum(usable), 1.0)}
-        return HIROState(low_state, high_state), metrics
+        return state._replace(high=high_state), metrics
 
     learner = Learner(init=init, act=None, act_deterministic=None, update=update, features=low_policy.features,
-                      memory=Memory(start, act, act_deterministic), sample=sample)
+                      memory=Memory(start, act, act_deterministic),
+                      periodic=PeriodicUpdate(h.high_update_period, sample_segments, update_high))
     return HIROParts(learner, low, high, c, low_obs, low_transitions, high_transitions)
