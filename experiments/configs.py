@@ -79,9 +79,11 @@ CHEETAH_SKILLS = dataclasses.replace(GPU_SKILLS, env="halfcheetah",
 # Composite HIRO (the paper's Algorithm 2) on HIRO's three ant scenes, the 150-torque ant and
 # its four shipped skills. HIRO's reference values (TD3 300-300 at both levels, lr 1e-4 /
 # 1e-3, a goal every second, goals ±10 m, 0.1 x the rewards for the high level, 10
-# relabelling candidates) and the paper's minibatch of 128, except:
+# relabelling candidates, the high level trained once per 10 low-level updates) and the
+# paper's minibatch of 128, except:
 # - many envs and one update per 4 env steps instead of HIRO's one env and one update per
-#   step, so 10M env steps (the paper's budget) fit GPU minutes rather than days;
+#   step, so 10M env steps (the paper's budget) fit GPU minutes rather than days (the high
+#   level then gets 1.25 updates per decision of 50 steps, HIRO's 1 per 10 steps);
 # - a replay of 1M steps (HIRO: 200k) across 256 envs holds the last 3,900 steps per env;
 # - exploration noise 1/30 of the torque range: HIRO's 1 unit of its ±30 ant.
 # Not yet tuned on the GPU (results/hiro_*.md will say what was tried).
@@ -103,8 +105,12 @@ POINTMASS_MAZE = Config(
     learner="hiro",
     policy="composite",
     td3=TD3Config(batch_size=128, hidden=(64, 64), actor_learning_rate=1e-3, exploration_noise=0.2),
-    # a goal every 10 steps of 0.25 s, within the 2.5 m the mass covers in them
-    hiro=HIROConfig(high_level_seconds=2.5, goal_range=2.5, goal_noise=0.5),
+    # a goal every 10 steps of 0.25 s, within the 2.5 m the mass covers in them. The high
+    # level trains at every update: at HIRO's once per 10 it gets 0.25 updates per decision
+    # here (the ant's config: 1.25, HIRO's reference 1), and composite HIRO ended its 32k
+    # steps at success 0.00 +- 0.00, normalized distance 0.795 +- 0.017 (3 seeds, 2-core CPU,
+    # commit 97c47a0), against 1.00 and 0.215 at every update (results/hiro_pointmass_maze.md).
+    hiro=HIROConfig(high_level_seconds=2.5, goal_range=2.5, goal_noise=0.5, high_update_period=1),
     train=TrainConfig(num_envs=16, epochs=20, steps_per_epoch=1600, updates_per_step=4, buffer_size=100_000,
                       warmup_steps=1600, eval_episodes=32, seeds=3),
 )
