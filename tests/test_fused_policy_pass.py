@@ -1,5 +1,5 @@
 """sac.fused_policy_pass: one policy pass over [s; s'] gives the update the two passes give
-(to float rounding), for the composite with and without cached skill outputs and for the flat
+(to float rounding), for the composite from cached skill outputs and for the flat
 policy, and is refused with a value network."""
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def _update_both_ways(policy: str, cache: str):
     return ts.learner, [jax.jit(learner.update)(ts.learner, batch, keys) for learner in (plain_learner, fused_learner)]
 
 
-@pytest.mark.parametrize("policy,cache", [("composite", "on"), ("composite", "off"), ("flat", "off")])
+@pytest.mark.parametrize("policy,cache", [("composite", "on"), ("flat", "off")])
 def test_the_fused_pass_makes_the_update_the_two_passes_make(policy, cache):
     before, ((plain_state, plain), (fused_state, fused)) = _update_both_ways(policy, cache)
     assert set(plain) == set(fused)

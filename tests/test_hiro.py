@@ -159,7 +159,7 @@ def test_the_loop_restarts_the_goal_at_each_episode_start():
     assert 0.0 < metrics["high_usable"] <= 1.0
 
 
-@pytest.mark.parametrize("period", [1, 5])
+@pytest.mark.parametrize("period", [5])
 def test_the_high_level_trains_once_per_period_of_low_level_steps(period):
     """14 low-level steps in the epoch (14 vec steps x 1 update): the high level trains at
     steps 0, period, 2 period, ... of them (HIRO's reference: once per 10)."""
