@@ -181,9 +181,9 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
 
     periodic = learner.periodic
 
-    def periodic_step(learner_state, buffer, key, index):
-        """``periodic.update`` on its own batch where ``index`` is a multiple of its period;
-        elsewhere the state as it is and zero metrics (a lax.cond on the loop's count)."""
+    def periodic_step(learner_state, buffer, key, due):
+        """``periodic.update`` on its own batch where ``due``; elsewhere the state as it is and
+        zero metrics (a lax.cond on the loop's count)."""
         def run(state):
             k_sample, k_loss = jax.random.split(key)
             batch = periodic.sample(buffer, k_sample, batch_size)
@@ -193,7 +193,7 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
             shapes = jax.eval_shape(run, state)[1]
             return state, jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
 
-        return jax.lax.cond(index % periodic.period == 0, run, skip, learner_state)
+        return jax.lax.cond(due, run, skip, learner_state)
 
     def epoch(ts: TrainState):
         def vec_step(ts: TrainState, t):
@@ -224,8 +224,9 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
                 learner_state, metrics = learner.update(learner_state, batch, loss_keys)
                 ran, periodic_metrics = jnp.zeros((), jnp.float32), {}
                 if periodic is not None:
-                    ran = (index % periodic.period == 0).astype(jnp.float32)
-                    learner_state, periodic_metrics = periodic_step(learner_state, buffer, k_periodic, index)
+                    due = index % periodic.period == 0
+                    ran = due.astype(jnp.float32)
+                    learner_state, periodic_metrics = periodic_step(learner_state, buffer, k_periodic, due)
                 leaves = jax.tree.leaves((metrics, periodic_metrics))
                 finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(v)) for v in leaves]))
                 return learner_state, (metrics, periodic_metrics, ran, finite)

@@ -21,7 +21,7 @@ def critic_loss(q_params, target_q_params, policy_params, alpha, batch: Transiti
                 discount: float, reward_scale: float, target_v_params=None):
     if nets.value is not None:
         next_value = nets.value.apply(target_v_params, batch.next_obs)
-        return _regress_on(q_params, batch, nets, reward_scale * batch.reward + discount * batch.discount * next_value)
+        return _regress_on(q_params, batch, nets, next_value, discount, reward_scale)
     next_action, next_log_prob, _ = sample_each(nets.policy, policy_params, batch.next_obs, keys,
                                                 batch.next_obs_features)
     return critic_loss_given_next(q_params, target_q_params, alpha, batch, next_action, next_log_prob, nets,
@@ -33,10 +33,12 @@ def critic_loss_given_next(q_params, target_q_params, alpha, batch: Transition, 
     """The twin-Q loss with the policy's action and log-probability at s' already drawn."""
     next_q = nets.critic.apply(target_q_params, batch.next_obs, next_action)
     next_value = jnp.min(next_q, axis=0) - alpha * next_log_prob
-    return _regress_on(q_params, batch, nets, reward_scale * batch.reward + discount * batch.discount * next_value)
+    return _regress_on(q_params, batch, nets, next_value, discount, reward_scale)
 
 
-def _regress_on(q_params, batch: Transition, nets: SACNetworks, target):
+def _regress_on(q_params, batch: Transition, nets: SACNetworks, next_value, discount: float, reward_scale: float):
+    """The twin Q's squared error against r + gamma V(s'), however V(s') was had."""
+    target = reward_scale * batch.reward + discount * batch.discount * next_value
     q = nets.critic.apply(q_params, batch.obs, batch.action)
     loss = 0.5 * jnp.mean(jnp.sum((q - jax.lax.stop_gradient(target)) ** 2, axis=0))
     return loss, {"q_mean": jnp.mean(q)}
