@@ -12,11 +12,8 @@ OUT=${OUT:?set OUT to the folder that comes back}
 what=$1; shift
 # several invocations may share one call (one $OUT): the card is written once, and the bench
 # continues the file the first one brought or made
-if [ ! -e "$OUT/card.txt" ]; then
-  nvidia-smi --query-gpu=name --format=csv,noheader > "$OUT/card.txt" 2>/dev/null || echo cpu > "$OUT/card.txt"
-  python -c "import jax, mujoco, brax; print('jax', jax.__version__, 'mujoco', mujoco.__version__, 'brax', brax.__version__)" >> "$OUT/card.txt"
-  git rev-parse --short HEAD >> "$OUT/card.txt" 2>/dev/null
-fi
+source "$(dirname "$0")/gpu_card.sh"
+write_card mujoco brax
 case $what in
   profile) python -m experiments.profile_update --scene "$1" --out "$OUT" >> "$OUT/command.log" 2>&1 ;;
   bench) [ -e "$OUT/bench_train.json" ] || cp results/bench_train.json "$OUT/" 2>/dev/null

@@ -13,11 +13,8 @@
 set -u
 OUT=${OUT:?set OUT to the folder that comes back}
 scene=$1; methods=$2; seconds=$3; shift 3
-if [ ! -e "$OUT/card.txt" ]; then
-  nvidia-smi --query-gpu=name --format=csv,noheader > "$OUT/card.txt" 2>/dev/null || echo cpu > "$OUT/card.txt"
-  python -c "import jax, mujoco; print('jax', jax.__version__, 'mujoco', mujoco.__version__)" >> "$OUT/card.txt"
-  git rev-parse --short HEAD >> "$OUT/card.txt" 2>/dev/null
-fi
+source "$(dirname "$0")/gpu_card.sh"
+write_card mujoco
 python -m experiments.table1 --env "$scene" --methods "$methods" --time-limit "$seconds" --out "$OUT" "$@" \
   >> "$OUT/table1.log" 2>&1
 echo "rc=$?" >> "$OUT/table1.log"
