@@ -1,0 +1,40 @@
+#!/bin/bash
+# One device call of a comparison on one scene, on the offline GPU host (PYTHONPATH set as in
+# ../shared/gpu/README.md): Table 1 (experiments/table1.py) or HIRO's figure
+# (experiments/hiro_comparison.py). At most 8 files come back in $OUT: card.txt,
+# comparison.log, the scene's results (.json, .md, _curves.png; Table 1 also table1.md), the
+# first method's per-epoch log and, for a composite, its attention picture.
+#
+#   experiments/gpu_comparison.sh table1|hiro SCENE METHODS SECONDS [section.field=value ...]
+#   experiments/gpu_comparison.sh table1 ant_random_goal composite 450
+#   experiments/gpu_comparison.sh hiro ant_maze composite,flat 450
+#
+# SECONDS is the comparison's --time-limit: a method still training checkpoints after the
+# first epoch past it and stops; the run folder stays on the GPU host, so a next call made
+# while that machine is still warm (within its idle release) continues it.
+set -u
+OUT=${OUT:?set OUT to the folder that comes back}
+case ${1:-} in
+  table1) module=experiments.table1; prefix=table1 ;;
+  hiro) module=experiments.hiro_comparison; prefix=hiro ;;
+  *) echo "error: first argument must be table1 or hiro, got '${1:-}'" >&2; exit 2 ;;
+esac
+[ $# -ge 4 ] || { echo "usage: $0 table1|hiro SCENE METHODS SECONDS [section.field=value ...]" >&2; exit 2; }
+scene=$2; methods=$3; seconds=$4; shift 4
+source "$(dirname "$0")/gpu_card.sh"
+write_card mujoco
+python -m "$module" --env "$scene" --methods "$methods" --time-limit "$seconds" --out "$OUT" "$@" \
+  >> "$OUT/comparison.log" 2>&1
+echo "rc=$?" >> "$OUT/comparison.log"
+# run folders are named by the registry's name of the scene (antpush -> ant_push)
+scene=$(python -c "import sys; from envs_mjx import registry; print(registry.canonical(sys.argv[1]))" "$scene" 2>/dev/null \
+  || echo "$scene")
+first=${methods%%,*}
+run=$(ls -d runs/"$prefix"-"$scene"-"$first"-* 2>/dev/null | head -1)
+if [ -n "$run" ]; then
+  cp "$run/log.jsonl" "$OUT/${first}_log.jsonl"
+  case $first in composite|no-brnn|released)
+    python -m composer attention "$run" --out "$OUT/${scene}_attention.png" >> "$OUT/comparison.log" 2>&1 ;;
+  esac
+fi
+tail -25 "$OUT/comparison.log"
