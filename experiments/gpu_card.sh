@@ -1,4 +1,4 @@
-# Sourced by the experiments/gpu_*.sh scripts that may run several times into one $OUT:
+# Sourced by every experiments/gpu_*.sh script (some run several times into one $OUT):
 # `write_card MODULE...` writes $OUT/card.txt once (the card's name, jax's and each named
 # module's version, the commit) and leaves an existing one as it is.
 write_card() {

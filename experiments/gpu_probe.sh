@@ -15,8 +15,8 @@ scene=$1; seconds=$2; shift 2
 PROBE_BASE="policy=composite train.num_envs=128 train.updates_per_step=32 sac.batch_size=256 sac.reward_scale=5
  train.seeds=2 train.steps_per_epoch=25600 train.epochs=40 train.warmup_steps=10240 train.buffer_size=1000000
  train.eval_episodes=32 train.checkpoint_every=1000"
-nvidia-smi --query-gpu=name --format=csv,noheader > "$OUT/card.txt" 2>/dev/null || echo cpu > "$OUT/card.txt"
-git rev-parse --short HEAD >> "$OUT/card.txt" 2>/dev/null
+source "$(dirname "$0")/gpu_card.sh"
+write_card mujoco
 for variant in "$@"; do
   name=${variant%%:*}; overrides=${variant#*:}
   python -m composer train --env "$scene" --no-progress --time-limit "$seconds" --results "$OUT/$name.json" \

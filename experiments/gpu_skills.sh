@@ -14,8 +14,8 @@ set -u
 OUT=${OUT:?set OUT to the folder that comes back}
 families=(); while [ $# -gt 0 ] && [ "$1" != "--" ]; do families+=("$1"); shift; done
 [ $# -gt 0 ] && shift
-nvidia-smi --query-gpu=name --format=csv,noheader > "$OUT/card.txt" 2>/dev/null || echo cpu > "$OUT/card.txt"
-python -c "import jax, mujoco; print('jax', jax.__version__, 'mujoco', mujoco.__version__)" >> "$OUT/card.txt"
+source "$(dirname "$0")/gpu_card.sh"
+write_card mujoco
 T0=$(date +%s); END=${END:-555}
 for spec in "${families[@]}"; do
   env=${spec%%:*}; budget=${spec#*:}; work=/tmp/gpu_skills/$env

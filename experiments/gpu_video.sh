@@ -12,8 +12,8 @@ OUT=${OUT:?set OUT to the folder that comes back}
 env=$1; budget=$2; shift 2; [ "${1:-}" = "--" ] && shift
 run=/tmp/gpu_video/$env
 export MUJOCO_GL=egl
-nvidia-smi --query-gpu=name --format=csv,noheader > "$OUT/card.txt" 2>/dev/null || echo cpu > "$OUT/card.txt"
-python -c "import jax, mujoco; print('jax', jax.__version__, 'mujoco', mujoco.__version__)" >> "$OUT/card.txt"
+source "$(dirname "$0")/gpu_card.sh"
+write_card mujoco
 T0=$(date +%s)
 {
   python -m composer train --env "$env" --no-progress --overwrite --time-limit "$budget" \
