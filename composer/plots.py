@@ -32,7 +32,8 @@ def learning_curve(history: list[dict], path: pathlib.Path, keys=("eval_success"
 
 
 def attention_paths(paths: list[dict], skill_names: list[str], path: pathlib.Path, goals=None,
-                    position_cost=None, axes=("x", "y"), marks_x=None, walls=None) -> pathlib.Path:
+                    position_cost=None, axes=("x", "y"), marks_x=None, walls=None,
+                    blocks=None) -> pathlib.Path:
     """Each path: ``xy`` (T, 2) and ``weights`` (T, N) up to the end of its episode, and
     optionally ``goal`` (2,), its own goal.
 
@@ -40,7 +41,8 @@ def attention_paths(paths: list[dict], skill_names: list[str], path: pathlib.Pat
     per path, a row per skill and a column per step (as the paper's Fig. 6). ``axes``
     names the path's two coordinates; ``axes != ("x", "y")`` is a side view (no equal
     aspect, limits from the data), where ``marks_x`` draws vertical bars (the hurdles).
-    ``walls``: (x_low, y_low, x_high, y_high) rectangles drawn in the plane (a maze's walls).
+    ``walls``: (x_low, y_low, x_high, y_high) rectangles drawn in the plane (a maze's walls);
+    ``blocks`` likewise, in brown (movable blocks where they start).
     """
     n = len(paths)
     fig = plt.figure(figsize=(12, 2.2 * max(n, 2)))
@@ -49,7 +51,7 @@ def attention_paths(paths: list[dict], skill_names: list[str], path: pathlib.Pat
     plane = tuple(axes) == ("x", "y")
     extent = [np.abs(p["xy"]).max() for p in paths] + ([np.abs(np.asarray(goals)).max()] if goals is not None else [])
     extent += [np.abs(np.asarray(p["goal"])).max() for p in paths if "goal" in p]
-    extent += [np.abs(np.asarray(w)).max() for w in walls or ()]
+    extent += [np.abs(np.asarray(w)).max() for w in [*(walls or ()), *(blocks or ())]]
     lim = 1.15 * max(max(extent), 1.0)
     if position_cost is not None and plane:
         xs = np.linspace(-lim, lim, 120)
@@ -57,6 +59,9 @@ def attention_paths(paths: list[dict], skill_names: list[str], path: pathlib.Pat
         ax.contourf(X, Y, position_cost(X, Y), levels=20, cmap="Greys", alpha=0.5)
     for x0, y0, x1, y1 in walls if walls is not None and plane else ():
         ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, color="0.35", alpha=0.8, lw=0))
+    for i, (x0, y0, x1, y1) in enumerate(blocks if blocks is not None and plane else ()):
+        ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, color="saddlebrown", alpha=0.8, lw=0,
+                                   label="block (start)" if i == 0 else None))
     for x in marks_x if marks_x is not None else ():
         ax.axvline(x, color="red", lw=3, alpha=0.6)
     if goals is not None:  # beneath each path's own star

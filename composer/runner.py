@@ -471,13 +471,25 @@ def depict_attention(env, trainer, ts, skill_names, path, episodes: int = 32, sh
             seen.append(goals[ep])
         if goals is not None and axes == ("x", "y") and goals.shape[-1] == 2:
             paths[-1]["goal"] = goals[ep]  # a star on it, in the path's colour
+    walls, blocks = scene_rectangles(env)
     if not fixed:
-        return plots.attention_paths(paths, skill_names, path, axes=axes, marks_x=getattr(env, "path_marks_x", None))
+        return plots.attention_paths(paths, skill_names, path, axes=axes, marks_x=getattr(env, "path_marks_x", None),
+                                     walls=walls, blocks=blocks)
     cost = lambda X, Y: np.min([np.hypot(X - g[0], Y - g[1]) for g in np.asarray(env.goals)], axis=0)  # noqa: E731
-    walls = [(w.center[0] - w.half[0], w.center[1] - w.half[1], w.center[0] + w.half[0], w.center[1] + w.half[1])
-             for w in getattr(getattr(env, "layout", None), "walls", ())]
     return plots.attention_paths(paths, skill_names, path, goals=np.asarray(env.goals), position_cost=cost,
-                                 walls=walls or None)
+                                 walls=walls, blocks=blocks)
+
+
+def scene_rectangles(env) -> tuple[list | None, list | None]:
+    """A scene's walls and its movable blocks (where they start) as (x_low, y_low, x_high,
+    y_high) rectangles of the plane, each None where it has none: the ant scenes keep them
+    in ``env.layout``, the point-mass maze its walls in ``env.walls``."""
+    layout = getattr(env, "layout", None)
+    walls = getattr(layout, "walls", None) or getattr(env, "walls", None) or ()
+    blocks = [b.box for b in getattr(layout, "blocks", ())]
+    rectangle = lambda box: (box.center[0] - box.half[0], box.center[1] - box.half[1],  # noqa: E731
+                             box.center[0] + box.half[0], box.center[1] + box.half[1])
+    return [rectangle(w) for w in walls] or None, [rectangle(b) for b in blocks] or None
 
 
 def _progress(iterable, enabled: bool):

@@ -29,8 +29,14 @@ echo "rc=$?" >> "$OUT/comparison.log"
 # run folders are named by the registry's name of the scene (antpush -> ant_push)
 scene=$(python -c "import sys; from envs_mjx import registry; print(registry.canonical(sys.argv[1]))" "$scene" 2>/dev/null \
   || echo "$scene")
+runs=runs; previous=
+for arg in "$@"; do  # the comparison's --runs, where given
+  case $arg in --runs=*) runs=${arg#--runs=} ;; esac
+  [ "$previous" = --runs ] && runs=$arg
+  previous=$arg
+done
 first=${methods%%,*}
-run=$(ls -d runs/"$prefix"-"$scene"-"$first"-* 2>/dev/null | head -1)
+run=$(ls -td "$runs/$prefix-$scene-$first"-* 2>/dev/null | head -1)  # the newest: this call's
 if [ -n "$run" ]; then
   cp "$run/log.jsonl" "$OUT/${first}_log.jsonl"
   case $first in composite|no-brnn|released)

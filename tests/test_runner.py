@@ -326,6 +326,42 @@ def test_a_maze_picture_draws_its_walls(tmp_path):
     assert dark[0] > 2 * dark[1]  # the walls' dark grey, absent from the open picture
 
 
+@pytest.mark.parametrize("scene, blocks", [("ant_cross_maze", 0), ("ant_maze", 0), ("ant_push", 1), ("ant_fall", 1),
+                                           ("pointmass_maze", 0), ("ant_random_goal", None)])
+def test_each_scene_gives_the_picture_its_walls_and_blocks(scene, blocks):
+    """The picture's rectangles are the scene's own boxes, in the plane: walls from the ant
+    scenes' layout or the point-mass maze's ``walls``, blocks where they start; open scenes
+    have none."""
+    from envs_mjx import registry
+
+    env = registry.make(scene)
+    walls, moving = runner.scene_rectangles(env)
+    if blocks is None:
+        assert walls is None and moving is None
+        return
+    boxes = getattr(getattr(env, "layout", None), "walls", None) or env.walls
+    assert len(walls) == len(boxes) > 0
+    for (x0, y0, x1, y1), box in zip(walls, boxes):
+        np.testing.assert_allclose([x0, y0, x1, y1], [*box.lower()[:2], *box.upper()[:2]])
+    assert (moving is None) == (blocks == 0) and len(moving or ()) == blocks
+    for (x0, y0, x1, y1), block in zip(moving or (), env.layout.blocks if blocks else ()):
+        np.testing.assert_allclose([x0, y0, x1, y1], [*block.box.lower()[:2], *block.box.upper()[:2]])
+
+
+def test_a_block_is_drawn_in_brown(tmp_path):
+    from composer import plots
+    import matplotlib.image
+
+    paths = [{"xy": np.stack([np.linspace(0, 8, 40), np.zeros(40)], axis=1), "weights": np.full((39, 4), 0.25)}]
+    brown = []
+    for name, drawn in (("block", [(-2.0, 4.0, 2.0, 8.0)]), ("none", None)):
+        plots.attention_paths(paths, ["up", "down", "left", "right"], tmp_path / f"{name}.png", blocks=drawn)
+        picture = matplotlib.image.imread(tmp_path / f"{name}.png")
+        # saddlebrown at alpha 0.8 on white: about (0.64, 0.42, 0.26)
+        brown.append(int((np.all(np.abs(picture[..., :3] - [0.64, 0.42, 0.26]) < 0.06, axis=-1)).sum()))
+    assert brown[0] > 1000 and brown[1] < 50
+
+
 def test_drawing_the_attention_of_a_flat_run_is_refused_in_one_line(first_run, capsys):
     from composer import cli
 
