@@ -49,13 +49,16 @@ def attention_paths(paths: list[dict], skill_names: list[str], path: pathlib.Pat
     grid = fig.add_gridspec(n, 2, width_ratios=[1.0, 1.6])
     ax = fig.add_subplot(grid[:, 0])
     plane = tuple(axes) == ("x", "y")
-    extent = [np.abs(p["xy"]).max() for p in paths] + ([np.abs(np.asarray(goals)).max()] if goals is not None else [])
-    extent += [np.abs(np.asarray(p["goal"])).max() for p in paths if "goal" in p]
-    extent += [np.abs(np.asarray(w)).max() for w in [*(walls or ()), *(blocks or ())]]
-    lim = 1.15 * max(max(extent), 1.0)
+    # the plane's view: a square around everything drawn (paths, goals, walls), 10% margin
+    points = [p["xy"] for p in paths] + ([np.asarray(goals).reshape(-1, 2)] if goals is not None else [])
+    points += [np.asarray(p["goal"]).reshape(1, 2) for p in paths if "goal" in p]
+    points += [np.asarray(r, dtype=float).reshape(2, 2) for r in [*(walls or ()), *(blocks or ())]]
+    points = np.concatenate(points)
+    center = (points.min(axis=0) + points.max(axis=0)) / 2
+    half = 0.55 * max(np.ptp(points, axis=0).max(), 2.0)
+    (x_lo, y_lo), (x_hi, y_hi) = center - half, center + half
     if position_cost is not None and plane:
-        xs = np.linspace(-lim, lim, 120)
-        X, Y = np.meshgrid(xs, xs)
+        X, Y = np.meshgrid(np.linspace(x_lo, x_hi, 120), np.linspace(y_lo, y_hi, 120))
         ax.contourf(X, Y, position_cost(X, Y), levels=20, cmap="Greys", alpha=0.5)
     for x0, y0, x1, y1 in walls if walls is not None and plane else ():
         ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, color="0.35", alpha=0.8, lw=0))
@@ -73,8 +76,8 @@ def attention_paths(paths: list[dict], skill_names: list[str], path: pathlib.Pat
         if "goal" in p:
             ax.plot(*np.asarray(p["goal"]), "*", color=f"C{i}", ms=14, mec="black")
     if plane:
-        ax.set_xlim(-lim, lim)
-        ax.set_ylim(-lim, lim)
+        ax.set_xlim(x_lo, x_hi)
+        ax.set_ylim(y_lo, y_hi)
         ax.set_aspect("equal")
     ax.set_xlabel(axes[0])
     ax.set_ylabel(axes[1])
