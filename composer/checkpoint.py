@@ -10,8 +10,11 @@ key data and rewrapped on restore.
 
 from __future__ import annotations
 
+import logging
 import math
 import pathlib
+import re
+import sys
 from typing import Any
 
 import jax
@@ -80,6 +83,34 @@ def _first_line(err: BaseException) -> str:
     return f"{type(err).__name__}: {text[0] if text else ''}"[:300]
 
 
+def _drop_closed_loop_reports() -> None:
+    """Orbax reads a checkpoint's arrays in parallel asyncio tasks. When one read fails, the
+    others still finish, into a loop orbax has already closed: each reports "Event loop is
+    closed" as an unraisable exception, and each failed task or future is logged at exit as
+    "Task (or Future) exception was never retrieved": hundreds of tracebacks on stderr
+    around the one-line error. From the first restore that may fail on, those two reports
+    are dropped: the first only with that message, the second only for tensorstore's errors
+    (a status code such as ``OUT_OF_RANGE:`` first), which the restore has reported."""
+    previous = sys.unraisablehook
+    if getattr(previous, "drops_closed_loop_reports", False):
+        return
+
+    def hook(unraisable):
+        err = unraisable.exc_value
+        if isinstance(err, RuntimeError) and str(err) == "Event loop is closed":
+            return
+        previous(unraisable)
+
+    def unretrieved_read(record: logging.LogRecord) -> bool:
+        err = record.exc_info[1] if record.exc_info else None
+        return not (re.match(r"(Task|Future) exception was never retrieved", record.getMessage())
+                    and err is not None and re.match(r"[A-Z_]+: ", str(err)) is not None)
+
+    hook.drops_closed_loop_reports = True
+    sys.unraisablehook = hook
+    logging.getLogger("asyncio").addFilter(unretrieved_read)
+
+
 def leaf_names(tree) -> list[str]:
     """Readable paths of a tree's leaves, in ``jax.tree.leaves`` order."""
     return [jax.tree_util.keystr(path) for path, _ in jax.tree_util.tree_flatten_with_path(tree)[0]]
@@ -146,6 +177,7 @@ class Checkpointer:
         A checkpoint of other shapes (``CheckpointMismatchError``) is a config problem and is
         raised at once, as every older one would fail the same way."""
         failures = []
+        _drop_closed_loop_reports()  # before the first read: a failing one reports at once
         for step in self.steps():
             self.check_fits(template, step)
             try:

@@ -207,6 +207,20 @@ BAD_INPUTS = [
 ]
 
 
+def test_a_run_whose_checkpoints_are_all_damaged_says_so_in_one_line_from_the_shell(reference, tmp_path):
+    """As a real process (not in pytest's, which catches what orbax's unfinished reads
+    report): the error is the only line on stderr, and the exit code is 2."""
+    import shutil
+
+    run_dir = tmp_path / "run"
+    shutil.copytree(reference.folder(), run_dir)
+    _truncate_checkpoints(run_dir)
+    proc = subprocess.run([sys.executable, "-m", "composer", "train", "--no-progress", "--resume", str(run_dir)],
+                          env=_env(), capture_output=True, text=True, timeout=300)
+    err = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert proc.returncode == 2 and len(err) == 1 and err[0].startswith("error: no checkpoint in"), proc.stderr[-3000:]
+
+
 @pytest.mark.parametrize("what,argv,damage,expected", BAD_INPUTS, ids=[c[0] for c in BAD_INPUTS])
 def test_bad_input_one_line_exit_2_nothing_changed(reference, tmp_path, capsys, what, argv, damage, expected):
     import shutil
