@@ -35,7 +35,8 @@ def attention_paths(paths: list[dict], skill_names: list[str], path: pathlib.Pat
                     position_cost=None, axes=("x", "y"), marks_x=None, walls=None,
                     blocks=None) -> pathlib.Path:
     """Each path: ``xy`` (T, 2) and ``weights`` (T, N) up to the end of its episode, and
-    optionally ``goal`` (2,), its own goal.
+    optionally ``goal`` (2,), its own goal, and ``blocks_xy`` (T, blocks, 2), where the
+    scene's movable blocks went (drawn dashed in the path's colour, a square at the end).
 
     Left: the paths over the position-cost contours with the goals; right: one weight map
     per path, a row per skill and a column per step (as the paper's Fig. 6). ``axes``
@@ -51,6 +52,7 @@ def attention_paths(paths: list[dict], skill_names: list[str], path: pathlib.Pat
     plane = tuple(axes) == ("x", "y")
     # the plane's view: a square around everything drawn (paths, goals, walls), 10% margin
     points = [p["xy"] for p in paths] + ([np.asarray(goals).reshape(-1, 2)] if goals is not None else [])
+    points += [np.asarray(p["blocks_xy"]).reshape(-1, 2) for p in paths if "blocks_xy" in p]
     points += [np.asarray(p["goal"]).reshape(1, 2) for p in paths if "goal" in p]
     points += [np.asarray(r, dtype=float).reshape(2, 2) for r in [*(walls or ()), *(blocks or ())]]
     points = np.concatenate(points)
@@ -75,6 +77,10 @@ def attention_paths(paths: list[dict], skill_names: list[str], path: pathlib.Pat
         ax.plot(*p["xy"][0], "o", color=f"C{i}")
         if "goal" in p:
             ax.plot(*np.asarray(p["goal"]), "*", color=f"C{i}", ms=14, mec="black")
+        blocks_xy = p.get("blocks_xy")
+        for b in range(0 if blocks_xy is None else blocks_xy.shape[1]):
+            ax.plot(blocks_xy[:, b, 0], blocks_xy[:, b, 1], "--", color=f"C{i}", lw=1.5)
+            ax.plot(*blocks_xy[-1, b], "s", color=f"C{i}", ms=7, mec="saddlebrown")
     if plane:
         ax.set_xlim(x_lo, x_hi)
         ax.set_ylim(y_lo, y_hi)

@@ -467,6 +467,8 @@ def depict_attention(env, trainer, ts, skill_names, path, episodes: int = 32, sh
         steps = int(np.asarray(traj["alive"])[:, ep].sum())
         xy = np.asarray(env.path_xy(np.asarray(traj["obs"])[: steps + 1, ep]))
         paths.append({"xy": xy, "weights": np.asarray(traj["policy"]["weights"])[:steps, ep]})
+        if getattr(getattr(env, "layout", None), "blocks", ()):  # where the ant pushed them
+            paths[-1]["blocks_xy"] = np.asarray(env.block_path_xy(np.asarray(traj["obs"])[: steps + 1, ep]))
         if fixed:
             seen.append(goals[ep])
         if goals is not None and axes == ("x", "y") and goals.shape[-1] == 2:

@@ -266,6 +266,12 @@ class _GoalTask(_Ant):
     def _obs(self, data, goal):
         return jnp.concatenate([self.skill_state(data), self._position(data), goal, self.block_positions(data)])
 
+    def block_path_xy(self, obs):
+        """Each movable block's xy in ``obs`` (its last 3 entries per block), (..., blocks, 2)."""
+        blocks = len(self.layout.blocks)
+        tail = obs[..., obs.shape[-1] - 3 * blocks:]
+        return tail.reshape(tail.shape[:-1] + (blocks, 3))[..., :2]
+
     def reset(self, rng: jax.Array) -> State:
         start_key, goal_key = jax.random.split(rng)
         data = self._start(start_key)

@@ -334,6 +334,10 @@ def test_block_moves_when_pushed_and_only_then(scene):
     assert block_x > 0.5, block_x
     np.testing.assert_allclose(pushed.obs[31:34], (block_x, 8.0 + float(pushed.pipeline_state.qpos[16]), 2.0),
                                atol=1e-4)
+    # the picture's block path reads the same xy from the observation, one block
+    np.testing.assert_allclose(env.block_path_xy(pushed.obs), [[block_x, 8.0 + float(pushed.pipeline_state.qpos[16])]],
+                               atol=1e-4)
+    np.testing.assert_allclose(env.block_path_xy(jnp.stack([idle.obs, pushed.obs]))[:, 0, 0], [0.0, block_x], atol=1e-4)
     # the block stops at the east wall (x = 12): its centre at 12 - 3.92, give or take the
     # soft contact's give under the ant's pushing with twice its weight
     far = s.push(pushed, "torso", (20.0, 0.0, 0.0), seconds=12)
@@ -355,6 +359,7 @@ def test_block_falls_into_the_chasm_and_not_before(scene):
     y, z = (float(v) for v in fallen.pipeline_state.qpos[15:17])
     assert y > 7.9 and z < -3.9, (y, z)
     np.testing.assert_allclose(fallen.obs[33:36], (8.0, 8.0 + y, 6.0 + z), atol=1e-3)
+    np.testing.assert_allclose(s.env.block_path_xy(fallen.obs), [[8.0, 8.0 + y]], atol=1e-3)
 
 
 def test_grid_boxes_cover_exactly_the_wall_cells():

@@ -362,6 +362,26 @@ def test_a_block_is_drawn_in_brown(tmp_path):
     assert brown[0] > 1000 and brown[1] < 50
 
 
+def test_a_pushed_block_has_its_path_drawn(tmp_path):
+    """A path's ``blocks_xy`` is drawn in the path's colour: the picture of a path whose
+    block moved has more of that colour than the same path without it (a thin wall from
+    y = 0 to 13 frames both pictures alike)."""
+    from composer import plots
+    import matplotlib.image
+
+    xy = np.stack([np.linspace(0, 4, 40), np.zeros(40)], axis=1)
+    moved = np.stack([np.linspace(4, 4, 40), np.linspace(0, 12, 40)], axis=1)[:, None, :]  # (T, 1 block, 2)
+    blue = []
+    for name, extra in (("moved", {"blocks_xy": moved}), ("none", {})):
+        paths = [{"xy": xy, "weights": np.full((39, 4), 0.25), **extra}]
+        plots.attention_paths(paths, ["up", "down", "left", "right"], tmp_path / f"{name}.png",
+                              walls=[(-1.0, 0.0, -0.9, 13.0)])
+        picture = matplotlib.image.imread(tmp_path / f"{name}.png")
+        left = picture[:, : picture.shape[1] // 3, :3]  # the paths' panel, not the weight maps
+        blue.append(int(np.all(np.abs(left - [0.12, 0.47, 0.71]) < 0.08, axis=-1).sum()))  # C0
+    assert blue[0] > 1.3 * blue[1], blue
+
+
 def test_drawing_the_attention_of_a_flat_run_is_refused_in_one_line(first_run, capsys):
     from composer import cli
 
