@@ -50,7 +50,7 @@ def attention_paths(paths: list[dict], skill_names: list[str], path: pathlib.Pat
     grid = fig.add_gridspec(n, 2, width_ratios=[1.0, 1.6])
     ax = fig.add_subplot(grid[:, 0])
     plane = tuple(axes) == ("x", "y")
-    # the plane's view: a square around everything drawn (paths, goals, walls), 10% margin
+    # the plane's view: a square around everything drawn (paths, goals, walls, blocks), a tenth wider
     points = [p["xy"] for p in paths] + ([np.asarray(goals).reshape(-1, 2)] if goals is not None else [])
     points += [np.asarray(p["blocks_xy"]).reshape(-1, 2) for p in paths if "blocks_xy" in p]
     points += [np.asarray(p["goal"]).reshape(1, 2) for p in paths if "goal" in p]
