@@ -83,6 +83,14 @@ def _first_line(err: BaseException) -> str:
     return f"{type(err).__name__}: {text[0] if text else ''}"[:300]
 
 
+def _unretrieved_read(record: logging.LogRecord) -> bool:
+    """asyncio's log filter: False (drop) for a never-retrieved task or future that failed
+    with a tensorstore error (a status code such as ``OUT_OF_RANGE:`` first)."""
+    err = record.exc_info[1] if record.exc_info else None
+    return not (re.match(r"(Task|Future) exception was never retrieved", record.getMessage())
+                and err is not None and re.match(r"[A-Z_]+: ", str(err)) is not None)
+
+
 def _drop_closed_loop_reports() -> None:
     """Orbax reads a checkpoint's arrays in parallel asyncio tasks. When one read fails, the
     others still finish, into a loop orbax has already closed: each reports "Event loop is
@@ -91,6 +99,9 @@ def _drop_closed_loop_reports() -> None:
     around the one-line error. From the first restore that may fail on, those two reports
     are dropped: the first only with that message, the second only for tensorstore's errors
     (a status code such as ``OUT_OF_RANGE:`` first), which the restore has reported."""
+    asyncio_log = logging.getLogger("asyncio")
+    if _unretrieved_read not in asyncio_log.filters:
+        asyncio_log.addFilter(_unretrieved_read)
     previous = sys.unraisablehook
     if getattr(previous, "drops_closed_loop_reports", False):
         return
@@ -101,14 +112,8 @@ def _drop_closed_loop_reports() -> None:
             return
         previous(unraisable)
 
-    def unretrieved_read(record: logging.LogRecord) -> bool:
-        err = record.exc_info[1] if record.exc_info else None
-        return not (re.match(r"(Task|Future) exception was never retrieved", record.getMessage())
-                    and err is not None and re.match(r"[A-Z_]+: ", str(err)) is not None)
-
     hook.drops_closed_loop_reports = True
     sys.unraisablehook = hook
-    logging.getLogger("asyncio").addFilter(unretrieved_read)
 
 
 def leaf_names(tree) -> list[str]:
