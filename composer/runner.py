@@ -465,10 +465,10 @@ def depict_attention(env, trainer, ts, skill_names, path, episodes: int = 32, sh
         if not fixed and len(paths) == shown:
             break
         steps = int(np.asarray(traj["alive"])[:, ep].sum())
-        xy = np.asarray(env.path_xy(np.asarray(traj["obs"])[: steps + 1, ep]))
-        paths.append({"xy": xy, "weights": np.asarray(traj["policy"]["weights"])[:steps, ep]})
+        obs = np.asarray(traj["obs"])[: steps + 1, ep]
+        paths.append({"xy": np.asarray(env.path_xy(obs)), "weights": np.asarray(traj["policy"]["weights"])[:steps, ep]})
         if getattr(getattr(env, "layout", None), "blocks", ()):  # where the ant pushed them
-            paths[-1]["blocks_xy"] = np.asarray(env.block_path_xy(np.asarray(traj["obs"])[: steps + 1, ep]))
+            paths[-1]["blocks_xy"] = np.asarray(env.block_path_xy(obs))
         if fixed:
             seen.append(goals[ep])
         if goals is not None and axes == ("x", "y") and goals.shape[-1] == 2:
@@ -489,8 +489,7 @@ def scene_rectangles(env) -> tuple[list | None, list | None]:
     layout = getattr(env, "layout", None)
     walls = getattr(layout, "walls", None) or getattr(env, "walls", None) or ()
     blocks = [b.box for b in getattr(layout, "blocks", ())]
-    rectangle = lambda box: (box.center[0] - box.half[0], box.center[1] - box.half[1],  # noqa: E731
-                             box.center[0] + box.half[0], box.center[1] + box.half[1])
+    rectangle = lambda box: (*box.lower()[:2], *box.upper()[:2])  # noqa: E731
     return [rectangle(w) for w in walls] or None, [rectangle(b) for b in blocks] or None
 
 
