@@ -226,16 +226,19 @@ def test_sample_each_row_has_its_own_noise(composite_factory, architecture):
     obs = observations(3)
     keys = jax.random.split(jax.random.key(4), B)
     params = policy.init(jax.random.key(5), obs)
-    whole = jax.jit(lambda o, k: sample_each(policy, params, o, k))(obs, keys)
-    half = jax.jit(lambda o, k: sample_each(policy, params, o, k))(obs[: B // 2], keys[: B // 2])
+    # one jitted function for every call (a retrace per batch size, no eager vmap, which
+    # dispatched the BiLSTM op by op for seconds on a CPU)
+    sample = jax.jit(lambda o, k: sample_each(policy, params, o, k))
+    whole = sample(obs, keys)
+    half = sample(obs[: B // 2], keys[: B // 2])
     jax.tree.map(lambda a, b: np.testing.assert_allclose(a[: B // 2], b, rtol=1e-6, atol=1e-6), whole, half)
     assert whole[0].shape == (B, 2) and whole[1].shape == (B,)
     # and the rows do differ: each key draws its own noise
     same_obs = jnp.repeat(obs[:1], B, axis=0)
-    actions = sample_each(policy, params, same_obs, keys)[0]
+    actions = sample(same_obs, keys)[0]
     assert len({tuple(np.round(np.asarray(a), 6)) for a in actions}) == B
     # under vmap over seeds too
-    two = jax.vmap(lambda k: sample_each(policy, params, obs, k)[0])(jnp.stack([keys, keys]))
+    two = jax.jit(jax.vmap(lambda k: sample_each(policy, params, obs, k)[0]))(jnp.stack([keys, keys]))
     np.testing.assert_allclose(two[0], two[1])
 
 
