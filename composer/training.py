@@ -221,7 +221,7 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
                     else:
                         batch = replay.sample(buffer, k_sample, batch_size, dp.axis_name, dp.devices)
                     loss_keys = keys_for(k_loss, batch_size, dp)
-                learner_state, metrics = learner.update(learner_state, batch, loss_keys)
+                learner_state, metrics = learner.update(learner_state, batch, loss_keys, count=index)
                 ran, periodic_metrics = jnp.zeros((), jnp.float32), {}
                 if periodic is not None:
                     due = index % periodic.period == 0

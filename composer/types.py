@@ -54,8 +54,10 @@ class Learner(NamedTuple):
     - ``act(state, obs, keys, features=None) -> action``: exploratory actions while collecting,
       one key per row of ``obs`` (``features``: ``features(obs)``, when the loop has them)
     - ``act_deterministic(state, obs) -> (action, info)``: evaluation action
-    - ``update(state, batch, keys) -> (state, metrics)``: one gradient step on a Transition
-      batch, one key per transition
+    - ``update(state, batch, keys, count=None) -> (state, metrics)``: one gradient step on a
+      Transition batch, one key per transition; the loop passes ``count``, the update's index
+      within the epoch, the same in every trial (so a branch on it skips work under vmap too,
+      where one on the state's own counters runs both sides): TD3's delayed actor reads it
     - ``features``: ``None``, or ``obs -> pytree``, a parameter-free function of the
       observation that the updates need (the composite's skill outputs); the loop can store
       it in the replay at insert time so that no update recomputes it

@@ -29,8 +29,10 @@ def counting_learner(period: int) -> Learner:
     def act_deterministic(state, obs):
         return jnp.zeros((obs.shape[0], env.action_size)), {}
 
-    def update(state, batch, keys):
-        return {**state, "steps": state["steps"] + 1}, {"step_metric": jnp.float32(1.0)}
+    def update(state, batch, keys, count=None):
+        # count: the loop's index of the update within its epoch; summed, to be checked
+        return {**state, "steps": state["steps"] + 1, "counts": state["counts"] + count}, {
+            "step_metric": jnp.float32(1.0)}
 
     def periodic_sample(buffer, key, batch_size):
         return jnp.zeros((batch_size + 1,))  # its own batch, not the update's
@@ -39,7 +41,8 @@ def counting_learner(period: int) -> Learner:
         return {**state, "periodic": state["periodic"] + 1, "batch": jnp.int32(batch.shape[0])}, {
             "periodic_metric": jnp.float32(2.0)}
 
-    return env, Learner(init=lambda key: {"steps": jnp.int32(0), "periodic": jnp.int32(0), "batch": jnp.int32(0)},
+    return env, Learner(init=lambda key: {"steps": jnp.int32(0), "periodic": jnp.int32(0), "batch": jnp.int32(0),
+                                             "counts": jnp.int32(0)},
                         act=act, act_deterministic=act_deterministic, update=update,
                         periodic=PeriodicUpdate(period, periodic_sample, periodic_update))
 
@@ -52,6 +55,7 @@ def test_periodic_update_runs_every_period_steps_counted_from_each_epochs_start(
     for n in (1, 2):
         ts, metrics = epoch(ts)
         assert int(ts.learner["steps"]) == 14 * n
+        assert int(ts.learner["counts"]) == sum(range(14)) * n  # 0..13 in each epoch
         assert int(ts.learner["periodic"]) == 4 * n
         assert int(metrics["periodic_updates"]) == 4
         assert int(ts.learner["batch"]) == 9  # the periodic sample's own batch

@@ -7,6 +7,7 @@ from __future__ import annotations
 import functools
 
 import jax
+import jax.extend.core
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -127,6 +128,53 @@ def test_actor_and_targets_move_every_delay_th_step_critics_every_step(delay):
                                                                       atol=1e-7),
                          new.target_q_params, state.target_q_params, new.q_params)
         state = new
+
+
+@pytest.mark.parametrize("delay", [2, 3])
+def test_the_loops_count_gives_the_steps_the_states_own_count_gives(delay):
+    """From the run's start (the state's count at 0), update(..., count=i) for the i-th update
+    leaves what update(...) leaves, step for step; its actor loss is reported times the delay
+    where the actor ran and 0 where it did not (so an epoch's mean is the mean of those that ran)."""
+    td3 = learner(TD3Config(hidden=(16, 16), batch_size=BATCH, policy_delay=delay))
+    by_state, by_count = jax.jit(td3.update), jax.jit(lambda s, b, k, c: td3.update(s, b, k, count=c))
+    state = td3.init(jax.random.key(0))
+    for i in range(2 * delay):
+        batch, keys = toy_batch(jax.random.key(i)), jax.random.split(jax.random.key(50 + i), BATCH)
+        expected, m_state = by_state(state, batch, keys)
+        got, m_count = by_count(state, batch, keys, jnp.int32(i))
+        jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-6, atol=1e-7), got, expected)
+        np.testing.assert_allclose(m_count["q_loss"], m_state["q_loss"], rtol=1e-6)
+        ran = (i + 1) % delay == 0
+        np.testing.assert_allclose(m_count["policy_loss"], delay * m_state["policy_loss"] if ran else 0.0, rtol=1e-5)
+        state = expected
+
+
+def test_under_vmap_over_trials_the_loops_count_skips_the_actor_where_the_states_count_cannot():
+    """The trials' states are batched, so a branch on their own count is a select that runs
+    the actor every step; the loop's count is not batched, and the actor's pass sits inside a
+    real cond (its gradient's matmuls are in a branch, none outside)."""
+    td3 = learner()
+    states = jax.vmap(td3.init)(jax.random.split(jax.random.key(1), 2))
+    batch = jax.vmap(toy_batch)(jax.random.split(jax.random.key(2), 2))
+    keys = jax.vmap(lambda k: jax.random.split(k, BATCH))(jax.random.split(jax.random.key(3), 2))
+
+    def primitives(jaxpr, inside_cond=False):
+        """(primitive name, whether it sits inside a cond's branch) for every equation."""
+        for eqn in jaxpr.eqns:
+            yield eqn.primitive.name, inside_cond
+            for sub in jax.extend.core.jaxprs_in_params(eqn.params):
+                yield from primitives(sub, inside_cond or eqn.primitive.name == "cond")
+
+    def dots(fn):
+        found = list(primitives(jax.make_jaxpr(jax.vmap(fn))(states, batch, keys).jaxpr))
+        return (sum(1 for name, inside in found if name == "dot_general" and not inside),
+                sum(1 for name, inside in found if name == "dot_general" and inside))
+
+    outside_state, inside_state = dots(lambda s, b, k: td3.update(s, b, k))
+    outside_count, inside_count = dots(lambda s, b, k: td3.update(s, b, k, count=jnp.int32(4)))
+    assert inside_state == 0 and inside_count > 0
+    assert outside_count + inside_count == outside_state  # the same matmuls, the actor's moved into the branch
+    assert outside_count < outside_state
 
 
 def test_exploration_adds_gaussian_noise_of_the_configured_std_under_vmap():

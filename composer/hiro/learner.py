@@ -165,11 +165,11 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
                            discount=at_last(segment.discount), next_obs=next_obs)
         return batch, usable.astype(jnp.float32), best == 0
 
-    def update(state: HIROState, batch: Transition, keys):
-        """The low level's step, on uniformly replayed steps."""
+    def update(state: HIROState, batch: Transition, keys, count=None):
+        """The low level's step, on uniformly replayed steps (``count``: the loop's, for TD3's delay)."""
         with jax.named_scope("low_level"):
             low_batch = low_transitions(batch)
-            low_state, low_metrics = low.update(state.low, low_batch, keys)
+            low_state, low_metrics = low.update(state.low, low_batch, keys, count=count)
         metrics = {**{f"low_{k}": v for k, v in low_metrics.items()}, "low_reward": jnp.mean(low_batch.reward)}
         return state._replace(low=low_state), metrics
 

@@ -88,7 +88,7 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
         updates, opt_state = optimizer.update(mean(grads), opt_state, params)
         return optax.apply_updates(params, updates), opt_state
 
-    def update(state: SACState, batch: Transition, keys):
+    def update(state: SACState, batch: Transition, keys, count=None):  # count: unused, SAC has no delay
         k_critic, k_value, k_actor = jnp.moveaxis(jax.vmap(lambda k: jax.random.split(k, 3))(keys), 1, 0)
         alpha = jnp.exp(state.log_alpha)
         metrics = {}

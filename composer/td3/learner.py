@@ -2,7 +2,9 @@
 
 Every step updates the twin critics; every ``policy_delay``-th step also updates the actor
 and moves the targets (actor and critics) by Polyak averaging, so a reader can follow TD3
-top to bottom here. Collecting adds Gaussian noise to the deterministic action and clips to
+top to bottom here. Given the training loop's ``count`` of the update (the same in every
+trial), the other steps skip the actor's half altogether; without it they compute it and
+keep the old values (under vmap over trials a branch on the state's own count runs both). Collecting adds Gaussian noise to the deterministic action and clips to
 [-1, 1]. With ``axis_name`` gradients and metrics are averaged over the devices, as SAC's.
 ``update`` also takes per-transition ``weights`` (HIRO's high level masks replayed segments
 it cannot use).
@@ -66,7 +68,11 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: TD3Con
         updates, opt_state = optimizer.update(mean(grads), opt_state, params)
         return optax.apply_updates(params, updates), opt_state
 
-    def update(state: TD3State, batch: Transition, keys, weights=None):
+    def update(state: TD3State, batch: Transition, keys, weights=None, count=None):
+        """``count``: the loop's index of this update within its epoch (``Learner.update``);
+        the actor's half runs on every ``policy_delay``-th, counted from the epoch's start.
+        Where an epoch's updates are a multiple of ``policy_delay`` (as in every shipped
+        config) those are the steps the state's own count picks, so both ways train alike."""
         with jax.named_scope("critic"):
             (q_loss, q_info), q_grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
                 state.q_params, state.target_q_params, state.target_policy_params, batch, keys, nets,
@@ -74,23 +80,43 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: TD3Con
                 weights)
         q_params, q_opt = step(critic_opt, state.q_params, state.q_opt, q_grads)
 
-        # The delayed half: computed every step (under vmap a branch would be both anyway),
-        # kept only on every policy_delay-th.
-        with jax.named_scope("actor"):
-            pi_loss, pi_grads = jax.value_and_grad(lambda p: losses.actor_loss(p, q_params, batch, nets, weights)[0])(
-                state.policy_params)
-        new_policy, new_policy_opt = step(actor_opt, state.policy_params, state.policy_opt, pi_grads)
-        with jax.named_scope("targets"):
-            new_target_policy = polyak(state.target_policy_params, new_policy, config.tau)
-            new_target_q = polyak(state.target_q_params, q_params, config.tau)
-        delayed = (state.steps + 1) % config.policy_delay == 0
-        keep = lambda new, old: jax.tree.map(lambda n, o: jnp.where(delayed, n, o), new, old)  # noqa: E731
+        def delayed_half(_):
+            """The actor's step and the targets' Polyak moves: (policy, its optimizer, target
+            policy, target critics) and the actor's loss."""
+            with jax.named_scope("actor"):
+                pi_loss, pi_grads = jax.value_and_grad(
+                    lambda p: losses.actor_loss(p, q_params, batch, nets, weights)[0])(state.policy_params)
+            new_policy, new_policy_opt = step(actor_opt, state.policy_params, state.policy_opt, pi_grads)
+            with jax.named_scope("targets"):
+                new_target_policy = polyak(state.target_policy_params, new_policy, config.tau)
+                new_target_q = polyak(state.target_q_params, q_params, config.tau)
+            return (new_policy, new_policy_opt, new_target_policy, new_target_q), pi_loss
+
+        if count is None:
+            # Computed every step (under vmap a branch on the per-trial state would run both
+            # anyway), kept only on every policy_delay-th.
+            delayed = (state.steps + 1) % config.policy_delay == 0
+            new, pi_loss = delayed_half(None)
+            old = (state.policy_params, state.policy_opt, state.target_policy_params, state.target_q_params)
+            new = jax.tree.map(lambda n, o: jnp.where(delayed, n, o), new, old)
+        else:
+            # The loop's count is the same in every trial, so this is a real branch: the
+            # other steps run no actor pass (with the composite, most of an update's cost).
+            # The actor's loss is reported times policy_delay where it runs and 0 elsewhere,
+            # so that the epoch's mean over all updates is its mean over those that ran.
+            def skip(_):
+                kept = (state.policy_params, state.policy_opt, state.target_policy_params, state.target_q_params)
+                return kept, jnp.zeros((), q_loss.dtype)
+
+            new, pi_loss = jax.lax.cond((count + 1) % config.policy_delay == 0, delayed_half, skip, None)
+            pi_loss = pi_loss * config.policy_delay
+        new_policy, new_policy_opt, new_target_policy, new_target_q = new
         new_state = TD3State(
-            policy_params=keep(new_policy, state.policy_params),
-            target_policy_params=keep(new_target_policy, state.target_policy_params),
+            policy_params=new_policy,
+            target_policy_params=new_target_policy,
             q_params=q_params,
-            target_q_params=keep(new_target_q, state.target_q_params),
-            policy_opt=keep(new_policy_opt, state.policy_opt),
+            target_q_params=new_target_q,
+            policy_opt=new_policy_opt,
             q_opt=q_opt,
             steps=state.steps + 1,
         )
