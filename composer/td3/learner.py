@@ -5,9 +5,10 @@ and moves the targets (actor and critics) by Polyak averaging, so a reader can f
 top to bottom here. Given the training loop's ``count`` of the update (the same in every
 trial), the other steps skip the actor's half altogether; without it they compute it and
 keep the old values (under vmap over trials a branch on the state's own count runs both).
-Collecting adds Gaussian noise to the deterministic action and clips to [-1, 1]. With ``axis_name`` gradients and metrics are averaged over the devices, as SAC's.
-``update`` also takes per-transition ``weights`` (HIRO's high level masks replayed segments
-it cannot use).
+Collecting adds Gaussian noise to the deterministic action and clips to [-1, 1]. With
+``axis_name`` gradients and metrics are averaged over the devices, as SAC's. ``update``
+also takes per-transition ``weights`` (HIRO's high level masks replayed segments it cannot
+use).
 """
 
 from __future__ import annotations
