@@ -152,7 +152,7 @@ def test_the_loops_count_gives_the_steps_the_states_own_count_gives(delay):
 def test_under_vmap_over_trials_the_loops_count_skips_the_actor_where_the_states_count_cannot():
     """The trials' states are batched, so a branch on their own count is a select that runs
     the actor every step; the loop's count is not batched, and the actor's pass sits inside a
-    real cond (its gradient's matmuls are in a branch, none outside)."""
+    real cond (the same matmuls in all, the actor's now in a branch, the critic's outside)."""
     td3 = learner()
     states = jax.vmap(td3.init)(jax.random.split(jax.random.key(1), 2))
     batch = jax.vmap(toy_batch)(jax.random.split(jax.random.key(2), 2))
