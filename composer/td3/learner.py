@@ -93,23 +93,20 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: TD3Con
                 new_target_q = polyak(state.target_q_params, q_params, config.tau)
             return (new_policy, new_policy_opt, new_target_policy, new_target_q), pi_loss
 
+        kept = (state.policy_params, state.policy_opt, state.target_policy_params, state.target_q_params)
         if count is None:
             # Computed every step (under vmap a branch on the per-trial state would run both
             # anyway), kept only on every policy_delay-th.
             delayed = (state.steps + 1) % config.policy_delay == 0
             new, pi_loss = delayed_half(None)
-            old = (state.policy_params, state.policy_opt, state.target_policy_params, state.target_q_params)
-            new = jax.tree.map(lambda n, o: jnp.where(delayed, n, o), new, old)
+            new = jax.tree.map(lambda n, o: jnp.where(delayed, n, o), new, kept)
         else:
             # The loop's count is the same in every trial, so this is a real branch: the
             # other steps run no actor pass (with the composite, most of an update's cost).
             # The actor's loss is reported times policy_delay where it runs and 0 elsewhere,
             # so that the epoch's mean over all updates is its mean over those that ran.
-            def skip(_):
-                kept = (state.policy_params, state.policy_opt, state.target_policy_params, state.target_q_params)
-                return kept, jnp.zeros((), q_loss.dtype)
-
-            new, pi_loss = jax.lax.cond((count + 1) % config.policy_delay == 0, delayed_half, skip, None)
+            new, pi_loss = jax.lax.cond((count + 1) % config.policy_delay == 0, delayed_half,
+                                        lambda _: (kept, jnp.zeros((), q_loss.dtype)), None)
             pi_loss = pi_loss * config.policy_delay
         new_policy, new_policy_opt, new_target_policy, new_target_q = new
         new_state = TD3State(
