@@ -16,8 +16,8 @@ evaluations), median over its epochs after the first.
     python -m experiments.bench --quick                          # tiny, a CPU smoke run
 
 ``--append`` adds this call to those already recorded (each call is one table: ratios are
-taken within a call only); ``--time-limit`` stops starting rows after that many seconds,
-so a call stays under the device's 10 minutes and the next call continues with the rows
+taken within a call only); ``--time-limit`` stops starting rows after that many seconds
+(rows already compiled together with ``--compile-workers`` are all timed), so a call stays under the device's 10 minutes and the next call continues with the rows
 left (``--resume`` skips rows this file's newest call already holds).
 
 Peak memory of our rows is XLA's figure for the compiled epoch (arguments, outputs and
@@ -240,7 +240,7 @@ def main(argv=None) -> int:
                         help="NAME=override[,override]: also time our composite (SAC's or HIRO's) with these config overrides")
     parser.add_argument("--vec-steps", type=int, default=50, help="vectorised env steps per timed epoch")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--time-limit", type=float, default=float("inf"), help="start no row after this many s")
+    parser.add_argument("--time-limit", type=float, default=float("inf"), help="start no row (or group of rows compiled together) after this many s")
     parser.add_argument("--append", action="store_true", help="keep the calls already in the results file")
     parser.add_argument("--resume", action="store_true", help="continue the file's newest call, skipping its rows")
     parser.add_argument("--label", default="", help="appended to our rows' names (e.g. the commit measured)")
@@ -328,10 +328,10 @@ def main(argv=None) -> int:
         prepared = [prepare_ours(*spec[1:3], *spec[3:5], vec_steps, spec[6]) for _, spec in group]
         with concurrent.futures.ThreadPoolExecutor(len(group)) as pool:
             list(pool.map(Prepared.compile, prepared))
+        # every row of a compiled group is timed, past the limit too: its compile, the costly part,
+        # is already paid, and timing it takes seconds (dropping it wasted whole GPU calls' rows)
         for (key, spec), prep in zip(group, prepared):
             _, policy, scene, num_envs, updates, variant, overrides = spec
-            if key != group[0][0] and out_of_time(key):
-                continue
             record(time_ours(policy, scene, num_envs, updates, vec_steps, repeats, variant, overrides, args.label,
                              prepared=prep, compiled_alongside=len(group)))
     print(table(call))

@@ -112,3 +112,29 @@ def test_a_seeds_variant_trains_its_seeds_in_one_program_and_sums_their_rates():
     assert row["seeds"] == 3
     assert row["env_steps_per_s"] == pytest.approx(3 * 4 * 2 / row["median_epoch_s"])
     assert row["updates_per_s"] == pytest.approx(3 * 2 * 1 / row["median_epoch_s"])
+
+
+def test_the_time_limit_times_every_row_of_a_compiled_group_and_starts_no_later_group(tmp_path, monkeypatch):
+    # the limit passes while the first group of two compiles: both of its rows are still timed
+    # (their compile is paid), the third row, which would start a new group, is not
+    import time
+
+    class FakePrepared:
+        def compile(self):
+            time.sleep(0.2)
+            return self
+
+    timed = []
+    monkeypatch.setattr(bench, "prepare_ours", lambda *a, **k: FakePrepared())
+    monkeypatch.setattr(bench, "Prepared", FakePrepared)
+
+    def fake_time_ours(policy, scene, num_envs, updates, *rest, compiled_alongside=1, **kw):
+        timed.append((policy, num_envs, compiled_alongside))
+        return _row(bench.our_label(policy), num_envs, updates, 1000.0)
+
+    monkeypatch.setattr(bench, "time_ours", fake_time_ours)
+    bench.main(["--settings", "16x1,32x1", "--trainers", "composite:ant_random_goal,flat:ant_random_goal",
+                "--compile-workers", "2", "--time-limit", "0.1", "--out", str(tmp_path)])
+    assert timed == [("composite", 16, 2), ("flat", 16, 2)]
+    rows = json.loads((tmp_path / "bench_train.json").read_text())["calls"][-1]["rows"]
+    assert [(r["trainer"], r["num_envs"]) for r in rows] == [("composer SAC (composite)", 16), ("composer SAC (flat)", 16)]
