@@ -286,6 +286,11 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
         if warning is not None:  # said once a run
             warnings.append(warning)
             log(warning)
+        diverged = np.asarray(metrics.get("unstable_episodes", 0))
+        if np.any(diverged > 0):  # the scene ended them and zeroed their last observation and reward
+            trials = ", ".join(str(labels[i]) for i in np.flatnonzero(diverged > 0))
+            log(f"epoch {e + 1}: {int(np.sum(diverged))} episode(s) ended on a diverged physics state "
+                f"(trial(s) {trials})")
         if out_of_time:
             log(f"time limit of {time_limit_s:.0f} s reached after epoch {e + 1} of {t.epochs}; stopping")
             break

@@ -247,6 +247,8 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
                 "episodes": dp.sum(jnp.sum(done)),
                 "return_sum": dp.sum(jnp.sum(done * next_state.info["episode_return"])),
             }
+            if "unstable" in next_state.metrics:  # episodes the scene ended on a diverged physics state
+                step_stats["unstable"] = dp.sum(jnp.sum(next_state.metrics["unstable"]))
             new_ts = TrainState(learner_state, buffer, next_state, key, ts.env_steps + n, ts.epoch, memory)
             return new_ts, step_stats
 
@@ -258,6 +260,8 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
             count = jnp.sum(stats["periodic_count"])
             out.update(jax.tree.map(lambda m: jnp.sum(m, axis=0) / jnp.maximum(count, 1.0), stats["periodic_sum"]))
             out["periodic_updates"] = count
+        if "unstable" in stats:
+            out["unstable_episodes"] = jnp.sum(stats["unstable"])
         out.update(
             reward=jnp.mean(stats["reward"]),
             episodes=episodes,

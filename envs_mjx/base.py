@@ -22,6 +22,12 @@ from brax.envs.base import Env, State
 from mujoco import mjx
 
 ASSETS = pathlib.Path(__file__).parent / "assets"
+# A physics state with any qpos or qvel entry beyond this is a solver divergence on its way to
+# NaN, not motion: no body of these scenes moves 1,000 m/s or rad/s (the ant's fastest joint
+# over 1.6M healthy Random Goal transitions: 31 rad/s). One flat SAC trial of ten on Random
+# Goal reached a torso 2.6e7 m up and joint speeds of 1.5e9 while every entry stayed finite;
+# those transitions in its replay drove its policy's log-probability to 117,885.
+DIVERGED = 1e3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -141,14 +147,15 @@ class MjxScene(Env):
         """One control step, guarded: returns (data, action, invalid, unstable).
 
         ``invalid`` flags a non-finite action (applied as zeros, see ``check_action``) and
-        ``unstable`` a physics state that went non-finite; scenes end the episode on either
-        and pass outputs through ``unless_unstable``, so no NaN reaches an observation or a
-        reward.
+        ``unstable`` a physics state that went non-finite or diverged (an entry of qpos or
+        qvel beyond ``DIVERGED``); scenes end the episode on either and pass outputs through
+        ``unless_unstable``, so no NaN or diverged value reaches an observation or a reward.
         """
         action, invalid = self.check_action(action)
         data = self.physics_step(data, action)
-        finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
-        return data, action, invalid, 1.0 - finite.astype(jnp.float32)
+        # |NaN| <= DIVERGED is false, so one comparison also catches the non-finite states
+        sane = jnp.all(jnp.abs(data.qpos) <= DIVERGED) & jnp.all(jnp.abs(data.qvel) <= DIVERGED)
+        return data, action, invalid, 1.0 - sane.astype(jnp.float32)
 
     def path_xy(self, obs: jax.Array) -> jax.Array:
         """Where in the plane an observation puts the agent (..., 2): what pictures draw as its path."""

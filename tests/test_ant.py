@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from envs_mjx import ant as A
-from envs_mjx import ant_model, registry
+from envs_mjx import ant_model, base, registry
 from envs_mjx.wrappers import EpisodeAutoReset
 
 TASK_NAMES = ("ant_random_goal", "ant_cross_maze", "ant_maze", "ant_push", "ant_fall")
@@ -280,6 +280,25 @@ def test_bad_actions(scene):
     assert float(nxt.done) == 1.0 and float(nxt.metrics["invalid_action"]) == 1.0
     leaves = jax.tree.leaves((nxt.obs, nxt.reward, nxt.pipeline_state.qpos, nxt.pipeline_state.qvel))
     assert all(np.all(np.isfinite(x)) for x in leaves)
+
+
+def test_a_diverged_physics_state_ends_the_episode_as_unstable(scene):
+    # the torso thrown upward at 20 m/s is motion; at 5,000 m/s it stays finite after the step
+    # but is a divergence (envs_mjx.base.DIVERGED): the episode ends, nothing of it is observed
+    s = scene("ant_cross_maze")
+    state = s.reset(jax.random.key(7))
+    for speed, diverged in ((20.0, False), (5e3, True)):
+        qvel = np.zeros(s.env.mj_model.nv)
+        qvel[2] = speed
+        nxt = s.step(s.set(state, qvel=qvel), jnp.zeros(8))
+        physics = np.concatenate([np.asarray(nxt.pipeline_state.qpos), np.asarray(nxt.pipeline_state.qvel)])
+        assert np.all(np.isfinite(physics))  # a finite state: the bound, not the NaN check, flags it
+        assert float(nxt.metrics["unstable"]) == float(diverged) == float(nxt.done)
+        assert (np.max(np.abs(physics)) > base.DIVERGED) == diverged
+        if diverged:
+            assert not np.any(np.asarray(nxt.obs)) and float(nxt.reward) == 0.0
+        else:
+            assert np.any(np.asarray(nxt.obs)) and float(nxt.reward) != 0.0
 
 
 # ---- walls, blocks and the chasm -------------------------------------------------------------------

@@ -391,3 +391,31 @@ def test_drawing_the_attention_of_a_flat_run_is_refused_in_one_line(first_run, c
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and "has no skill weights to draw" in err[0]
     assert _snapshot(run_dir) == before
+
+
+def test_episodes_ended_on_a_diverged_physics_state_are_counted_and_said(tmp_path):
+    # a point mass whose every step "diverges" (as envs_mjx.base.MjxScene.advance flags it): every
+    # episode ends there, and the log counts them apart from the rest and says so each epoch
+    from brax.envs.base import Wrapper
+
+    from envs_mjx import registry
+
+    class Diverging(Wrapper):
+        def reset(self, rng):
+            state = self.env.reset(rng)
+            return state.replace(metrics={**state.metrics, "unstable": jax.numpy.zeros(())})
+
+        def step(self, state, action):
+            state = self.env.step(state, action)
+            one = jax.numpy.ones(())
+            return state.replace(done=one, metrics={**state.metrics, "unstable": one})
+
+    said = []
+    config = dataclasses.replace(TINY_FLAT, runs_dir=str(tmp_path), run_name="diverging", tensorboard=False)
+    runner.run(config, scene=Diverging(registry.make("pointmass")), progress=False, log=said.append)
+    log = [json.loads(line) for line in (tmp_path / "diverging" / "log.jsonl").read_text().splitlines()]
+    for record in log:
+        assert record["unstable_episodes"] == record["episodes"] and min(record["episodes"]) > 0
+    assert [line for line in said if "diverged physics state" in line] == [
+        f"epoch {e}: {int(sum(r['episodes']))} episode(s) ended on a diverged physics state (trial(s) seed0, seed1)"
+        for e, r in enumerate(log, 1)]
