@@ -53,6 +53,13 @@ def first_run(tmp_path_factory):
     return config, runs / "tiny", summary, logged
 
 
+def test_time_limit_stops_after_an_epoch(first_run, tmp_path):
+    # first_run: TINY_FLAT's programs compiled first, in this process, so this run reuses them
+    cfg = dataclasses.replace(TINY_FLAT, runs_dir=str(tmp_path), train=dataclasses.replace(TINY_FLAT.train, epochs=3))
+    summary = runner.run(cfg, progress=False, log=lambda *_: None, time_limit_s=0.0)
+    assert summary["epochs"] == 1 and summary["stopped_by_time_limit"]
+
+
 def test_run_folder_layout(first_run):
     config, run_dir, summary, logged = first_run
     assert summary["run_dir"] == str(run_dir)

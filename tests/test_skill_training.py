@@ -127,12 +127,6 @@ def test_train_skills_one_program_saves_checked_files(tmp_path):
         assert figures["eval_return"] == pytest.approx(recorded["eval_return"], rel=1e-5)
 
 
-def test_time_limit_stops_after_an_epoch(tmp_path):
-    cfg = dataclasses.replace(TINY_FLAT, runs_dir=str(tmp_path), train=dataclasses.replace(TINY_FLAT.train, epochs=3))
-    summary = runner.run(cfg, progress=False, log=lambda *_: None, time_limit_s=0.0)
-    assert summary["epochs"] == 1 and summary["stopped_by_time_limit"]
-
-
 # ---- every shipped skill, loaded on the CPU and checked against its scene ------------------------
 SHIPPED = [(f, n) for f in registry.known_skill_families() for n in registry.skill_names(f)
            if (skill_files.SHIPPED_DIR / f / f"{n}.json").exists()]
