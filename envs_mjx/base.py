@@ -23,10 +23,10 @@ from mujoco import mjx
 
 ASSETS = pathlib.Path(__file__).parent / "assets"
 # A physics state with any qpos or qvel entry beyond this is a solver divergence on its way to
-# NaN, not motion: no body of these scenes moves 1,000 m/s or rad/s (the ant's fastest joint
-# over 1.6M healthy Random Goal transitions: 31 rad/s). One flat SAC trial of ten on Random
-# Goal reached a torso 2.6e7 m up and joint speeds of 1.5e9 while every entry stayed finite;
-# those transitions in its replay drove its policy's log-probability to 117,885.
+# NaN, not motion: no body of these scenes moves 1,000 m/s or rad/s (the ant's largest qvel
+# entry over 2.3M healthy Random Goal transitions, 29 trials: 31). One flat SAC trial of ten
+# on Random Goal reached a torso 2.6e7 m up and joint speeds of 1.5e9 while every entry stayed
+# finite; with those transitions in its replay its epoch's mean log-probability hit 117,885.
 DIVERGED = 1e3
 
 

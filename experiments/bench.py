@@ -17,8 +17,9 @@ evaluations), median over its epochs after the first.
 
 ``--append`` adds this call to those already recorded (each call is one table: ratios are
 taken within a call only); ``--time-limit`` stops starting rows after that many seconds
-(rows already compiled together with ``--compile-workers`` are all timed), so a call stays under the device's 10 minutes and the next call continues with the rows
-left (``--resume`` skips rows this file's newest call already holds).
+(rows already compiled together with ``--compile-workers`` are all timed), so a call stays
+under the device's 10 minutes and the next call continues with the rows left (``--resume``
+skips rows this file's newest call already holds).
 
 Peak memory of our rows is XLA's figure for the compiled epoch (arguments, outputs and
 temporaries less what is donated); brax's trainer does not expose its programs, so its
