@@ -241,7 +241,8 @@ def main(argv=None) -> int:
                         help="NAME=override[,override]: also time our composite (SAC's or HIRO's) with these config overrides")
     parser.add_argument("--vec-steps", type=int, default=50, help="vectorised env steps per timed epoch")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--time-limit", type=float, default=float("inf"), help="start no row (or group of rows compiled together) after this many s")
+    parser.add_argument("--time-limit", type=float, default=float("inf"),
+                        help="start no row (or group of rows compiled together) after this many s")
     parser.add_argument("--append", action="store_true", help="keep the calls already in the results file")
     parser.add_argument("--resume", action="store_true", help="continue the file's newest call, skipping its rows")
     parser.add_argument("--label", default="", help="appended to our rows' names (e.g. the commit measured)")
@@ -331,7 +332,7 @@ def main(argv=None) -> int:
             list(pool.map(Prepared.compile, prepared))
         # every row of a compiled group is timed, past the limit too: its compile, the costly part,
         # is already paid, and timing it takes seconds (dropping it wasted whole GPU calls' rows)
-        for (key, spec), prep in zip(group, prepared):
+        for (_, spec), prep in zip(group, prepared):
             _, policy, scene, num_envs, updates, variant, overrides = spec
             record(time_ours(policy, scene, num_envs, updates, vec_steps, repeats, variant, overrides, args.label,
                              prepared=prep, compiled_alongside=len(group)))

@@ -137,4 +137,5 @@ def test_the_time_limit_times_every_row_of_a_compiled_group_and_starts_no_later_
                 "--compile-workers", "2", "--time-limit", "0.1", "--out", str(tmp_path)])
     assert timed == [("composite", 16, 2), ("flat", 16, 2)]
     rows = json.loads((tmp_path / "bench_train.json").read_text())["calls"][-1]["rows"]
-    assert [(r["trainer"], r["num_envs"]) for r in rows] == [("composer SAC (composite)", 16), ("composer SAC (flat)", 16)]
+    assert [(r["trainer"], r["num_envs"]) for r in rows] == [("composer SAC (composite)", 16),
+                                                          ("composer SAC (flat)", 16)]
