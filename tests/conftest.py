@@ -13,7 +13,13 @@ import functools
 import os
 import pathlib
 
-import jax
+# Most of the suite's time is XLA compiling programs that then run a few tiny steps, so the
+# suite compiles with most of XLA's optimizations off (about half the compile time; the
+# semantics are the same). Set before jax is imported so the CLI subprocesses the tests start
+# inherit it; JAX_DISABLE_MOST_OPTIMIZATIONS=0 compiles as training does.
+os.environ.setdefault("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")
+
+import jax  # noqa: E402
 
 if not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
     jax.config.update("jax_compilation_cache_dir", str(pathlib.Path.home() / ".cache" / "composer" / "jax"))
@@ -29,6 +35,22 @@ from composer.types import Transition  # noqa: E402
 from envs_mjx import registry  # noqa: E402
 
 SKILL_NAMES = ("up", "down", "left", "right")
+
+
+@pytest.fixture(autouse=True)
+def _xla_optimizations(request):
+    """A test marked ``optimized`` compiles with XLA's optimizations on: its time is training, not
+    compiling (the learning tests ran 1.4x faster so), and the suite keeps a path compiled as
+    training compiles it. Programs compiled before are not recompiled; these tests build their own."""
+    if request.node.get_closest_marker("optimized") is None:
+        yield
+        return
+    before = jax.config.jax_disable_most_optimizations
+    jax.config.update("jax_disable_most_optimizations", False)
+    try:
+        yield
+    finally:
+        jax.config.update("jax_disable_most_optimizations", before)
 
 # Small composite networks: the shapes of the paper's model at a fraction of its cost.
 TINY_COMPOSITE = C.CompositeConfig(lstm_units=8, attention_units=8, decoder_layers=(16,))

@@ -8,6 +8,7 @@ import dataclasses
 import json
 
 import numpy as np
+import pytest
 
 from composer import config as C
 from composer import runner
@@ -28,6 +29,7 @@ E2E = dataclasses.replace(
 )
 
 
+@pytest.mark.optimized
 def test_composite_learns_pointmass(tmp_path):
     config = dataclasses.replace(E2E, runs_dir=str(tmp_path), run_name="e2e")
     summary = runner.run(C.validate(config), progress=False, log=lambda line: None)
@@ -52,6 +54,7 @@ HIRO_E2E = dataclasses.replace(POINTMASS_MAZE, policy="flat",
                                train=dataclasses.replace(POINTMASS_MAZE.train, epochs=14, seeds=2, eval_episodes=8))
 
 
+@pytest.mark.optimized
 def test_hiro_learns_the_pointmass_maze(tmp_path):
     config = dataclasses.replace(HIRO_E2E, runs_dir=str(tmp_path), run_name="hiro")
     summary = runner.run(C.validate(config), progress=False, log=lambda line: None)
