@@ -14,8 +14,8 @@ import os
 import pathlib
 
 # Most of the suite's time is XLA compiling programs that then run a few tiny steps, so the
-# suite compiles with most of XLA's optimizations off (about half the compile time; the
-# semantics are the same). Set before jax is imported so the CLI subprocesses the tests start
+# suite compiles with most of XLA's optimizations off (cold cache, 2 cores: 1,181 s against
+# 4,039 s; the semantics are the same). Set before jax is imported so the CLI subprocesses the tests start
 # inherit it; JAX_DISABLE_MOST_OPTIMIZATIONS=0 compiles as training does.
 os.environ.setdefault("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")
 

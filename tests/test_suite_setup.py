@@ -1,10 +1,14 @@
 """The suite's own setup (conftest.py): what it compiles with."""
 
+import os
+
 import jax
 import pytest
 
 
 def test_the_suite_compiles_with_most_optimizations_off():
+    if os.environ["JAX_DISABLE_MOST_OPTIMIZATIONS"] != "1":
+        pytest.skip("this run was asked to compile as training does (JAX_DISABLE_MOST_OPTIMIZATIONS)")
     assert jax.config.read("jax_disable_most_optimizations") is True
 
 
