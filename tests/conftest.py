@@ -18,6 +18,18 @@ import pathlib
 # 4,039 s; the semantics are the same). Set before jax is imported so the CLI subprocesses the tests start
 # inherit it; JAX_DISABLE_MOST_OPTIMIZATIONS=0 compiles as training does.
 os.environ.setdefault("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")
+# Two of XLA:CPU's code generation choices roughly halve what is left of a compile: the older
+# fusion emitters, and the module emitted as one piece instead of split for parallel codegen
+# (2 cores, shared by two pytest workers). The ant_push step compiled in 3.5 to 4.4 s against
+# 7.6 to 10.8 s; test_sac, test_td3, test_checkpoint and test_cheetah_pusher took 117 s against
+# 209 s, cold cache, one process; the whole suite 1,313 s against 1,929 s (fresh machine, two
+# workers). Both are XLA's own supported paths: the ant_push step's output came out bit-identical
+# and every test passes unchanged.
+# Appended, so flags a caller sets come first and a caller's own choice of these two wins.
+SUITE_XLA_FLAGS = ("--xla_cpu_use_fusion_emitters=false", "--xla_cpu_parallel_codegen_split_count=1")
+_caller_flags = os.environ.get("XLA_FLAGS", "")
+os.environ["XLA_FLAGS"] = " ".join([_caller_flags] + [
+    flag for flag in SUITE_XLA_FLAGS if flag.split("=")[0] not in _caller_flags]).strip()
 
 import jax  # noqa: E402
 
@@ -253,3 +265,4 @@ def release_compiled_programs():
     from composer import runner
 
     runner.release_compiled_programs()
+
