@@ -13,11 +13,13 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import hashlib
 import pathlib
 
 import jax
 import jax.numpy as jnp
 import mujoco
+import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
@@ -67,6 +69,22 @@ def load_model(xml_name: str) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_path(str(ASSETS / xml_name))
 
 
+def model_digest(mj_model: mujoco.MjModel) -> str:
+    """A digest of everything in ``mj_model`` (its binary save): equal digests, equal models."""
+    buffer = np.zeros(mujoco.mj_sizeModel(mj_model), np.uint8)
+    mujoco.mj_saveModel(mj_model, None, buffer)
+    return hashlib.sha1(buffer.tobytes()).hexdigest()
+
+
+def _jitted_physics(model: mjx.Model) -> tuple:
+    return jax.jit(lambda d: mjx.step(model, d)), jax.jit(lambda d: mjx.forward(model, d))
+
+
+# model digest -> (step, forward) over the first MJX model put from it, shared by every scene
+# built from an equal model (MjxScene._physics)
+_PHYSICS: dict[str, tuple] = {}
+
+
 class MjxScene(Env):
     """Base of every scene: owns the MJX model and the physics step.
 
@@ -83,6 +101,7 @@ class MjxScene(Env):
     def __init__(self, mj_model: mujoco.MjModel, n_frames: int, split: ObservationSplit):
         self.mj_model = mj_model
         self.mjx_model = mjx.put_model(mj_model)
+        self._physics_key = (model_digest(mj_model), self.mjx_model)
         self.n_frames = n_frames
         self.split = split
 
@@ -120,22 +139,26 @@ class MjxScene(Env):
 
     # ---- physics --------------------------------------------------------------------
     def _physics(self) -> tuple:
-        """(model, step, forward): ``mjx.step`` and ``mjx.forward`` over this scene's model, each
-        behind one ``jax.jit``. A program that steps the scene at several call sites (training's
-        step and evaluation's, a vmap inside a vmap) then traces MJX once per process and input
-        shape instead of at every site, and the cached trace serves later programs too: three
-        vmapped ant_push steps traced in 5.9 s against 12.0 s on the CPU, a fourth in 0.05 s
-        against 2.5 s. XLA inlines the nested call, so the compiled program is unchanged. Kept
-        with the model it closes over, so a scene given another model builds its own."""
-        cached = self.__dict__.get("_physics_fns")
-        if cached is None or cached[0] is not self.mjx_model:
-            model = self.mjx_model
-            cached = (model, jax.jit(lambda d: mjx.step(model, d)), jax.jit(lambda d: mjx.forward(model, d)))
-            self._physics_fns = cached
-        return cached
+        """(step, forward): ``mjx.step`` and ``mjx.forward`` over this scene's model, each behind
+        one ``jax.jit``. A program that steps the scene at several call sites (training's step
+        and evaluation's, a vmap inside a vmap) then traces MJX once per process and input shape
+        instead of at every site, and the cached trace serves later programs and other scenes
+        built from the same model (a skill family's tasks, a run's training and evaluation
+        scenes): three vmapped ant_push steps traced in 5.9 s against 12.0 s on the CPU, a fourth
+        in 0.05 s against 2.5 s. XLA inlines the nested call, so the compiled program is the same
+        (bit-identical output on the CPU). A model set after construction gets its own pair."""
+        digest, built = self._physics_key
+        if self.mjx_model is built:
+            if digest not in _PHYSICS:
+                _PHYSICS[digest] = _jitted_physics(built)
+            return _PHYSICS[digest]
+        own = self.__dict__.get("_own_physics")
+        if own is None or own[0] is not self.mjx_model:
+            own = self._own_physics = (self.mjx_model, _jitted_physics(self.mjx_model))
+        return own[1]
 
     def physics_init(self, qpos: jax.Array, qvel: jax.Array) -> mjx.Data:
-        return self._physics()[2](self.physics_reset(qpos, qvel))
+        return self._physics()[1](self.physics_reset(qpos, qvel))
 
     def physics_reset(self, qpos: jax.Array, qvel: jax.Array) -> mjx.Data:
         """A start state without a forward pass, for resets inside training loops.
@@ -151,7 +174,7 @@ class MjxScene(Env):
 
     def physics_step(self, data: mjx.Data, ctrl: jax.Array) -> mjx.Data:
         data = data.replace(ctrl=ctrl)
-        step = self._physics()[1]
+        step = self._physics()[0]
 
         def frame(d, _):
             return step(d), None

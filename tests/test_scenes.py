@@ -233,3 +233,47 @@ def test_registry():
         registry.make_skill_task("pointmass", "jump")
     assert isinstance(registry.make("pointmass"), pm.PointMassMultiGoal)
     assert registry.make_skill_task("pointmass", "left").direction_name == "left"
+
+
+def test_scenes_of_one_model_share_one_traced_physics_step(monkeypatch):
+    """MjxScene._physics: scenes built from equal models step through the same jitted mjx.step,
+    traced once per input shape however many programs and call sites use it; a scene given
+    another model after construction steps with its own. Stepping through it is mjx.step."""
+    from mujoco import mjx
+
+    first, second = registry.make_skill_task("pointmass", "up"), registry.make_skill_task("pointmass", "left")
+    assert first._physics() is second._physics()
+    other = registry.make("pointmass_maze")
+    assert other._physics()[0] is not first._physics()[0]
+
+    step = first._physics()[0]
+    state = first.reset(jax.random.key(0))
+    ctrl = jnp.asarray([0.7, -0.4])
+    traces = []
+    mjx_step = mjx.step
+    monkeypatch.setattr(mjx, "step", lambda m, d: traces.append(1) or mjx_step(m, d))
+    jax.clear_caches()  # the jitted step's body runs (traces) again from here
+    programs = [jax.jit(lambda s: first.physics_step(s, ctrl)),
+                jax.jit(jax.vmap(lambda s: second.physics_step(s, ctrl))),
+                jax.jit(lambda s: first.physics_step(first.physics_step(s, ctrl), ctrl))]
+    data = state.pipeline_state
+    out = programs[0](data)
+    programs[1](jax.tree.map(lambda x: x[None], data))
+    programs[2](data)
+    # one trace of mjx.step for the unbatched state: three programs, four call sites, two scenes
+    # (vmap batches the traced step)
+    assert len(traces) == 1
+
+    def plain(d):
+        d = d.replace(ctrl=ctrl)
+        for _ in range(first.n_frames):
+            d = mjx_step(first.mjx_model, d)
+        return d
+
+    expected = jax.jit(plain)(data)
+    np.testing.assert_array_equal(np.asarray(out.qpos), np.asarray(expected.qpos))
+    np.testing.assert_array_equal(np.asarray(out.qvel), np.asarray(expected.qvel))
+
+    replaced = registry.make_skill_task("pointmass", "up")
+    replaced.mjx_model = mjx.put_model(replaced.mj_model)
+    assert replaced._physics()[0] is not step and replaced._physics() is replaced._physics()
