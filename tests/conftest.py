@@ -64,6 +64,14 @@ def _xla_optimizations(request):
     finally:
         jax.config.update("jax_disable_most_optimizations", before)
 
+def types_of(tree):
+    """A state's structure and each leaf's (shape, dtype, weak type): a jitted loop whose step
+    returns the types it takes never recompiles. The structure compares MJX's static arrays by
+    content (as jax does); a dataclass's own == would compare them as arrays and refuse."""
+    leaves, structure = jax.tree.flatten(tree)
+    return structure, [(x.shape, x.dtype, getattr(x, "weak_type", False)) for x in leaves]
+
+
 # Small composite networks: the shapes of the paper's model at a fraction of its cost.
 TINY_COMPOSITE = C.CompositeConfig(lstm_units=8, attention_units=8, decoder_layers=(16,))
 

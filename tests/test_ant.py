@@ -13,15 +13,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from conftest import types_of
 from envs_mjx import ant as A
 from envs_mjx import ant_model, base, registry
 from envs_mjx.wrappers import EpisodeAutoReset
 
 TASK_NAMES = ("ant_random_goal", "ant_cross_maze", "ant_maze", "ant_push", "ant_fall")
-
-
-def _avals(tree):
-    return jax.tree.map(lambda x: (x.shape, x.dtype, getattr(x, "weak_type", False)), tree)
 
 
 # ---- shapes and types ------------------------------------------------------------------------
@@ -43,7 +40,7 @@ def test_task_shapes_and_no_recompile(name, size, task):
     assert state.obs.shape == (size,) and state.obs.dtype == jnp.float32
     nxt = jax.eval_shape(env.step, state, jax.ShapeDtypeStruct((8,), jnp.float32))
     # The step returns exactly the types it takes (no weak types): a jitted loop never recompiles.
-    assert _avals(nxt) == _avals(state)
+    assert types_of(nxt) == types_of(state)
 
 
 def test_skill_task_shapes_and_no_recompile():
@@ -53,7 +50,7 @@ def test_skill_task_shapes_and_no_recompile():
         assert env.observation_size == A.SKILL_STATE_SIZE and env.split.goal == 0
         state = jax.eval_shape(env.reset, jax.random.key(0))
         nxt = jax.eval_shape(env.step, state, jax.ShapeDtypeStruct((8,), jnp.float32))
-        assert _avals(nxt) == _avals(state)
+        assert types_of(nxt) == types_of(state)
 
 
 def test_torque_variants_and_skill_families():

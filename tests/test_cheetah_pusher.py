@@ -11,13 +11,10 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
+from conftest import types_of
 from envs_mjx import cheetah as C
 from envs_mjx import pusher as P
 from envs_mjx import registry
-
-
-def _avals(tree):
-    return jax.tree.map(lambda x: (x.shape, x.dtype, getattr(x, "weak_type", False)), tree)
 
 
 @pytest.mark.parametrize("family,skill,size,action", [
@@ -30,7 +27,7 @@ def test_shapes_and_no_recompile(family, skill, size, action):
     state = jax.eval_shape(env.reset, jax.random.key(0))
     assert state.obs.shape == (size,) and state.obs.dtype == jnp.float32
     nxt = jax.eval_shape(env.step, state, jax.ShapeDtypeStruct((action,), jnp.float32))
-    assert _avals(nxt) == _avals(state)
+    assert types_of(nxt) == types_of(state)
 
 
 def test_registry_entries():
