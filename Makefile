@@ -13,7 +13,7 @@ export JAX_COMPILATION_CACHE_DIR ?= $(HOME)/.cache/composer/jax
 # looks at the page with. `make system-deps` installs the missing ones (as root).
 SYSTEM_PACKAGES ?= libegl1 libegl-mesa0 libgl1-mesa-dri chromium
 
-.PHONY: install system-deps train skills test report bench reproduce ablations clean
+.PHONY: install system-deps train skills test test-all report bench reproduce ablations clean
 
 install: $(VENV)/.installed
 
@@ -41,7 +41,10 @@ skills: install  ## retrain and save a scene's skills
 # worker, so its module fixtures build once) take about half the time on CI's two cores.
 # TEST_WORKERS=0 runs it in this one process.
 TEST_WORKERS ?= 2
-test: install system-deps
+test: install system-deps  ## the CI suite: every test but those marked slow
+	$(PY) -m pytest tests -q -n $(TEST_WORKERS) --dist loadfile -m "not slow" $(ARGS)
+
+test-all: install system-deps  ## every test, the slow ones too (the learning tests, kill -9 anywhere, whole comparisons)
 	$(PY) -m pytest tests -q -n $(TEST_WORKERS) --dist loadfile $(ARGS)
 
 report: install  ## make report RUN=runs/<name>: the run's report.html (and its video.gif first, with VIDEO=1)

@@ -254,9 +254,18 @@ def scene():
     return make
 
 
+# The longest files first (cold cache, 2 cores), so that the two workers end together instead
+# of one finishing a long file alone; the rest keep their order.
+LONGEST_FIRST = ("test_ant.py", "test_runner.py", "test_cheetah_pusher.py", "test_skill_cache.py",
+                 "test_policies.py", "test_render.py", "test_brax_wrappers.py", "test_table1.py")
+
+
 def pytest_collection_modifyitems(session, config, items):
-    """The 4-device data-parallel tests run in a child process (tests/test_data_parallel.py):
-    start it now and wait for it last, so that it runs beside the rest of the suite."""
+    """The longest files first (LONGEST_FIRST). The 4-device data-parallel tests run in a child
+    process (tests/test_data_parallel.py): start it now and wait for it last, so that it runs
+    beside the rest of the suite."""
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
     waiting = [item for item in items if item.name == "test_on_four_cpu_devices"]
     if waiting and jax.device_count() < 4:
         items[:] = [item for item in items if item not in waiting] + waiting

@@ -62,6 +62,8 @@ ALL_CASES = [(t, s, None) for t in TRAINERS for s in registry.known_scenes()] + 
 ]
 DEFAULT_CASES = [("ppo", "ant", "up"), ("sac", "ant", "up"), ("ppo", "pointmass", None), ("sac", "pointmass", "up")]
 CASES = ALL_CASES if os.environ.get("COMPOSER_BRAX_TRAINERS") == "all" else DEFAULT_CASES
+# make test-all only: make test keeps both trainers on the point mass (the ant's differ in the scene)
+SLOW_CASES = {("ppo", "ant", "up"), ("sac", "ant", "up")}
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -82,7 +84,8 @@ def _finite(tree) -> bool:
     return bool(leaves) and all(np.all(np.isfinite(np.asarray(x))) for x in leaves)
 
 
-@pytest.mark.parametrize("trainer,scene,skill", CASES,
+@pytest.mark.parametrize("trainer,scene,skill",
+                         [pytest.param(*c, marks=pytest.mark.slow) if c in SLOW_CASES else c for c in CASES],
                          ids=[f"{t}-{s}" + (f"/{k}" if k else "") for t, s, k in CASES])
 def test_brax_trainer_runs_on_scene(trainer, scene, skill):
     env = registry.make_skill_task(scene, skill) if skill else registry.make(scene)

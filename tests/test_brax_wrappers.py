@@ -22,7 +22,14 @@ ENVS = [(scene, None) for scene in registry.known_scenes()] + [
     (family, skill) for family, tasks in registry.SKILL_TASKS.items() for skill in tasks]
 
 
-@pytest.mark.parametrize("scene,skill", ENVS, ids=[s + (f"/{k}" if k else "") for s, k in ENVS])
+# make test keeps every scene of the paper's torque, one low-torque scene and each skill family's
+# first task (the others differ in task parameters or gear only); make test-all traces all of them
+IN_CI = {(s, None) for s in registry.known_scenes() if not s.endswith("_low_torque")} | {
+    ("ant_push_low_torque", None)} | {(family, next(iter(tasks))) for family, tasks in registry.SKILL_TASKS.items()}
+
+
+@pytest.mark.parametrize("scene,skill", [e if e in IN_CI else pytest.param(*e, marks=pytest.mark.slow) for e in ENVS],
+                         ids=[s + (f"/{k}" if k else "") for s, k in ENVS])
 def test_scene_traces_under_brax_training_wrappers(scene, skill):
     env = registry.make_skill_task(scene, skill) if skill else registry.make(scene)
     wrapped = brax_wrappers.EvalWrapper(brax_wrappers.wrap(env, episode_length=2, action_repeat=1))

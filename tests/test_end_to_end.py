@@ -29,6 +29,7 @@ E2E = dataclasses.replace(
 )
 
 
+@pytest.mark.slow  # make test-all only; make test keeps test_sac's learners learn the one-step problem; test_runner trains composites
 @pytest.mark.optimized
 def test_composite_learns_pointmass(tmp_path):
     config = dataclasses.replace(E2E, runs_dir=str(tmp_path), run_name="e2e")
@@ -54,6 +55,7 @@ HIRO_E2E = dataclasses.replace(POINTMASS_MAZE, policy="flat",
                                train=dataclasses.replace(POINTMASS_MAZE.train, epochs=14, seeds=2, eval_episodes=8))
 
 
+@pytest.mark.slow  # make test-all only; make test keeps test_hiro's goal, reward, correction and loop checks
 @pytest.mark.optimized
 def test_hiro_learns_the_pointmass_maze(tmp_path):
     config = dataclasses.replace(HIRO_E2E, runs_dir=str(tmp_path), run_name="hiro")

@@ -96,6 +96,7 @@ def reference(tmp_path_factory):
     return Reference(tmp_path_factory.mktemp("reference"))
 
 
+@pytest.mark.slow  # make test-all only; make test keeps test_runner's resume-after-kill and exact-resume tests
 def test_kill_9_anywhere_then_resume_equals_the_uninterrupted_run(reference, tmp_path):
     run_dir = tmp_path / "killed"
     resume = ["--resume", str(run_dir)]

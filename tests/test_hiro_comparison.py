@@ -56,6 +56,7 @@ TINY = ["train.num_envs=4", "train.steps_per_epoch=200", "train.epochs=1", "trai
         "train.seeds=2", "train.eval_episodes=4", "train.updates_per_step=1"]
 
 
+@pytest.mark.slow  # make test-all only; make test keeps test_table1's sittings and test_comparison
 def test_make_reproduce_runs_the_comparison_and_a_second_sitting_goes_on(tmp_path):
     out, runs = tmp_path / "results", tmp_path / "runs"
     argv = ["--env", "pointmass_maze", "--methods", "flat", "--out", str(out), "--runs", str(runs), *TINY]

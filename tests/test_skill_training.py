@@ -100,6 +100,7 @@ def test_every_skill_has_checks():
 
 
 # ---- a whole family in one program, on the CPU --------------------------------------------------
+@pytest.mark.slow  # make test-all only; make test keeps task parameters under vmap, the shipped skills' checks
 def test_train_skills_one_program_saves_checked_files(tmp_path):
     cfg = dataclasses.replace(TINY_FLAT, runs_dir=str(tmp_path / "runs"),
                               train=dataclasses.replace(TINY_FLAT.train, seeds=1, epochs=1))
@@ -203,6 +204,7 @@ def test_sweep_grid():
     assert exit_info.value.code == 2
 
 
+@pytest.mark.slow  # make test-all only; make test keeps the shipped skills' checks
 def test_ant_falls_merges_its_figures(tmp_path):
     """The fall diagnosis runs on the shipped low-torque skills and keeps the file's other keys."""
     from experiments import ant_falls

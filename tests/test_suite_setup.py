@@ -12,6 +12,14 @@ def test_the_suite_compiles_with_most_optimizations_off():
     assert jax.config.read("jax_disable_most_optimizations") is True
 
 
+def test_the_suite_compiles_with_its_xla_flags():
+    from conftest import SUITE_XLA_FLAGS
+
+    flags = os.environ["XLA_FLAGS"].split()
+    for flag in SUITE_XLA_FLAGS:
+        assert flag in flags or any(f.startswith(flag.split("=")[0] + "=") for f in flags), flag
+
+
 @pytest.mark.optimized
 def test_a_test_marked_optimized_compiles_as_training_does():
     assert jax.config.read("jax_disable_most_optimizations") is False

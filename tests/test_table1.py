@@ -126,6 +126,7 @@ def test_make_reproduce_runs_table1_on_its_scenes(tmp_path, capsys):
     assert "unknown method(s) nope for ant_random_goal" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # make test-all only; make test keeps the grid's own test and the refusals
 def test_tuning_a_baseline_tries_every_combination_once(tmp_path):
     out, runs = tmp_path / "results", tmp_path / "runs"
     argv = ["--env", "pointmass", "--method", "trpo", "--grid", "max_kl=0.01,0.05", "--out", str(out),

@@ -103,6 +103,7 @@ def test_bad_holds_are_refused_in_one_line(overrides, message):
     assert "\n" not in str(err.value)
 
 
+@pytest.mark.slow  # make test-all only; make test keeps the hold's unit tests
 def test_training_with_a_held_draw_runs_and_is_deterministic():
     _, _, _, trainer = runner.build(BASE)
     train = jax.jit(jax.vmap(trainer.train))
