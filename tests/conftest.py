@@ -256,8 +256,9 @@ def scene():
 
 # The longest files first (cold cache, 2 cores), so that the two workers end together instead
 # of one finishing a long file alone; the rest keep their order.
-LONGEST_FIRST = ("test_ant.py", "test_runner.py", "test_cheetah_pusher.py", "test_skill_cache.py",
-                 "test_policies.py", "test_render.py", "test_brax_wrappers.py", "test_table1.py")
+LONGEST_FIRST = ("test_end_to_end.py", "test_end_to_end_hiro.py", "test_ant.py", "test_runner.py",
+                 "test_cheetah_pusher.py", "test_skill_cache.py", "test_policies.py", "test_render.py",
+                 "test_brax_wrappers.py", "test_table1.py")
 
 
 def pytest_collection_modifyitems(session, config, items):

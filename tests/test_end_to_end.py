@@ -1,6 +1,7 @@
 """The whole pipeline: composite SAC (attention, paper variant) learns the multi-goal point
-mass from the shipped skills, through runner.run, on a 2-core CPU in under a minute; and
-standard HIRO learns the point-mass maze."""
+mass from the shipped skills, through runner.run, on a 2-core CPU (test_end_to_end_hiro.py:
+standard HIRO learns the point-mass maze; a file of its own, so make test-all's two workers
+train both at once)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import pytest
 
 from composer import config as C
 from composer import runner
-from experiments.configs import POINTMASS, POINTMASS_MAZE
+from experiments.configs import POINTMASS
 
 # The paper's model at a quarter of its width, a higher learning rate, shorter horizon and
 # more gradient updates per env step than experiments/configs.py: the smallest job found to
@@ -44,25 +45,3 @@ def test_composite_learns_pointmass(tmp_path):
     assert np.mean(first["eval_success"]) < final["eval_success"]["mean"]
     assert (tmp_path / "e2e" / "attention.png").stat().st_size > 10_000
     assert (tmp_path / "e2e" / "learning_curve.png").exists()
-
-
-# HIRO's CPU stand-in (issue 17): standard HIRO (flat TD3 low level) through the same runner
-# on the point-mass maze, evaluated at the far goal. As experiments/configs.py's POINTMASS_MAZE
-# (there, over 3 seeds, success reached 1.0 between 12k and 24k env steps per seed), two
-# seeds, 14 epochs (here seed 0 succeeded from epoch 7, seed 1 from epoch 11 or 12), fewer
-# evaluation episodes. results/hiro_pointmass_maze.md compares it with composite HIRO.
-HIRO_E2E = dataclasses.replace(POINTMASS_MAZE, policy="flat",
-                               train=dataclasses.replace(POINTMASS_MAZE.train, epochs=14, seeds=2, eval_episodes=8))
-
-
-@pytest.mark.slow  # make test-all only; make test keeps test_hiro's goal, reward, correction and loop checks
-@pytest.mark.optimized
-def test_hiro_learns_the_pointmass_maze(tmp_path):
-    config = dataclasses.replace(HIRO_E2E, runs_dir=str(tmp_path), run_name="hiro")
-    summary = runner.run(C.validate(config), progress=False, log=lambda line: None)
-    final = summary["final"]
-    assert final["eval_success"]["mean"] >= 0.5, final["eval_success"]
-    assert final["eval_normalized_distance"]["mean"] < 0.5, final["eval_normalized_distance"]
-    # the maze's dead end holds a policy that heads straight for the goal at about 0.8
-    first = json.loads((tmp_path / "hiro" / "log.jsonl").read_text().splitlines()[0])
-    assert np.mean(first["eval_success"]) == 0 and np.mean(first["eval_normalized_distance"]) > 0.7
