@@ -64,6 +64,7 @@ def _xla_optimizations(request):
     finally:
         jax.config.update("jax_disable_most_optimizations", before)
 
+
 def types_of(tree):
     """A state's structure and each leaf's (shape, dtype, weak type): a jitted loop whose step
     returns the types it takes never recompiles. The structure compares MJX's static arrays by
@@ -283,4 +284,3 @@ def release_compiled_programs():
     from composer import runner
 
     runner.release_compiled_programs()
-

@@ -62,7 +62,8 @@ ALL_CASES = [(t, s, None) for t in TRAINERS for s in registry.known_scenes()] + 
 ]
 DEFAULT_CASES = [("ppo", "ant", "up"), ("sac", "ant", "up"), ("ppo", "pointmass", None), ("sac", "pointmass", "up")]
 CASES = ALL_CASES if os.environ.get("COMPOSER_BRAX_TRAINERS") == "all" else DEFAULT_CASES
-# make test-all only: make test keeps both trainers on the point mass (the ant's differ in the scene)
+# make test-all only: make test keeps both trainers on the point mass (the ant's cases differ from
+# those only in the scene, which test_brax_wrappers traces under brax's wrappers)
 SLOW_CASES = {("ppo", "ant", "up"), ("sac", "ant", "up")}
 
 
