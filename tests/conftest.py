@@ -73,6 +73,23 @@ def types_of(tree):
     return structure, [(x.shape, x.dtype, getattr(x, "weak_type", False)) for x in leaves]
 
 
+def run_log(run_dir: pathlib.Path) -> list[dict]:
+    """A run folder's log.jsonl: a record per epoch."""
+    import json
+
+    return [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()]
+
+
+def train_quietly(config: C.Config, runs_dir: pathlib.Path, name: str) -> tuple[dict, list[dict]]:
+    """runner.run of ``config`` into ``runs_dir/name`` without output: (the summary's final
+    figures, the run's log)."""
+    from composer import runner
+
+    config = dataclasses.replace(config, runs_dir=str(runs_dir), run_name=name)
+    summary = runner.run(C.validate(config), progress=False, log=lambda line: None)
+    return summary["final"], run_log(runs_dir / name)
+
+
 # Small composite networks: the shapes of the paper's model at a fraction of its cost.
 TINY_COMPOSITE = C.CompositeConfig(lstm_units=8, attention_units=8, decoder_layers=(16,))
 

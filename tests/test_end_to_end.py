@@ -6,13 +6,12 @@ train both at once)."""
 from __future__ import annotations
 
 import dataclasses
-import json
 
 import numpy as np
 import pytest
 
 from composer import config as C
-from composer import runner
+from conftest import train_quietly
 from experiments.configs import POINTMASS
 
 # The paper's model at a quarter of its width, a higher learning rate, shorter horizon and
@@ -33,15 +32,12 @@ E2E = dataclasses.replace(
 @pytest.mark.slow  # make test-all only; make test keeps test_sac's learners learn the one-step problem; test_runner trains composites
 @pytest.mark.optimized
 def test_composite_learns_pointmass(tmp_path):
-    config = dataclasses.replace(E2E, runs_dir=str(tmp_path), run_name="e2e")
-    summary = runner.run(C.validate(config), progress=False, log=lambda line: None)
-    final = summary["final"]
+    final, log = train_quietly(E2E, tmp_path, "e2e")
     assert final["eval_success"]["mean"] >= 0.8, final["eval_success"]
     # the success radius is 1 of the 5 to the goal: a run that reaches every goal scores about 0.18
     assert final["eval_normalized_distance"]["mean"] < 0.4, final["eval_normalized_distance"]
     assert np.all(np.asarray(final["eval_success"]["per_seed"]) >= 0.5)
     # learning, not luck: the first epoch's policy was far worse
-    first = json.loads((tmp_path / "e2e" / "log.jsonl").read_text().splitlines()[0])
-    assert np.mean(first["eval_success"]) < final["eval_success"]["mean"]
+    assert np.mean(log[0]["eval_success"]) < final["eval_success"]["mean"]
     assert (tmp_path / "e2e" / "attention.png").stat().st_size > 10_000
     assert (tmp_path / "e2e" / "learning_curve.png").exists()

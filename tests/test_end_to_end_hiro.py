@@ -4,13 +4,11 @@ through runner.run, on a 2-core CPU (the composite's end to end is test_end_to_e
 from __future__ import annotations
 
 import dataclasses
-import json
 
 import numpy as np
 import pytest
 
-from composer import config as C
-from composer import runner
+from conftest import train_quietly
 from experiments.configs import POINTMASS_MAZE
 
 # HIRO's CPU stand-in (issue 17): standard HIRO (flat TD3 low level) through the same runner
@@ -25,11 +23,8 @@ HIRO_E2E = dataclasses.replace(POINTMASS_MAZE, policy="flat",
 @pytest.mark.slow  # make test-all only; make test keeps test_hiro's goal, reward, correction and loop checks
 @pytest.mark.optimized
 def test_hiro_learns_the_pointmass_maze(tmp_path):
-    config = dataclasses.replace(HIRO_E2E, runs_dir=str(tmp_path), run_name="hiro")
-    summary = runner.run(C.validate(config), progress=False, log=lambda line: None)
-    final = summary["final"]
+    final, log = train_quietly(HIRO_E2E, tmp_path, "hiro")
     assert final["eval_success"]["mean"] >= 0.5, final["eval_success"]
     assert final["eval_normalized_distance"]["mean"] < 0.5, final["eval_normalized_distance"]
     # the maze's dead end holds a policy that heads straight for the goal at about 0.8
-    first = json.loads((tmp_path / "hiro" / "log.jsonl").read_text().splitlines()[0])
-    assert np.mean(first["eval_success"]) == 0 and np.mean(first["eval_normalized_distance"]) > 0.7
+    assert np.mean(log[0]["eval_success"]) == 0 and np.mean(log[0]["eval_normalized_distance"]) > 0.7

@@ -24,6 +24,7 @@ import pytest
 
 from composer import cli
 from composer.checkpoint import Checkpointer
+from conftest import run_log
 
 HERE = pathlib.Path(__file__).parent
 DRIVER = HERE / "fault_driver.py"
@@ -52,10 +53,6 @@ def _finish(proc: subprocess.Popen, timeout: float = 600) -> tuple[int, str]:
 
 def _run(point: str, epoch: int, args: list[str]) -> tuple[int, str]:
     return _finish(_start(point, epoch, args))
-
-
-def _log(run_dir):
-    return [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()]
 
 
 def _untimed(log):
@@ -105,10 +102,10 @@ def test_kill_9_anywhere_then_resume_equals_the_uninterrupted_run(reference, tmp
     # Planted: inside epoch 2's program; after epoch 3's log line; in the middle of epoch 4's save.
     code, out = _run("in_epoch", 2, TINY + [f"runs_dir={tmp_path}", "run_name=killed"])
     died.append(code)
-    assert [r["epoch"] for r in _log(run_dir)] == [1], out
+    assert [r["epoch"] for r in run_log(run_dir)] == [1], out
     code, out = _run("after_log", 3, resume)
     died.append(code)
-    assert [r["epoch"] for r in _log(run_dir)] == [1, 2, 3], out
+    assert [r["epoch"] for r in run_log(run_dir)] == [1, 2, 3], out
     assert Checkpointer(run_dir / "checkpoints").latest_step() == 2
     code, out = _run("in_save", 4, resume)
     died.append(code)
@@ -133,7 +130,7 @@ def test_kill_9_anywhere_then_resume_equals_the_uninterrupted_run(reference, tmp
     assert code == 0, out
 
     reference = reference.folder()
-    assert _untimed(_log(run_dir)) == _untimed(_log(reference))
+    assert _untimed(run_log(run_dir)) == _untimed(run_log(reference))
     ref_step, ref_arrays = _final_arrays(reference)
     step, arrays = _final_arrays(run_dir)
     assert step == ref_step == EPOCHS and arrays.keys() == ref_arrays.keys()

@@ -13,7 +13,7 @@ import pytest
 
 from composer import config as C
 from composer import runner
-from conftest import TINY_FLAT
+from conftest import TINY_FLAT, run_log
 
 EXPECTED_EVAL = {"eval_return", "eval_success", "eval_distance", "eval_normalized_distance", "eval_invalid_action",
                  "eval_mean_success", "eval_mean_distance", "eval_mean_invalid_action", "eval_episode_length",
@@ -29,10 +29,6 @@ def _run(config, **kwargs):
 def _snapshot(run_dir):
     return {str(p.relative_to(run_dir)): (p.stat().st_mtime_ns, p.read_bytes())
             for p in sorted(run_dir.rglob("*")) if p.is_file()}
-
-
-def _log(run_dir):
-    return [json.loads(line) for line in (run_dir / "log.jsonl").read_text().splitlines()]
 
 
 def _copy_run(original, run_dir, **edits):
@@ -64,7 +60,7 @@ def test_run_folder_layout(first_run):
     config, run_dir, summary, logged = first_run
     assert summary["run_dir"] == str(run_dir)
     assert C.from_dict(json.loads((run_dir / "config.json").read_text())) == C.resolve(config)  # with its choices made
-    log = _log(run_dir)
+    log = run_log(run_dir)
     assert [r["epoch"] for r in log] == [1, 2]
     t = config.train
     warmup = -(-t.warmup_steps // t.num_envs) * t.num_envs
@@ -83,9 +79,9 @@ def test_summary(first_run):
     config, run_dir, summary, _ = first_run
     on_disk = json.loads((run_dir / "summary.json").read_text())
     assert on_disk["epochs"] == 2 and on_disk["seeds"] == 2 and on_disk["policy"] == "flat"
-    assert on_disk["env_steps_per_seed"] == _log(run_dir)[-1]["env_steps"]
+    assert on_disk["env_steps_per_seed"] == run_log(run_dir)[-1]["env_steps"]
     assert set(on_disk["final"]) == EXPECTED_EVAL
-    last = _log(run_dir)[-1]
+    last = run_log(run_dir)[-1]
     for key, fig in on_disk["final"].items():
         per_seed = np.asarray(last[key], dtype=float)
         assert fig["per_seed"] == pytest.approx(per_seed.tolist())
@@ -109,9 +105,9 @@ def test_resume_continues_where_it_stopped(first_run, tmp_path):
     run_dir = _copy_run(original, tmp_path / "resumed", train={"epochs": 3})
     summary, logged = _run(C.Config(), resume=str(run_dir))  # the config comes from the run folder
     assert any("resumed from epoch 2" in line for line in logged)
-    log = _log(run_dir)
+    log = run_log(run_dir)
     assert [r["epoch"] for r in log] == [1, 2, 3]
-    assert log[:2] == _log(original)  # the earlier epochs are kept as they were
+    assert log[:2] == run_log(original)  # the earlier epochs are kept as they were
     assert log[2]["env_steps"] - log[1]["env_steps"] == TINY_FLAT.train.steps_per_epoch
     assert summary["epochs"] == 3
     assert "3" in [p.name for p in (run_dir / "checkpoints").iterdir()]
@@ -121,7 +117,7 @@ def test_resume_with_overrides_trains_on_and_records_them(first_run, tmp_path):
     _, original, _, _ = first_run
     run_dir = _copy_run(original, tmp_path / "extended")
     summary, logged = _run(None, resume=str(run_dir), overrides=("train.epochs=3",))
-    assert [r["epoch"] for r in _log(run_dir)] == [1, 2, 3]
+    assert [r["epoch"] for r in run_log(run_dir)] == [1, 2, 3]
     assert summary["epochs"] == 3
     assert C.from_dict(json.loads((run_dir / "config.json").read_text())).train.epochs == 3
     assert any("changed config" in line for line in logged)
@@ -153,7 +149,7 @@ def test_non_finite_loss_before_any_checkpoint(tmp_path):
     t = config.train
     assert t.warmup_steps <= step <= t.warmup_steps + t.steps_per_epoch
     assert "epoch 1" in msg and "Last good checkpoint: none" in msg
-    assert _log(tmp_path / "nan") == []  # nothing was logged for the broken epoch
+    assert run_log(tmp_path / "nan") == []  # nothing was logged for the broken epoch
 
 
 def test_non_finite_loss_names_last_good_checkpoint(first_run, tmp_path):
@@ -164,7 +160,7 @@ def test_non_finite_loss_names_last_good_checkpoint(first_run, tmp_path):
     msg = str(err.value)
     assert "epoch 3" in msg
     assert f"Last good checkpoint: {(run_dir / 'checkpoints' / '2').absolute()}" in msg
-    assert len(_log(run_dir)) == 2
+    assert len(run_log(run_dir)) == 2
 
 
 def test_resume_after_kill_between_log_and_checkpoint(first_run, tmp_path):
@@ -175,11 +171,11 @@ def test_resume_after_kill_between_log_and_checkpoint(first_run, tmp_path):
     shutil.rmtree(run_dir / "checkpoints" / "2")
     summary, logged = _run(C.Config(), resume=str(run_dir))
     assert any("resumed from epoch 1" in line for line in logged)
-    log = _log(run_dir)
+    log = run_log(run_dir)
     assert [r["epoch"] for r in log] == [1, 2]
     assert summary["epochs"] == 2
     # the redone epoch is the same epoch: the run is deterministic given its checkpoint
-    assert log[1]["eval_return"] == _log(original)[1]["eval_return"]
+    assert log[1]["eval_return"] == run_log(original)[1]["eval_return"]
 
 
 def test_direct_architecture_composite_run(tmp_path):
@@ -217,7 +213,7 @@ def _tensorboard_scalars(folder) -> dict:
 
 def test_tensorboard_log_holds_every_seeds_curves(first_run):
     config, run_dir, _, _ = first_run
-    log = _log(run_dir)
+    log = run_log(run_dir)
     for seed in range(config.train.seeds):
         scalars = _tensorboard_scalars(run_dir / "tensorboard" / f"seed{seed}")
         for record in log:
@@ -243,10 +239,10 @@ def test_resume_falls_back_past_a_damaged_checkpoint(first_run, tmp_path):
     assert any("resumed from epoch 1" in line for line in logged)
     assert (run_dir / "damaged_checkpoints" / "2" / "state").is_dir()
     assert sorted(p.name for p in (run_dir / "checkpoints").iterdir() if p.name.isdigit()) == ["2", "3"]
-    log = _log(run_dir)
+    log = run_log(run_dir)
     assert [r["epoch"] for r in log] == [1, 2, 3] and summary["epochs"] == 3
     untimed = lambda r: {k: v for k, v in r.items() if k not in ("seconds", "env_steps_per_s")}  # noqa: E731
-    assert untimed(log[1]) == untimed(_log(original)[1])  # the redone epoch is the same epoch
+    assert untimed(log[1]) == untimed(run_log(original)[1])  # the redone epoch is the same epoch
 
 
 def test_load_run_restores_the_newest_good_checkpoint_without_writing(first_run):
