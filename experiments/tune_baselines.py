@@ -1,10 +1,16 @@
-"""Tuning a Table 1 baseline (PPO or TRPO) on one scene: every combination of a grid of its
-settings, each trained like its Table 1 row (the scene's seeds, budget and evaluation), in a
-table that says what was tried and how each did, so that a baseline's row in
+"""Tuning a Table 1 baseline (flat SAC, PPO or TRPO) on one scene: every combination of a grid
+of its settings, each trained like its Table 1 row (the scene's seeds, budget and evaluation), in
+a table that says what was tried and how each did, so that a baseline's row in
 ``results/<scene>.md`` comes with its tuning record.
 
     python -m experiments.tune_baselines --env pointmass --method ppo \\
         --grid learning_rate=3e-4,1e-3 --grid entropy_cost=1e-2,1e-3 [--time-limit 540]
+    python -m experiments.tune_baselines --env ant_random_goal --method flat \\
+        --grid sac.reward_scale=1,5,20 --grid train.updates_per_step=32,128 train.seeds=3
+
+PPO's and TRPO's grid fields are their settings' (``PPOConfig``, ``TRPOConfig``); flat SAC's are
+the run config's own ``section.field`` (SAC is our learner, so its settings are the config's),
+applied after Table 1's overrides for flat SAC, so a grid may change those too.
 
 Each combination trains in Table 1's run folder for those settings
 (``runs/table1-<scene>-<method>-<hash>``): the default combination is Table 1's own run,
@@ -28,7 +34,11 @@ from experiments import brax_ppo, table1
 from experiments.comparison import Comparison, argument_parser, markdown_rows
 from experiments.configs import EXPERIMENTS
 
-BASELINES = ("ppo", "trpo")
+BASELINES = ("flat", "ppo", "trpo")
+# A grid compares settings at one budget, seeds and evaluation, with flat SAC's own policy: these
+# fields are set for every setting (as overrides) or not at all.
+FLAT_FIXED = ("env", "policy", "learner", "train.epochs", "train.steps_per_epoch", "train.seeds",
+              "train.eval_episodes", "train.episode_length")
 
 
 def grid(pairs: list[str]) -> list[list[str]]:
@@ -49,13 +59,52 @@ def table(result: dict) -> str:
              f"Card: {result['device']}; jax {result['versions']['jax']}; {result['seeds']} seed(s) per setting, "
              f"budget {result['budget_env_steps']:,} env steps per seed, Table 1's evaluation; commit "
              f"{result['commit']}. Varied: {', '.join(result['grid'])}; every other setting as in "
-             f"`{result['settings_class']}` with {result['fixed'] or 'no changes'}.", ""]
+             f"`{result['settings_class']}` with {', '.join(result['fixed']) or 'no changes'}.", ""]
     lines += markdown_rows(result["rows"], table1.SHOWN)
     done = [r for r in result["rows"] if r["complete"] and "eval_normalized_distance" in r["final"]]
     if done:
         best = min(done, key=lambda r: r["final"]["eval_normalized_distance"]["mean"])
         lines += ["", f"Best by normalized final distance: {best['method']}."]
     return "\n".join(lines) + "\n"
+
+
+def _brax_or_trpo(scene, base, combinations, args):
+    """PPO's or TRPO's combinations: each a settings object handed to the method's trainer."""
+    flag, defaults = ("--ppo", brax_ppo.PPOConfig()) if args.method == "ppo" else ("--trpo", TRPOConfig())
+    fixed = args.ppo if args.method == "ppo" else args.trpo
+    methods, configs, settings = [], [], []
+    for combination in combinations:
+        chosen = table1._settings(defaults, flag, fixed + combination)
+        kwargs = {"ppo": chosen} if args.method == "ppo" else {"trpo": chosen}
+        (method,) = [m for m in table1.methods(scene, **kwargs) if m.slug == args.method]
+        methods.append(dataclasses.replace(method, label=f"{method.label}: {', '.join(combination)}"))
+        configs.append(C.validate(C.apply_overrides(base, list(method.overrides))))
+        settings.append(dataclasses.asdict(chosen))
+    return methods, configs, settings, fixed, type(defaults).__name__
+
+
+def _flat_sac(scene, base, combinations, overrides):
+    """Flat SAC's combinations: config overrides after Table 1's own for flat SAC. Each setting
+    records the values its run trains with (read back from the validated config)."""
+    (method,) = [m for m in table1.methods(scene) if m.slug == "flat"]
+    for pair in combinations[0]:
+        if pair.partition("=")[0] in FLAT_FIXED:
+            raise ValueError(f"--grid {pair.partition('=')[0]}: a tuning grid keeps {', '.join(FLAT_FIXED)} "
+                             "the same for every setting; set it as an override instead")
+    methods, configs, settings = [], [], []
+    for combination in combinations:
+        config = C.validate(C.apply_overrides(base, list(method.overrides) + combination))
+        methods.append(dataclasses.replace(method, label=f"{method.label}: {', '.join(combination)}"))
+        configs.append(config)
+        settings.append({pair.partition("=")[0]: _field(config, pair.partition("=")[0]) for pair in combination})
+    return methods, configs, settings, list(overrides) + list(method.overrides), f"EXPERIMENTS[{scene!r}]"
+
+
+def _field(config, path: str):
+    value = config
+    for part in path.split("."):
+        value = getattr(value, part)
+    return list(value) if isinstance(value, tuple) else value
 
 
 def main(argv=None) -> int:
@@ -76,24 +125,22 @@ def main(argv=None) -> int:
         parser.exit(2, "error: --methods does not apply here; --method names the baseline to tune\n")
     if not args.grid:
         parser.exit(2, "error: give at least one --grid FIELD=V1,V2\n")
-    flag, defaults = ("--ppo", brax_ppo.PPOConfig()) if args.method == "ppo" else ("--trpo", TRPOConfig())
-    fixed = args.ppo if args.method == "ppo" else args.trpo
     try:
         combinations = grid(args.grid)
-        settings = [table1._settings(defaults, flag, fixed + combination) for combination in combinations]
         base = C.validate(C.apply_overrides(EXPERIMENTS[scene], args.overrides))
+        if args.method == "flat":
+            if args.ppo or args.trpo:
+                raise ValueError("--ppo and --trpo do not apply to flat SAC; its grid and overrides are "
+                                 "section.field=value")
+            methods, configs, settings, fixed, settings_class = _flat_sac(scene, base, combinations, args.overrides)
+        else:
+            methods, configs, settings, fixed, settings_class = _brax_or_trpo(scene, base, combinations, args)
     except (ValueError, C.ConfigError) as err:
         parser.exit(2, f"error: {err}\n")
-    methods, configs = [], []
-    for combination, chosen in zip(combinations, settings):
-        kwargs = {"ppo": chosen} if args.method == "ppo" else {"trpo": chosen}
-        (method,) = [m for m in table1.methods(scene, **kwargs) if m.slug == args.method]
-        methods.append(dataclasses.replace(method, label=f"{method.label}: {', '.join(combination)}"))
-        configs.append(C.validate(C.apply_overrides(base, list(method.overrides))))
     fields = {"env": scene, "method": args.method, "grid": args.grid, "fixed": fixed,
-              "settings_class": type(defaults).__name__, "seeds": base.train.seeds,
+              "settings_class": settings_class, "seeds": base.train.seeds,
               "budget_env_steps": base.train.epochs * base.train.steps_per_epoch, "overrides": args.overrides,
-              "settings": [dataclasses.asdict(s) for s in settings], "config": C.to_dict(base)}
+              "settings": settings, "config": C.to_dict(base)}
     comparison = Comparison(prefix=f"{table1.prefix(scene)}_{args.method}_tuning", run_prefix=f"table1-{scene}",
                             title=f"{scene}: tuning {args.method}", methods=methods, configs=configs,
                             budget_epochs=base.train.epochs, extra_epochs=0, shown=table1.SHOWN, describe=table,

@@ -46,6 +46,37 @@ def test_settings_parse_and_bad_ones_are_named():
         table1._settings(brax_ppo.PPOConfig(), "--ppo", ["learning_rate=fast"])
 
 
+def test_flat_sac_tuning_applies_its_grid_after_table1s_flat_overrides():
+    base = EXPERIMENTS["pointmass"]
+    combinations = tune_baselines.grid(["sac.target_entropy=-1.5,null", "sac.hidden=64,64;32"])
+    methods, configs, settings, fixed, settings_class = tune_baselines._flat_sac(
+        "pointmass", base, combinations, ["train.seeds=2"])
+    assert [c.policy for c in configs] == ["flat"] * 4
+    # Table 1's flat SAC sets target_entropy=null; the grid comes after it and wins
+    assert [(c.sac.target_entropy, c.sac.hidden) for c in configs] == [
+        (-1.5, (64, 64)), (-1.5, (32,)), (None, (64, 64)), (None, (32,))]
+    assert settings[1] == {"sac.target_entropy": -1.5, "sac.hidden": [32]}
+    assert methods[3].label == "flat SAC: sac.target_entropy=null, sac.hidden=32"
+    assert fixed == ["train.seeds=2", "policy=flat", "sac.target_entropy=null"]
+    assert settings_class == "EXPERIMENTS['pointmass']"
+
+
+@pytest.mark.slow  # make test-all only; make test keeps the grid's order test above and the refusals
+def test_tuning_flat_sac_shares_table1s_run_for_its_default_setting(tmp_path):
+    out, runs = tmp_path / "results", tmp_path / "runs"
+    default = EXPERIMENTS["pointmass"].sac.reward_scale
+    argv = ["--env", "pointmass", "--out", str(out), "--runs", str(runs), *TINY]
+    assert tune_baselines.main(argv + ["--method", "flat", "--grid", f"sac.reward_scale={default},{default * 4}"]) == 0
+    result = json.loads((out / "pointmass_comparison_flat_tuning.json").read_text())
+    assert [r["complete"] for r in result["rows"]] == [True, True]
+    assert [s["sac.reward_scale"] for s in result["settings"]] == [default, default * 4]
+    assert len(list(runs.iterdir())) == 2
+    # Table 1's flat SAC is the grid's default setting: its run is done, nothing trains again
+    logs = sorted((d / "log.jsonl").read_text() for d in runs.iterdir())
+    assert table1.main(argv + ["--methods", "flat"]) == 0
+    assert sorted((d / "log.jsonl").read_text() for d in runs.iterdir()) == logs
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--env", "ant_maze"], "is not one of Table 1's scenes"),
     (["--env", "pusher", "--methods", "flat,nope"], "unknown method(s) nope for pusher; known: composite"),
@@ -159,7 +190,12 @@ def test_a_grid_is_every_combination_with_the_first_field_slowest():
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--method", "sac", "--grid", "max_kl=1"], "--method 'sac': expected one of ppo, trpo"),
+    (["--method", "sac", "--grid", "max_kl=1"], "--method 'sac': expected one of flat, ppo, trpo"),
+    (["--method", "flat", "--grid", "train.seeds=2,3"], "--grid train.seeds: a tuning grid keeps env, policy"),
+    (["--method", "flat", "--grid", "sac.nope=1,2"], "unknown config field 'sac.nope'"),
+    (["--method", "flat", "--grid", "sac.reward_scale=1,big"], "expected a value of type float"),
+    (["--method", "flat", "--ppo", "learning_rate=1e-3", "--grid", "sac.reward_scale=1"],
+     "--ppo and --trpo do not apply to flat SAC"),
     (["--method", "trpo"], "give at least one --grid"),
     (["--method", "trpo", "--grid", "max_kl"], "--grid 'max_kl': expected FIELD=V1,V2"),
     (["--method", "trpo", "--grid", "max_kl=0.1,big"], "expected a value of type float"),
