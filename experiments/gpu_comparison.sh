@@ -1,12 +1,14 @@
 #!/bin/bash
 # One device call of a comparison on one scene, on the offline GPU host (PYTHONPATH set as in
-# ../shared/gpu/README.md): Table 1 (experiments/table1.py) or HIRO's figure
+# ../shared/gpu/README.md): Table 1 (experiments/table1.py), a baseline's tuning grid
+# (experiments/tune_baselines.py: METHOD is the one baseline) or HIRO's figure
 # (experiments/hiro_comparison.py). At most 8 files come back in $OUT: card.txt,
 # comparison.log, the scene's results (.json, .md, _curves.png; Table 1 also table1.md), the
 # first method's per-epoch log and, for a composite, its attention picture.
 #
-#   experiments/gpu_comparison.sh table1|hiro SCENE METHODS SECONDS [section.field=value ...]
+#   experiments/gpu_comparison.sh table1|tune|hiro SCENE METHODS SECONDS [section.field=value ...]
 #   experiments/gpu_comparison.sh table1 ant_random_goal composite 450
+#   experiments/gpu_comparison.sh tune ant_random_goal flat 450 --grid sac.reward_scale=1,20 train.seeds=3
 #   experiments/gpu_comparison.sh hiro ant_maze composite,flat 450
 #
 # SECONDS is the comparison's --time-limit: a method still training checkpoints after the
@@ -15,15 +17,16 @@
 set -u
 OUT=${OUT:?set OUT to the folder that comes back}
 case ${1:-} in
-  table1) module=experiments.table1; prefix=table1 ;;
-  hiro) module=experiments.hiro_comparison; prefix=hiro ;;
-  *) echo "error: first argument must be table1 or hiro, got '${1:-}'" >&2; exit 2 ;;
+  table1) module=experiments.table1; prefix=table1; pick=--methods ;;
+  tune) module=experiments.tune_baselines; prefix=table1; pick=--method ;;
+  hiro) module=experiments.hiro_comparison; prefix=hiro; pick=--methods ;;
+  *) echo "error: first argument must be table1, tune or hiro, got '${1:-}'" >&2; exit 2 ;;
 esac
-[ $# -ge 4 ] || { echo "usage: $0 table1|hiro SCENE METHODS SECONDS [section.field=value ...]" >&2; exit 2; }
+[ $# -ge 4 ] || { echo "usage: $0 table1|tune|hiro SCENE METHODS SECONDS [section.field=value ...]" >&2; exit 2; }
 scene=$2; methods=$3; seconds=$4; shift 4
 source "$(dirname "$0")/gpu_card.sh"
 write_card mujoco
-python -m "$module" --env "$scene" --methods "$methods" --time-limit "$seconds" --out "$OUT" "$@" \
+python -m "$module" --env "$scene" "$pick" "$methods" --time-limit "$seconds" --out "$OUT" "$@" \
   >> "$OUT/comparison.log" 2>&1
 echo "rc=$?" >> "$OUT/comparison.log"
 # run folders are named by the registry's name of the scene (antpush -> ant_push)
