@@ -133,7 +133,41 @@ def gather(out: pathlib.Path) -> str:
             cells.append(ours + (f"; paper {paper[0]:.2f} ± {paper[1]:.2f}" if paper else ""))
         label = next((r["method"] for res in results.values() for r in res["rows"] if r["slug"] == slug), slug)
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    verdicts = [v for v in (_against_targets(scene, results[scene], (out / f"{scene}_flat_tuning.json").exists())
+                            for scene in TABLE1_SCENES if scene in results) if v]
+    if verdicts:
+        lines += ["", "Against the targets (issue 16): the composite's mean at or under the paper's, and ahead of flat "
+                  "SAC by more than the seed spread (here the sum of the two standard deviations):", ""] + verdicts
     return "\n".join(lines) + "\n"
+
+
+def _final_distance(result: dict, slug: str):
+    row = next((r for r in result["rows"] if r["slug"] == slug), None)
+    if row is None or not row["complete"] or "eval_normalized_distance" not in row["final"]:
+        return None
+    return row["final"]["eval_normalized_distance"], row["env_steps_per_seed"]
+
+
+def _against_targets(scene: str, result: dict, flat_tuned: bool) -> str:
+    """One line on the scene's composite against the paper's figure and against flat SAC ("" if no composite);
+    a lead over a flat SAC without a tuning record (experiments/tune_baselines.py) says so."""
+    composite = _final_distance(result, "composite")
+    if composite is None:
+        return ""
+    ours, steps = composite
+    paper = PAPER["composite"][scene][0]
+    gap = ours["mean"] - paper
+    parts = [f"- {scene} ({steps:,} env steps per seed, {result['device']}): composite {ours['mean']:.3f} against "
+             f"the paper's {paper:.2f}: " + ("met" if gap <= 0 else f"short by {gap:.3f}")]
+    flat = _final_distance(result, "flat")
+    if flat is None:
+        parts.append("flat SAC not yet run")
+    else:
+        lead, spread = flat[0]["mean"] - ours["mean"], flat[0]["std"] + ours["std"]
+        parts.append(f"ahead of flat SAC ({flat[0]['mean']:.3f}) by {lead:.3f} against a spread of {spread:.3f}: "
+                     + ("met" if lead > spread else "not met")
+                     + ("" if flat_tuned else f" (flat SAC untuned: no {scene}_flat_tuning.json yet)"))
+    return "; ".join(parts) + "."
 
 
 def main(argv=None) -> int:

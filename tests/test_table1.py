@@ -146,6 +146,27 @@ def test_the_gathered_table_puts_ours_beside_the_papers(tmp_path):
     cells = [c.strip() for c in line.split("|")[2:-1]]
     assert cells[TABLE1_SCENES.index("pusher")] == "0.50 ± 0.10 (2 seeds, NVIDIA H100); paper 0.14 ± 0.02"
     assert cells[TABLE1_SCENES.index("ant_random_goal")] == "—; paper 0.11 ± 0.05"
+    assert ("- pusher (100 env steps per seed, NVIDIA H100): composite 0.500 against the paper's 0.14: short by 0.360; "
+            "flat SAC not yet run.") in text.splitlines()
+
+
+def test_the_gathered_targets_need_the_papers_figure_and_a_lead_over_flat_beyond_both_spreads(tmp_path):
+    def row(slug, mean, std):
+        return {"method": slug, "slug": slug, "complete": True, "env_steps_per_seed": 1000, "training_s": 1.0,
+                "final": {"eval_normalized_distance": {"mean": mean, "std": std, "per_seed": [mean]}}}
+
+    # the paper's composite on Random Goal: 0.11; Pusher: 0.14
+    (tmp_path / "ant_random_goal.json").write_text(json.dumps(
+        {"device": "H100", "rows": [row("composite", 0.10, 0.05), row("flat", 0.30, 0.10)]}))
+    (tmp_path / "pusher.json").write_text(json.dumps(
+        {"device": "H100", "rows": [row("composite", 0.15, 0.05), row("flat", 0.25, 0.06)]}))
+    (tmp_path / "pusher_flat_tuning.json").write_text("{}")
+    lines = table1.gather(tmp_path).splitlines()
+    assert ("- ant_random_goal (1,000 env steps per seed, H100): composite 0.100 against the paper's 0.11: met; "
+            "ahead of flat SAC (0.300) by 0.200 against a spread of 0.150: met (flat SAC untuned: "
+            "no ant_random_goal_flat_tuning.json yet).") in lines
+    assert ("- pusher (1,000 env steps per seed, H100): composite 0.150 against the paper's 0.14: short by 0.010; "
+            "ahead of flat SAC (0.250) by 0.100 against a spread of 0.110: not met.") in lines
 
 
 def test_make_reproduce_runs_table1_on_its_scenes(tmp_path, capsys):
