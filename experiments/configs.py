@@ -138,7 +138,10 @@ POINTMASS_MAZE = Config(
 #   alpha falls and the gumbel noise on the weights explores (the CPU probe: 0.32 +- 0.08
 #   against 0.44 +- 0.01, results/cpu/ant_random_goal_probe.md). The flat baselines and the
 #   composites that output their own Gaussian keep -|A| (table1.methods).
-# Not yet measured on a GPU at these settings (results/<scene>.md will say what was tried).
+# Measured on a GPU at these settings on Ant Random Goal only (H100, results/ant_random_goal.md):
+# ten composite seeds trained in 285 s (compile included), normalized final distance 0.164 +-
+# 0.037 after 1M steps, still falling; flat SAC, untuned at one update per 4 env steps, made no
+# progress (0.972 +- 0.028). The other scenes' results/<scene>.md will say what was tried.
 TABLE1 = Config(
     env="ant_random_goal",
     policy="composite",
