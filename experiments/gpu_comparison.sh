@@ -4,7 +4,8 @@
 # (experiments/tune_baselines.py: METHOD is the one baseline) or HIRO's figure
 # (experiments/hiro_comparison.py). At most 8 files come back in $OUT: card.txt,
 # comparison.log, the scene's results (.json, .md, _curves.png; Table 1 also table1.md), the
-# first method's per-epoch log and, for a composite, its attention picture.
+# first method's per-epoch log (tune: the newest run of its one method) and, for a composite,
+# its attention picture.
 #
 #   experiments/gpu_comparison.sh table1|tune|hiro SCENE METHODS SECONDS [section.field=value ...]
 #   experiments/gpu_comparison.sh table1 ant_random_goal composite 450
