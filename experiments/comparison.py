@@ -146,7 +146,9 @@ def markdown_rows(rows: list[dict], shown: Sequence[str]) -> list[str]:
                          + " |" * (len(shown) + 1))
             continue
         cells = [f"{r['final'][k]['mean']:.3f} ± {r['final'][k]['std']:.3f}" if k in r["final"] else "—" for k in shown]
-        lines.append(f"| {r['method']} | " + " | ".join(cells) + f" | {r['env_steps_per_seed']:,} | "
+        # a row kept from an earlier result file says where it was measured
+        where = f" ({r['device']}, commit {r['commit']})" if r.get("carried") else ""
+        lines.append(f"| {r['method']}{where} | " + " | ".join(cells) + f" | {r['env_steps_per_seed']:,} | "
                      f"{r['training_s']:.0f} |")
     return lines
 
@@ -214,10 +216,32 @@ class Comparison:
 
     def write(self) -> dict:
         """The result files from every method's run folder as it stands (a method not yet
-        trained, or partly, is a row saying how far it got)."""
-        done = [(m, history(self.run_dir(m, c)), self.budget_epochs) for m, c in zip(self.methods, self.configs)]
-        rows = [row for m, records, b in done for row in rows_of(m, records, b, self.extra_epochs, self.shown)]
-        result = {"device": runner.device_name(), "versions": runner._versions(), "commit": commit(),
+        trained, or partly, is a row saying how far it got). A complete row of the result file
+        already in ``out`` whose run folder is not here with as many epochs (it was trained on
+        another machine: GPU hosts do not outlive a session) is kept, with its own device and
+        commit, from the per-epoch figures every complete row carries (a row written before rows
+        carried them is kept as it stands, without its curve)."""
+        previous = _previous_runs(self.out / f"{self.prefix}.json")
+        device, code = runner.device_name(), commit()
+        done, rows = [], []
+        for m, c in zip(self.methods, self.configs):
+            name = self.run_dir(m, c).name
+            records, origin = history(self.run_dir(m, c)), None
+            if name in previous and not previous[name]["history"] and len(records) < self.epochs_of(m):
+                done.append((m, [], self.budget_epochs))
+                rows += [{**row, "carried": True} for row in previous[name]["rows"]]
+                continue
+            if name in previous and len(previous[name]["history"]) > len(records):
+                origin = previous[name]
+                records = origin["history"]
+            done.append((m, records, self.budget_epochs))
+            for row in rows_of(m, records, self.budget_epochs, self.extra_epochs, self.shown):
+                if row["complete"]:
+                    row.update(run=name, device=origin["device"] if origin else device,
+                               commit=origin["commit"] if origin else code, carried=origin is not None,
+                               history=[_figures_of(r, self.shown) for r in records[:self.epochs_of(m)]])
+                rows.append(row)
+        result = {"device": device, "versions": runner._versions(), "commit": code,
                   **self.result_fields, "rows": rows}
         (self.out / f"{self.prefix}.json").write_text(json.dumps(result, indent=2) + "\n")
         (self.out / f"{self.prefix}.md").write_text(self.describe(result))
@@ -232,6 +256,28 @@ class Comparison:
         if not finished:
             print("stopped by the time limit: run the same command again to go on")
         return result
+
+
+def _figures_of(record: dict, shown: Sequence[str]) -> dict:
+    """What a result keeps of an epoch record: enough to redraw its curves and rebuild its row."""
+    return {"env_steps": record["env_steps"], "seconds": record["seconds"],
+            **{k: record[k] for k in shown if k in record}}
+
+
+def _previous_runs(path: pathlib.Path) -> dict:
+    """Run folder name -> {history, device, commit, rows} of the complete rows in an existing result file."""
+    try:
+        result = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    runs = {}
+    for row in result.get("rows", []):
+        if row.get("complete") and row.get("run"):
+            row = {"device": result.get("device"), "commit": result.get("commit"), **row}
+            kept = runs.setdefault(row["run"], {"history": row.get("history", []), "device": row["device"],
+                                                "commit": row["commit"], "rows": []})
+            kept["rows"].append(row)
+    return runs
 
 
 def argument_parser(description: str, default_env: str, results: pathlib.Path, runs: pathlib.Path):

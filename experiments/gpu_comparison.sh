@@ -17,7 +17,8 @@
 # while that machine is still warm (within its idle release) continues it.
 set -u
 OUT=${OUT:?set OUT to the folder that comes back}
-case ${1:-} in
+what=${1:-}
+case $what in
   table1) module=experiments.table1; prefix=table1; pick=--methods ;;
   tune) module=experiments.tune_baselines; prefix=table1; pick=--method ;;
   hiro) module=experiments.hiro_comparison; prefix=hiro; pick=--methods ;;
@@ -27,12 +28,22 @@ esac
 scene=$2; methods=$3; seconds=$4; shift 4
 source "$(dirname "$0")/gpu_card.sh"
 write_card mujoco
+# run folders and result files are named by the registry's name of the scene (antpush -> ant_push)
+name=$(python -c "import sys; from envs_mjx import registry; print(registry.canonical(sys.argv[1]))" "$scene" 2>/dev/null \
+  || echo "$scene")
+# the checkout's result file goes first into $OUT: its complete rows, measured on machines gone
+# since, are kept beside this call's (experiments/comparison.py), so the file that comes back
+# holds every method measured so far
+case $what in
+  table1) [ "$name" = pointmass ] && result=pointmass_comparison || result=$name ;;
+  tune) [ "$name" = pointmass ] && result=pointmass_comparison_${methods}_tuning || result=${name}_${methods}_tuning ;;
+  hiro) result=hiro_$name ;;
+esac
+[ -e "results/$result.json" ] && cp "results/$result.json" "$OUT/"
 python -m "$module" --env "$scene" "$pick" "$methods" --time-limit "$seconds" --out "$OUT" "$@" \
   >> "$OUT/comparison.log" 2>&1
 echo "rc=$?" >> "$OUT/comparison.log"
-# run folders are named by the registry's name of the scene (antpush -> ant_push)
-scene=$(python -c "import sys; from envs_mjx import registry; print(registry.canonical(sys.argv[1]))" "$scene" 2>/dev/null \
-  || echo "$scene")
+scene=$name
 runs=runs; previous=
 for arg in "$@"; do  # the comparison's --runs, where given
   case $arg in --runs=*) runs=${arg#--runs=} ;; esac

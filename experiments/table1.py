@@ -101,7 +101,9 @@ def table(result: dict) -> str:
              f"Commit {result['commit']}. Normalized final distance: the distance to the target at an evaluation "
              f"episode's end over its initial distance (lower is better; about 1 or more is failure). Training s: "
              f"the epochs' own seconds (the first epoch's include its compile; SAC's seeds train side by side in "
-             f"one program, PPO's one after another).", ""]
+             f"one program, PPO's one after another)."
+             + (" Rows measured in an earlier sitting, on another machine, name its card and commit; the card "
+                "and commit above are this sitting's." if any(r.get("carried") for r in result["rows"]) else ""), ""]
     lines += markdown_rows(result["rows"], SHOWN)
     paper = [(label, PAPER[slug][result["env"]]) for slug, label in (("composite", "composite (ours)"),
              ("flat", "SAC"), ("trpo", "TRPO"), ("ppo", "PPO")) if result["env"] in PAPER[slug]]
@@ -128,7 +130,8 @@ def gather(out: pathlib.Path) -> str:
             ours = "—"
             if row is not None and row["complete"] and "eval_normalized_distance" in row["final"]:
                 f = row["final"]["eval_normalized_distance"]
-                ours = f"{f['mean']:.2f} ± {f['std']:.2f} ({len(f['per_seed'])} seeds, {results[scene]['device']})"
+                where = row.get("device", results[scene]["device"])
+                ours = f"{f['mean']:.2f} ± {f['std']:.2f} ({len(f['per_seed'])} seeds, {where})"
             paper = PAPER.get(slug, {}).get(scene)
             cells.append(ours + (f"; paper {paper[0]:.2f} ± {paper[1]:.2f}" if paper else ""))
         label = next((r["method"] for res in results.values() for r in res["rows"] if r["slug"] == slug), slug)
@@ -157,7 +160,8 @@ def _against_targets(scene: str, result: dict, flat_tuned: bool) -> str:
     ours, steps = composite
     paper = PAPER["composite"][scene][0]
     gap = ours["mean"] - paper
-    parts = [f"- {scene} ({steps:,} env steps per seed, {result['device']}): composite {ours['mean']:.3f} against "
+    where = next(r for r in result["rows"] if r["slug"] == "composite").get("device", result["device"])
+    parts = [f"- {scene} ({steps:,} env steps per seed, {where}): composite {ours['mean']:.3f} against "
              f"the paper's {paper:.2f}: " + ("met" if gap <= 0 else f"short by {gap:.3f}")]
     flat = _final_distance(result, "flat")
     if flat is None:

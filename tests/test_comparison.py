@@ -59,3 +59,61 @@ def test_without_a_choice_every_method_trains(tmp_path):
     comparison(tmp_path, trained, None).run(None)
     assert [name.split("-")[2] for name in trained] == ["first", "second"]
     assert rows(tmp_path) == {"first": (True, 0.5), "second": (True, 0.75)}
+
+
+def test_a_row_measured_on_another_machine_is_kept_from_the_result_file(tmp_path, monkeypatch):
+    import shutil
+
+    from composer import runner
+    from experiments import comparison as comparison_module
+
+    trained = []
+    monkeypatch.setattr(runner, "device_name", lambda: "GPU one")
+    monkeypatch.setattr(comparison_module, "commit", lambda: "aaaaaaa")
+    comparison(tmp_path, trained, frozenset({"second"})).run(None)
+    first = json.loads((tmp_path / "results" / "scene.json").read_text())["rows"][1]
+    assert first["device"] == "GPU one" and first["commit"] == "aaaaaaa" and not first["carried"]
+    assert [h["eval_normalized_distance"] for h in first["history"]] == [[0.5, 1.0]] * 2
+    # a fresh machine: the run folders are gone, the result file came along with the checkout
+    shutil.rmtree(tmp_path / "runs")
+    monkeypatch.setattr(runner, "device_name", lambda: "GPU two")
+    monkeypatch.setattr(comparison_module, "commit", lambda: "bbbbbbb")
+    comparison(tmp_path, trained, frozenset({"first"})).run(None)
+    assert [name.split("-")[2] for name in trained] == ["second", "first"]  # nothing retrained
+    result = json.loads((tmp_path / "results" / "scene.json").read_text())
+    kept = {r["slug"]: (r["device"], r["commit"], r["carried"], r["final"]["eval_normalized_distance"]["mean"])
+            for r in result["rows"]}
+    assert kept == {"first": ("GPU two", "bbbbbbb", False, 0.5), "second": ("GPU one", "aaaaaaa", True, 0.75)}
+    # kept again by a third sitting, still with its first machine's device
+    comparison(tmp_path, trained, frozenset()).run(None)
+    again = json.loads((tmp_path / "results" / "scene.json").read_text())["rows"]
+    assert [(r["slug"], r["device"], r["carried"]) for r in again] == [("first", "GPU two", False),
+                                                                         ("second", "GPU one", True)]
+    assert [name.split("-")[2] for name in trained] == ["second", "first"]  # and nothing trained
+
+
+def test_the_table_says_where_a_kept_row_was_measured():
+    from experiments.comparison import markdown_rows
+
+    row = {"method": "flat SAC", "complete": True, "carried": True, "device": "NVIDIA H100", "commit": "abc1234",
+           "env_steps_per_seed": 1000, "training_s": 3.0,
+           "final": {"eval_normalized_distance": {"mean": 0.5, "std": 0.1}}}
+    line = markdown_rows([row], SHOWN)[-1]
+    assert line.startswith("| flat SAC (NVIDIA H100, commit abc1234) | 0.500 ± 0.100 |")
+    assert markdown_rows([{**row, "carried": False}], SHOWN)[-1].startswith("| flat SAC | 0.500")
+
+
+def test_a_kept_row_without_per_epoch_figures_stays_as_it_was(tmp_path):
+    trained = []
+    comparison(tmp_path, trained, frozenset({"second"})).run(None)
+    path = tmp_path / "results" / "scene.json"
+    result = json.loads(path.read_text())
+    for row in result["rows"]:  # as a file written before rows carried their figures
+        row.pop("history", None)
+    path.write_text(json.dumps(result))
+    import shutil
+
+    shutil.rmtree(tmp_path / "runs")
+    comparison(tmp_path, trained, frozenset()).run(None)
+    assert rows(tmp_path) == {"first": (False, None), "second": (True, 0.75)}
+    assert [r.get("carried") for r in json.loads(path.read_text())["rows"]] == [None, True]
