@@ -197,10 +197,14 @@ class Comparison:
         self.out.mkdir(parents=True, exist_ok=True)
         finished, trained_any = True, False
         result = {}
+        # methods measured in an earlier sitting elsewhere: their rows are kept (write), not retrained
+        kept = _previous_runs(self.out / f"{self.prefix}.json")
         for method, config in zip(self.methods, self.configs):
             if self.train_only is not None and method.slug not in self.train_only:
                 continue
             run_dir = self.run_dir(method, config)
+            if run_dir.name in kept and not run_dir.exists():
+                continue
             epochs = self.epochs_of(method)
             left = None if time_limit_s is None else max(time_limit_s - (time.time() - started), 0.0)
             # as the runner's limit: a sitting trains at least one epoch, then stops past the limit

@@ -90,6 +90,9 @@ def test_a_row_measured_on_another_machine_is_kept_from_the_result_file(tmp_path
     assert [(r["slug"], r["device"], r["carried"]) for r in again] == [("first", "GPU two", False),
                                                                          ("second", "GPU one", True)]
     assert [name.split("-")[2] for name in trained] == ["second", "first"]  # and nothing trained
+    # a sitting for every method trains none that the file holds from elsewhere
+    comparison(tmp_path, trained, None).run(None)
+    assert [name.split("-")[2] for name in trained].count("second") == 1
 
 
 def test_the_table_says_where_a_kept_row_was_measured():
