@@ -203,7 +203,8 @@ class Comparison:
             if self.train_only is not None and method.slug not in self.train_only:
                 continue
             run_dir = self.run_dir(method, config)
-            if run_dir.name in kept and not run_dir.exists():
+            if run_dir.name in kept and not run_dir.exists() and _covers(kept[run_dir.name], self.epochs_of(method),
+                                                                         config):
                 continue
             epochs = self.epochs_of(method)
             left = None if time_limit_s is None else max(time_limit_s - (time.time() - started), 0.0)
@@ -231,7 +232,8 @@ class Comparison:
         for m, c in zip(self.methods, self.configs):
             name = self.run_dir(m, c).name
             records, origin = history(self.run_dir(m, c)), None
-            if name in previous and not previous[name]["history"] and len(records) < self.epochs_of(m):
+            if (name in previous and not previous[name]["history"] and len(records) < self.epochs_of(m)
+                    and _covers(previous[name], self.epochs_of(m), c)):
                 done.append((m, [], self.budget_epochs))
                 rows += [{**row, "carried": True} for row in previous[name]["rows"]]
                 continue
@@ -266,6 +268,14 @@ def _figures_of(record: dict, shown: Sequence[str]) -> dict:
     """What a result keeps of an epoch record: enough to redraw its curves and rebuild its row."""
     return {"env_steps": record["env_steps"], "seconds": record["seconds"],
             **{k: record[k] for k in shown if k in record}}
+
+
+def _covers(kept: dict, epochs: int, config: C.Config) -> bool:
+    """Whether a kept run reached ``epochs`` (a sitting may ask for more epochs of the same run:
+    those train here, from the start, as its checkpoint stayed on the other machine)."""
+    if kept["history"]:
+        return len(kept["history"]) >= epochs
+    return all(row["env_steps_per_seed"] >= epochs * config.train.steps_per_epoch for row in kept["rows"])
 
 
 def _previous_runs(path: pathlib.Path) -> dict:

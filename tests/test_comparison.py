@@ -3,12 +3,15 @@ keeps every other method's row in the result files."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 from composer import config as C
 from experiments.comparison import Comparison, Method
 
 SHOWN = ("eval_normalized_distance",)
+# 100 env steps per epoch, as fake_trainer logs them
+CONFIG = C.Config(env="pointmass", train=dataclasses.replace(C.Config().train, steps_per_epoch=100))
 
 
 def fake_trainer(distance: float, trained: list):
@@ -29,7 +32,7 @@ def comparison(tmp_path, trained, train_only):
     methods = [Method("first", "first", (), train=fake_trainer(0.25, trained)),
                Method("second", "second", (), train=fake_trainer(0.5, trained))]
     return Comparison(prefix="scene", run_prefix="test-scene", title="scene", methods=methods,
-                      configs=[C.Config(env="pointmass")] * 2, budget_epochs=2, extra_epochs=0, shown=SHOWN,
+                      configs=[CONFIG] * 2, budget_epochs=2, extra_epochs=0, shown=SHOWN,
                       describe=lambda result: "".join(f"{r['method']}\n" for r in result["rows"]),
                       runs_dir=tmp_path / "runs", out=tmp_path / "results", result_fields={},
                       train_only=train_only)
@@ -120,3 +123,18 @@ def test_a_kept_row_without_per_epoch_figures_stays_as_it_was(tmp_path):
     comparison(tmp_path, trained, frozenset()).run(None)
     assert rows(tmp_path) == {"first": (False, None), "second": (True, 0.75)}
     assert [r.get("carried") for r in json.loads(path.read_text())["rows"]] == [None, True]
+
+
+def test_more_epochs_of_a_kept_run_train_here(tmp_path):
+    import shutil
+
+    trained = []
+    comparison(tmp_path, trained, frozenset({"second"})).run(None)
+    shutil.rmtree(tmp_path / "runs")
+    longer = comparison(tmp_path, trained, frozenset({"second"}))
+    longer.budget_epochs = 3  # the same run folder's name: epochs are not part of it
+    longer.run(None)
+    assert [name.split("-")[2] for name in trained] == ["second", "second"]
+    assert rows(tmp_path)["second"] == (True, 0.75)
+    result = json.loads((tmp_path / "results" / "scene.json").read_text())
+    assert [len(r["history"]) for r in result["rows"] if r["complete"]] == [3]
