@@ -126,9 +126,9 @@ def gather(out: pathlib.Path) -> str:
     for slug in slugs or ["composite"]:
         cells = []
         for scene in TABLE1_SCENES:
-            row = next((r for r in results.get(scene, {}).get("rows", []) if r["slug"] == slug), None)
+            row = _measured(results[scene], slug) if scene in results else None
             ours = "—"
-            if row is not None and row["complete"] and "eval_normalized_distance" in row["final"]:
+            if row is not None:
                 f = row["final"]["eval_normalized_distance"]
                 where = row.get("device", results[scene]["device"])
                 ours = f"{f['mean']:.2f} ± {f['std']:.2f} ({len(f['per_seed'])} seeds, {where})"
@@ -144,31 +144,33 @@ def gather(out: pathlib.Path) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _final_distance(result: dict, slug: str):
+def _measured(result: dict, slug: str) -> dict | None:
+    """The method's row in a scene's result where it is complete with a normalized final distance."""
     row = next((r for r in result["rows"] if r["slug"] == slug), None)
     if row is None or not row["complete"] or "eval_normalized_distance" not in row["final"]:
         return None
-    return row["final"]["eval_normalized_distance"], row["env_steps_per_seed"]
+    return row
 
 
 def _against_targets(scene: str, result: dict, flat_tuned: bool) -> str:
     """One line on the scene's composite against the paper's figure and against flat SAC ("" if no composite);
     a lead over a flat SAC without a tuning record (experiments/tune_baselines.py) says so."""
-    composite = _final_distance(result, "composite")
+    composite = _measured(result, "composite")
     if composite is None:
         return ""
-    ours, steps = composite
+    ours = composite["final"]["eval_normalized_distance"]
     paper = PAPER["composite"][scene][0]
     gap = ours["mean"] - paper
-    where = next(r for r in result["rows"] if r["slug"] == "composite").get("device", result["device"])
-    parts = [f"- {scene} ({steps:,} env steps per seed, {where}): composite {ours['mean']:.3f} against "
-             f"the paper's {paper:.2f}: " + ("met" if gap <= 0 else f"short by {gap:.3f}")]
-    flat = _final_distance(result, "flat")
+    where = composite.get("device", result["device"])
+    parts = [f"- {scene} ({composite['env_steps_per_seed']:,} env steps per seed, {where}): composite "
+             f"{ours['mean']:.3f} against the paper's {paper:.2f}: " + ("met" if gap <= 0 else f"short by {gap:.3f}")]
+    flat = _measured(result, "flat")
     if flat is None:
         parts.append("flat SAC not yet run")
     else:
-        lead, spread = flat[0]["mean"] - ours["mean"], flat[0]["std"] + ours["std"]
-        parts.append(f"ahead of flat SAC ({flat[0]['mean']:.3f}) by {lead:.3f} against a spread of {spread:.3f}: "
+        flat = flat["final"]["eval_normalized_distance"]
+        lead, spread = flat["mean"] - ours["mean"], flat["std"] + ours["std"]
+        parts.append(f"ahead of flat SAC ({flat['mean']:.3f}) by {lead:.3f} against a spread of {spread:.3f}: "
                      + ("met" if lead > spread else "not met")
                      + ("" if flat_tuned else f" (flat SAC untuned: no {scene}_flat_tuning.json yet)"))
     return "; ".join(parts) + "."
