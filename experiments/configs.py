@@ -141,7 +141,8 @@ POINTMASS_MAZE = Config(
 # Measured on a GPU at these settings on Ant Random Goal only (H100, results/ant_random_goal.md):
 # ten composite seeds trained in 285 s (compile included), normalized final distance 0.164 +-
 # 0.037 after 1M steps, still falling; flat SAC, untuned at one update per 4 env steps, made no
-# progress (0.972 +- 0.028). The other scenes' results/<scene>.md will say what was tried.
+# progress (0.972 +- 0.028), nor at one update per env step (0.991 +- 0.048,
+# results/ant_random_goal_flat_tuning.md). The other scenes' results/<scene>.md will say what was tried.
 TABLE1 = Config(
     env="ant_random_goal",
     policy="composite",
