@@ -148,6 +148,10 @@ def test_the_gathered_table_puts_ours_beside_the_papers(tmp_path):
     assert cells[TABLE1_SCENES.index("ant_random_goal")] == "—; paper 0.11 ± 0.05"
     assert ("- pusher (100 env steps per seed, NVIDIA H100): composite 0.500 against the paper's 0.14: short by 0.360; "
             "flat SAC not yet run.") in text.splitlines()
+    # a flat SAC stopped by a time limit is named as incomplete, with its epochs
+    partial = {"method": "flat SAC", "slug": "flat", "complete": False, "epochs_done": 5, "epochs": 20}
+    (tmp_path / "pusher.json").write_text(json.dumps({"device": "NVIDIA H100", "rows": [row, partial]}))
+    assert table1.gather(tmp_path).splitlines()[-1].endswith("flat SAC not yet complete (5 of 20 epochs).")
 
 
 def test_the_gathered_targets_need_the_papers_figure_and_a_lead_over_flat_beyond_both_spreads(tmp_path):
