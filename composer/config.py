@@ -151,6 +151,22 @@ class TrainConfig:
 
 
 @dataclass(frozen=True)
+class SceneConfig:
+    """Parameters of the task itself (``envs_mjx.registry.scene_params``); None keeps the
+    scene's own. Every method of a comparison trains on the same task."""
+
+    # Random Goal's and Cross Maze's distance term: "squared" (their default, the paper's
+    # appendix, -0.3·d² per step) or "progress" (the authors' released code, 0.3·(d before a
+    # step - d after it)).
+    distance_reward: Optional[str] = None
+
+
+def scene_params(config: "Config") -> dict:
+    """The keywords of ``envs_mjx.registry.make`` that ``config.scene`` sets."""
+    return {k: v for k, v in dataclasses.asdict(config.scene).items() if v is not None}
+
+
+@dataclass(frozen=True)
 class Config:
     env: str = "pointmass"
     # "sac"; "td3"; "hiro": two levels of TD3, ``policy`` the low level's
@@ -163,6 +179,7 @@ class Config:
     hiro: HIROConfig = field(default_factory=HIROConfig)
     composite: CompositeConfig = field(default_factory=CompositeConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
+    scene: SceneConfig = field(default_factory=SceneConfig)
     runs_dir: str = "runs"
     run_name: Optional[str] = None
     tensorboard: bool = True  # a TensorBoard log in the run folder, beside log.jsonl
@@ -341,6 +358,7 @@ def hidden(config: Config) -> tuple[int, ...]:
 # rate, batch size, updates per step, evaluation, ...) may change between sittings.
 FIXED_ON_RESUME = {
     "env": "the scene",
+    "scene.distance_reward": "the task's reward",
     "policy": "the policy",
     "skills": "the composed skills",
     "skill_dir": "the composed skills",

@@ -67,15 +67,29 @@ def evaluation_scene(config: C.Config, env):
     """The scene evaluation runs: the training scene ``env`` itself, unless the registry
     evaluates ``config.env`` otherwise (HIRO's tasks train on random goals and are evaluated
     at a fixed one)."""
-    return env if registry.evaluated_as_trained(config.env) else registry.make_evaluation(config.env)
+    if registry.evaluated_as_trained(config.env):
+        return env
+    return registry.make_evaluation(config.env, **C.scene_params(config))
+
+
+def make_scenes(config: C.Config):
+    """``config``'s training scene, with ``config.scene``'s parameters, and its evaluation
+    scene; a parameter the scene does not take, or a value it refuses, is a ConfigError."""
+    try:
+        env = registry.make(config.env, **C.scene_params(config))
+        return env, evaluation_scene(config, env)
+    except registry.UnknownSceneError as err:
+        if not C.scene_params(config):
+            raise
+        raise C.ConfigError(f"{' '.join(f'scene.{k}={v}' for k, v in C.scene_params(config).items())}: {err}") \
+            from None
 
 
 def build(config: C.Config, scene=None):
     """Scene, skills, policy, learner and trainer for ``config``; refuses bad input first.
     ``scene`` replaces the registry's scene (for training and evaluation both)."""
     config = C.resolve(C.validate(config))
-    env = scene if scene is not None else registry.make(config.env)
-    eval_env = scene if scene is not None else evaluation_scene(config, env)
+    env, eval_env = (scene, scene) if scene is not None else make_scenes(config)
     skill_set = None
     if config.policy == "composite":
         family = registry.skill_family(config.env)

@@ -243,7 +243,10 @@ class _GoalTask(_Ant):
     def sample_goal(self, key: jax.Array) -> jax.Array:
         raise NotImplementedError
 
-    def task_reward(self, data: mjx.Data, action: jax.Array, distance: jax.Array) -> dict:
+    def task_reward(self, data: mjx.Data, action: jax.Array, distance: jax.Array,
+                    previous_distance: jax.Array) -> dict:
+        """The reward's terms after a step that ended ``distance`` from the goal, having started
+        ``previous_distance`` from it (equal at a reset)."""
         raise NotImplementedError
 
     def _position(self, data):
@@ -278,7 +281,7 @@ class _GoalTask(_Ant):
         goal = self.sample_goal(goal_key).astype(jnp.float32)
         distance = jnp.linalg.norm(self._position(data) - goal)
         zero = jnp.zeros(())
-        terms = self.task_reward(data, jnp.zeros(self.action_size), distance)
+        terms = self.task_reward(data, jnp.zeros(self.action_size), distance, distance)
         metrics = {**{k: zero for k in terms}, "distance": distance, "success": zero, "invalid_action": zero,
                    "unstable": zero}
         info = {"goal": goal, "initial_distance": distance}
@@ -289,7 +292,8 @@ class _GoalTask(_Ant):
         data, action, invalid, unstable = self.advance(state.pipeline_state, action)
         distance = jnp.linalg.norm(self._position(data) - goal)
         success = (distance < self.success_radius).astype(jnp.float32)
-        terms = {k: self.unless_unstable(v, unstable) for k, v in self.task_reward(data, action, distance).items()}
+        terms = {k: self.unless_unstable(v, unstable)
+                 for k, v in self.task_reward(data, action, distance, state.metrics["distance"]).items()}
         reward = sum(terms.values())
         done = jnp.maximum(invalid, unstable)
         if self.ends_at_goal:
@@ -306,10 +310,24 @@ class _PaperGoalTask(_GoalTask):
     episode_seconds = 20.0  # the released code's 1000 steps of 0.02 s
     distance_cost = 0.3
     ends_at_goal = True
+    # The distance term. "squared": the paper's appendix, -0.3·d² every step (about -7.5 per
+    # step at Random Goal's start, so SAC's values run to thousands); "progress": the authors'
+    # released code, 0.3·(d before the step - d after it), zero for an ant standing still.
+    DISTANCE_REWARDS = ("squared", "progress")
 
-    def task_reward(self, data, action, distance):
+    def __init__(self, layout: Layout, torque: float, distance_reward: str = "squared", **kwargs):
+        if distance_reward not in self.DISTANCE_REWARDS:
+            raise ValueError(f"distance_reward {distance_reward!r} is not one of: {', '.join(self.DISTANCE_REWARDS)}")
+        self.distance_reward = distance_reward
+        super().__init__(layout, torque, **kwargs)
+
+    def task_reward(self, data, action, distance, previous_distance):
+        if self.distance_reward == "progress":
+            distance_term = self.distance_cost * (previous_distance - distance)
+        else:
+            distance_term = -self.distance_cost * distance**2
         return {
-            "reward_distance": -self.distance_cost * distance**2,
+            "reward_distance": distance_term,
             "reward_survive": self.survive_reward * self.alive(data),
             "reward_control": -self.control_cost * jnp.sum(action**2),
             "reward_contact": -self.contact_cost * self.contact_forces(data),
@@ -323,8 +341,8 @@ class AntRandomGoal(_PaperGoalTask):
     goal_radius = 5.0
     success_radius = 0.25
 
-    def __init__(self, torque: float = TORQUES["standard"]):
-        super().__init__(Layout(), torque)
+    def __init__(self, torque: float = TORQUES["standard"], distance_reward: str = "squared"):
+        super().__init__(Layout(), torque, distance_reward)
 
     def sample_goal(self, key):
         angle = jax.random.uniform(key, (), minval=0.0, maxval=2 * math.pi)
@@ -348,10 +366,10 @@ class AntCrossMaze(_PaperGoalTask):
     name = "ant_cross_maze"
     success_radius = 1.0
 
-    def __init__(self, torque: float = TORQUES["standard"]):
+    def __init__(self, torque: float = TORQUES["standard"], distance_reward: str = "squared"):
         # Twelve equal walls: nearest-bounding-sphere pruning is sound here, and 15 pairs
         # (three walls per collider) cover every wall the ant can touch at once.
-        super().__init__(Layout(walls=CROSS_MAZE_WALLS, max_geom_pairs=15), torque)
+        super().__init__(Layout(walls=CROSS_MAZE_WALLS, max_geom_pairs=15), torque, distance_reward)
         self.goals = jnp.array(CROSS_MAZE_GOALS, dtype=jnp.float32)
 
     def sample_goal(self, key):
@@ -394,7 +412,7 @@ class _HiroTask(_GoalTask):
         self.goals_mode = goals_mode(goals)
         super().__init__(layout, torque, **kwargs)
 
-    def task_reward(self, data, action, distance):
+    def task_reward(self, data, action, distance, previous_distance):
         return {"reward_distance": -distance}
 
     def sample_goal(self, key):

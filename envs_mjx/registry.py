@@ -13,6 +13,7 @@ goal. Names users type for HIRO's scenes (``antmaze``, ...) are aliases of the c
 from __future__ import annotations
 
 import functools
+import inspect
 from typing import Callable
 
 from envs_mjx import ant, cheetah, pusher
@@ -81,15 +82,34 @@ def _task(name: str) -> str:
     return canonical(name)
 
 
-def make(name: str) -> MjxScene:
-    """The composition task called ``name``, as it trains."""
-    return TASKS[_task(name)]()
+def scene_params(name: str) -> list[str]:
+    """The parameters the task ``name`` takes (keywords of ``make``), e.g. Random Goal's
+    ``distance_reward``; its torque and goals are fixed by its name."""
+    factory = TASKS[_task(name)]
+    fixed = set(factory.keywords) if isinstance(factory, functools.partial) else set()
+    return [p for p in inspect.signature(factory).parameters if p not in fixed | {"torque", "goals"}]
 
 
-def make_evaluation(name: str) -> MjxScene:
+def _construct(factory, name: str, params: dict) -> MjxScene:
+    unknown = sorted(set(params) - set(scene_params(name)))
+    if unknown:
+        takes = ", ".join(scene_params(name)) or "none"
+        raise UnknownSceneError(f"scene {name!r} takes no parameter {', '.join(unknown)}; its parameters: {takes}")
+    try:
+        return factory(**params)
+    except ValueError as err:  # a value the scene refuses, named by the scene
+        raise UnknownSceneError(f"scene {name!r}: {err}") from None
+
+
+def make(name: str, **params) -> MjxScene:
+    """The composition task called ``name``, as it trains, with ``params`` (``scene_params``)."""
+    return _construct(TASKS[_task(name)], name, params)
+
+
+def make_evaluation(name: str, **params) -> MjxScene:
     """The composition task called ``name`` as it is evaluated: HIRO's scenes at their test goal."""
     name = _task(name)
-    return EVALUATION_TASKS.get(name, TASKS[name])()
+    return _construct(EVALUATION_TASKS.get(name, TASKS[name]), name, params)
 
 
 def evaluated_as_trained(name: str) -> bool:

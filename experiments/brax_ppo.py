@@ -28,7 +28,6 @@ from composer import config as C
 from composer import runner
 from composer.training import make_evaluation
 from composer.types import Learner
-from envs_mjx import registry
 from envs_mjx.wrappers import brax_training_wrap
 
 
@@ -82,11 +81,10 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     from experiments.bench import _ensure_device_put_replicated
 
     _ensure_device_put_replicated()  # (brax calls what jax 0.10 removed)
+    env, eval_env = runner.make_scenes(config)  # refuses scene parameters before the folder is written
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.json").write_text(json.dumps({"config": C.to_dict(config), "ppo": dataclasses.asdict(ppo),
                                                      "epochs": epochs}, indent=2) + "\n")
-    env = registry.make(config.env)
-    eval_env = runner.evaluation_scene(config, env)
     episode_length = config.train.episode_length or env.episode_length
     steps = epochs * config.train.steps_per_epoch
     started = time.time()

@@ -138,9 +138,10 @@ POINTMASS_MAZE = Config(
 #   alpha falls and the gumbel noise on the weights explores (the CPU probe: 0.32 +- 0.08
 #   against 0.44 +- 0.01, results/cpu/ant_random_goal_probe.md). The flat baselines and the
 #   composites that output their own Gaussian keep -|A| (table1.methods).
-# Measured on a GPU at these settings on Ant Random Goal only (H100, results/ant_random_goal.md):
+# Measured on a GPU at these settings (H100): HalfCheetah Hurdle's composite, 0.097 +- 0.024 in
+# 249 s (results/halfcheetah_hurdle.md); on Ant Random Goal (results/ant_random_goal.md):
 # ten composite seeds trained in 285 s (compile included), normalized final distance 0.164 +-
-# 0.037 after 1M steps, still falling; flat SAC, untuned at one update per 4 env steps, made no
+# 0.037 after 1M steps, still falling; flat SAC, at one update per 4 env steps, made no
 # progress (0.972 +- 0.028), nor at one update per env step (0.991 +- 0.048,
 # results/ant_random_goal_flat_tuning.md). The other scenes' results/<scene>.md will say what was tried.
 TABLE1 = Config(

@@ -24,7 +24,6 @@ from composer import config as C
 from composer import runner
 from composer.checkpoint import Checkpointer
 from composer.trpo import TRPOConfig, make_train
-from envs_mjx import registry
 from experiments.comparison import history
 
 
@@ -41,8 +40,7 @@ def train_trpo(config: C.Config, trpo: TRPOConfig, run_dir: pathlib.Path, epochs
     ``comparison.Method.train``). A sitting trains at least one epoch, then stops after the
     epoch that ends past ``time_limit_s``."""
     trpo = trpo_config(config, trpo)
-    env = registry.make(config.env)
-    eval_env = runner.evaluation_scene(config, env)
+    env, eval_env = runner.make_scenes(config)
     trainer = make_train(env, trpo, eval_env)
     iterations = max(1, math.ceil(config.train.steps_per_epoch / trainer.steps_per_iteration))
     keys = jax.random.split(jax.random.key(config.train.seed), config.train.seeds)

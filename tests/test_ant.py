@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from conftest import types_of
+from conftest import JittedScene, types_of
 from envs_mjx import ant as A
 from envs_mjx import ant_model, base, registry
 from envs_mjx.wrappers import EpisodeAutoReset
@@ -150,6 +150,42 @@ def test_paper_goal_reward_by_hand(scene):
     assert -0.001 * 13 * 6 <= float(m["reward_contact"]) < 0.0
     total = sum(float(m[k]) for k in ("reward_distance", "reward_survive", "reward_control", "reward_contact"))
     np.testing.assert_allclose(nxt.reward, total, rtol=1e-5)
+
+
+def test_progress_distance_reward_by_hand(scene):
+    """scene.distance_reward=progress (the released code's term): 0.3 x (distance before the
+    step - distance after it); the step's physics and every other term as the squared default's."""
+    squared = scene("ant_random_goal")
+    progress = JittedScene(registry.make("ant_random_goal", distance_reward="progress"))
+    state = progress.reset(jax.random.key(2))
+    assert float(state.metrics["reward_distance"]) == 0.0  # a reset's previous distance is its own
+    for _ in range(10):
+        state = progress.step(state, jnp.zeros(8))
+    action = jnp.linspace(-0.1, 0.1, 8)
+    before = float(state.metrics["distance"])
+    goal = np.asarray(state.info["goal"])
+    nxt, same = progress.step(state, action), squared.step(state, action)
+    after = np.linalg.norm(np.asarray(nxt.pipeline_state.qpos[:2]) - goal)
+    assert before != pytest.approx(after, abs=1e-4)  # the ant moved, so the term is not trivially 0
+    np.testing.assert_allclose(nxt.metrics["reward_distance"], 0.3 * (before - after), rtol=1e-3, atol=1e-6)
+    np.testing.assert_allclose(same.metrics["reward_distance"], -0.3 * after**2, rtol=1e-5)
+    for term in ("reward_survive", "reward_control", "reward_contact", "distance"):
+        np.testing.assert_allclose(nxt.metrics[term], same.metrics[term], rtol=1e-6)
+    np.testing.assert_allclose(nxt.reward - nxt.metrics["reward_distance"],
+                               same.reward - same.metrics["reward_distance"], rtol=1e-5, atol=1e-6)
+
+
+def test_scene_parameters_are_named_and_checked():
+    assert registry.scene_params("ant_random_goal") == ["distance_reward"]
+    assert registry.scene_params("ant_cross_maze_low_torque") == ["distance_reward"]
+    assert registry.scene_params("ant_maze") == [] and registry.scene_params("pusher") == []
+    assert registry.make("ant_cross_maze", distance_reward="progress").distance_reward == "progress"
+    assert registry.make("ant_random_goal").distance_reward == "squared"
+    with pytest.raises(registry.UnknownSceneError, match="'pusher' takes no parameter distance_reward; its "
+                                                         "parameters: none"):
+        registry.make("pusher", distance_reward="progress")
+    with pytest.raises(registry.UnknownSceneError, match="'cubed' is not one of: squared, progress"):
+        registry.make_evaluation("ant_random_goal", distance_reward="cubed")
 
 
 def test_hiro_reward_and_success_do_not_end_the_episode(scene):

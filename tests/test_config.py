@@ -192,6 +192,18 @@ def test_cli_bad_override_exits_2_before_compiling(capsys, no_training, argv, pa
     assert err.startswith("error:") and pattern in err
 
 
+def test_cli_refuses_a_scene_parameter_the_scene_lacks_before_writing(capsys, tmp_path):
+    argv = ["train", "--env", "pusher", "--no-progress", f"runs_dir={tmp_path}", "run_name=r"]
+    assert cli.main(argv + ["scene.distance_reward=progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: scene.distance_reward=progress: scene 'pusher' takes no parameter distance_reward; "
+                   "its parameters: none"]
+    assert cli.main(["train", "--env", "ant_random_goal", "--no-progress", f"runs_dir={tmp_path}", "run_name=r",
+                     "scene.distance_reward=cubed"]) == 2
+    assert "'cubed' is not one of: squared, progress" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
 def test_cli_scenes(capsys):
     assert cli.main(["scenes"]) == 0
     lines = capsys.readouterr().out.splitlines()

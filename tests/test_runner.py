@@ -266,6 +266,16 @@ def test_resume_refuses_a_changed_shape_naming_the_saved_value(first_run, tmp_pa
     assert _snapshot(run_dir) == before
 
 
+def test_resume_refuses_another_task_reward(first_run, tmp_path):
+    _, original, _, _ = first_run
+    run_dir = _copy_run(original, tmp_path / "retasked")
+    before = _snapshot(run_dir)
+    with pytest.raises(C.ConfigError, match=r"cannot resume with scene.distance_reward=progress: the run was "
+                                            r"trained with scene.distance_reward=None, which sets the task's reward"):
+        _run(None, resume=str(run_dir), overrides=("scene.distance_reward=progress",))
+    assert _snapshot(run_dir) == before
+
+
 def test_checkpoint_of_other_shapes_is_named_before_reading(first_run, tmp_path):
     """A config.json edited by hand to another width gets past the override check; the
     checkpoint's own shapes then refuse it, naming the leaf, and nothing is written."""
