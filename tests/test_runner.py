@@ -256,23 +256,17 @@ def test_load_run_restores_the_newest_good_checkpoint_without_writing(first_run)
     assert _snapshot(run_dir) == before
 
 
-def test_resume_refuses_a_changed_shape_naming_the_saved_value(first_run, tmp_path):
+@pytest.mark.parametrize("override,pattern", [
+    ("sac.hidden=64,64", r"cannot resume with sac.hidden=64,64: the run was trained with sac.hidden=16,16"),
+    ("scene.distance_reward=progress", r"cannot resume with scene.distance_reward=progress: the run was trained "
+                                       r"with scene.distance_reward=None, which sets the task's reward"),
+])
+def test_resume_refuses_a_changed_shape_or_task_naming_the_saved_value(first_run, tmp_path, override, pattern):
     _, original, _, _ = first_run
-    run_dir = _copy_run(original, tmp_path / "reshaped")
+    run_dir = _copy_run(original, tmp_path / "changed")
     before = _snapshot(run_dir)
-    with pytest.raises(C.ConfigError, match=r"cannot resume with sac.hidden=64,64: the run was trained with "
-                                            r"sac.hidden=16,16"):
-        _run(None, resume=str(run_dir), overrides=("sac.hidden=64,64",))
-    assert _snapshot(run_dir) == before
-
-
-def test_resume_refuses_another_task_reward(first_run, tmp_path):
-    _, original, _, _ = first_run
-    run_dir = _copy_run(original, tmp_path / "retasked")
-    before = _snapshot(run_dir)
-    with pytest.raises(C.ConfigError, match=r"cannot resume with scene.distance_reward=progress: the run was "
-                                            r"trained with scene.distance_reward=None, which sets the task's reward"):
-        _run(None, resume=str(run_dir), overrides=("scene.distance_reward=progress",))
+    with pytest.raises(C.ConfigError, match=pattern):
+        _run(None, resume=str(run_dir), overrides=(override,))
     assert _snapshot(run_dir) == before
 
 
