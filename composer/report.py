@@ -19,6 +19,8 @@ import math
 import pathlib
 import tempfile
 
+from composer import runlog
+
 # Per-epoch bookkeeping in log.jsonl that is not a per-seed metric.
 _BOOKKEEPING = ("epoch", "env_steps", "seconds", "env_steps_per_s", "first_nonfinite_step")
 _CURVE_KEYS = ("eval_success", "eval_normalized_distance", "eval_return")  # as runner.run draws them
@@ -116,15 +118,7 @@ def read_run(run_dir) -> dict:
     from composer.config import read_json  # the config module imports no jax
 
     config = read_json(run_dir / "config.json")
-    log, skipped = [], 0
-    if (run_dir / "log.jsonl").is_file():
-        for line in (run_dir / "log.jsonl").read_text().splitlines():
-            if not line.strip():
-                continue
-            try:
-                log.append(json.loads(line))
-            except json.JSONDecodeError:  # a line cut short by a kill
-                skipped += 1
+    log, skipped = runlog.read(run_dir / "log.jsonl")  # skipped: lines from one cut short by a kill on
     summary, bad_summary = None, False
     if (run_dir / "summary.json").is_file():
         try:

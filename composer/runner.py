@@ -23,7 +23,7 @@ from typing import Any, NamedTuple
 import jax
 import numpy as np
 
-from composer import plots, replay
+from composer import plots, replay, runlog
 from composer import config as C
 from composer import skills as skill_files
 from composer.checkpoint import Checkpointer
@@ -117,21 +117,14 @@ def _write_atomic(path: pathlib.Path, text: str) -> None:
 
 
 def _append_log(path: pathlib.Path, record: dict) -> None:
-    with open(path, "a") as f:
-        f.write(json.dumps(record) + "\n")
+    runlog.append(path, record)
 
 
 def _read_log(path: pathlib.Path, epochs: int, log=print) -> list[dict]:
     """The first ``epochs`` records of a run's log. A line cut short by a kill, or lines lost,
     end the history there (with one line saying so): the resumed run redoes nothing, but its
     curves miss those epochs."""
-    history = []
-    lines = path.read_text().splitlines() if path.exists() else []
-    for line in lines[:epochs]:
-        try:
-            history.append(json.loads(line))
-        except json.JSONDecodeError:
-            break
+    history = runlog.read(path)[0][:epochs]
     if len(history) < epochs:
         log(f"{path} holds {len(history)} whole line(s) for the checkpoint's {epochs} epochs; "
             f"the learning curves will miss the rest")
@@ -261,7 +254,7 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     log(f"replay: {t.buffer_size:,} transitions per trial x {len(labels)} trials = "
         f"{replay.nbytes(ts.buffer) / 2**20:.1f} MiB on {jax.devices()[0].platform}")
     # Lines past the checkpoint (a kill between logging and saving) are dropped, not repeated.
-    _write_atomic(run_dir / "log.jsonl", "".join(json.dumps(h) + "\n" for h in history))
+    runlog.rewrite(run_dir / "log.jsonl", history)
     board = (TensorBoard(run_dir / "tensorboard", labels, purge_step=history[-1]["env_steps"] + 1 if history else 0)
              if config.tensorboard else None)
 

@@ -25,7 +25,7 @@ import time
 import jax
 
 from composer import config as C
-from composer import runner
+from composer import runlog, runner
 from composer.training import make_evaluation
 from composer.types import Learner
 from envs_mjx.wrappers import brax_training_wrap
@@ -91,7 +91,7 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     evaluate = None
     for seed in range(config.train.seeds):
         path = _seed_log(run_dir, seed)
-        if path.exists() and len(path.read_text().splitlines()) >= epochs:
+        if len(runlog.read(path)[0]) >= epochs:
             continue
         if time_limit_s is not None and time.time() - started > time_limit_s and seed > 0:
             return False
@@ -125,7 +125,7 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
                                               activation=getattr(jax.nn, ppo.activation)),
             seed=config.train.seed + seed, policy_params_fn=evaluated,
         )
-        path.write_text("".join(json.dumps(r) + "\n" for r in records))
+        runlog.rewrite(path, records)  # in one rename: a seed's log is whole or absent
         runner.release_compiled_programs()
     _join(run_dir, config.train.seeds)
     return True
@@ -133,13 +133,13 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
 
 def _join(run_dir: pathlib.Path, seeds: int) -> None:
     """``log.jsonl`` from the seeds' logs: one record per evaluation, each figure a per-seed list."""
-    per_seed = [[json.loads(line) for line in _seed_log(run_dir, s).read_text().splitlines()] for s in range(seeds)]
+    per_seed = [runlog.read(_seed_log(run_dir, s))[0] for s in range(seeds)]
     length = min(len(records) for records in per_seed)
-    lines = []
+    joined = []
     for i in range(length):
         rows = [records[i] for records in per_seed]
         record = {"epoch": i + 1, "env_steps": rows[0]["env_steps"],
                   "seconds": sum(r["seconds"] for r in rows)}  # the seeds ran one after another
         record.update({k: [r[k] for r in rows] for k in rows[0] if k.startswith("eval_")})
-        lines.append(json.dumps(record) + "\n")
-    (run_dir / "log.jsonl").write_text("".join(lines))
+        joined.append(record)
+    runlog.rewrite(run_dir / "log.jsonl", joined)

@@ -27,7 +27,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from composer import config as C
-from composer import runner
+from composer import runlog, runner
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,8 +54,8 @@ def config_hash(config: C.Config, settings: dict | None = None) -> str:
 
 
 def history(run_dir: pathlib.Path) -> list[dict]:
-    path = run_dir / "log.jsonl"
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.exists() else []
+    """The method's per-epoch records: the whole lines of its ``log.jsonl`` (composer.runlog)."""
+    return runlog.read(run_dir / "log.jsonl")[0]
 
 
 def train_in_runner(config: C.Config, run_dir: pathlib.Path, epochs: int, time_limit_s: float | None,

@@ -29,7 +29,7 @@ import jax
 import numpy as np
 
 from composer import config as C
-from composer import runner, skill_training
+from composer import runlog, runner, skill_training
 from composer import skills as skill_files
 from envs_mjx import registry
 
@@ -132,8 +132,7 @@ def main(argv=None) -> int:
 
 
 def _history(run_dir: str) -> list[dict]:
-    path = pathlib.Path(run_dir) / "log.jsonl"
-    return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+    return runlog.read(pathlib.Path(run_dir) / "log.jsonl")[0]
 
 
 def table(result: dict) -> str:

@@ -21,7 +21,7 @@ import jax
 import numpy as np
 
 from composer import config as C
-from composer import runner
+from composer import runlog, runner
 from composer.checkpoint import Checkpointer
 from composer.trpo import TRPOConfig, make_train
 from experiments.comparison import history
@@ -58,11 +58,13 @@ def train_trpo(config: C.Config, trpo: TRPOConfig, run_dir: pathlib.Path, epochs
         return True
     checkpoints = Checkpointer(run_dir / "checkpoints", max_to_keep=1)
     described = {"config": C.to_dict(config), "trpo": dataclasses.asdict(trpo), "iterations_per_epoch": iterations}
+    if runlog.read(run_dir / "log.jsonl")[1]:  # a line cut short by a kill goes before anything is appended
+        runlog.rewrite(run_dir / "log.jsonl", history(run_dir))
     if done:
         template = jax.eval_shape(init, keys)
         state, meta, step = checkpoints.restore_newest(template, log=log)
         if step == done + 1:  # killed between the checkpoint and its record: the record is in the checkpoint
-            _append(run_dir, meta["record"])
+            runlog.append(run_dir / "log.jsonl", meta["record"])
             done = step
         elif step != done:
             raise RuntimeError(f"{run_dir}: its log has {done} epochs but its checkpoint is of epoch {step}")
@@ -87,14 +89,9 @@ def train_trpo(config: C.Config, trpo: TRPOConfig, run_dir: pathlib.Path, epochs
                   **{f"trpo_{k}": np.asarray(v).tolist() for k, v in last.items() if k in ("kl", "accepted", "entropy",
                                                                                          "value_loss")}}
         checkpoints.save(epoch + 1, state, {"epoch": epoch + 1, "record": record})
-        _append(run_dir, record)
+        runlog.append(run_dir / "log.jsonl", record)
         if time_limit_s is not None and time.time() - started > time_limit_s and epoch + 1 < epochs:
             checkpoints.close()
             return False
     checkpoints.close()
     return True
-
-
-def _append(run_dir: pathlib.Path, record: dict) -> None:
-    with (run_dir / "log.jsonl").open("a") as f:
-        f.write(json.dumps(record) + "\n")

@@ -107,6 +107,8 @@ def test_trpo_spans_two_sittings_and_a_third_trains_nothing(tmp_path):
     # the methods this sitting does not train are listed, as not started
     assert {r["slug"]: r.get("epochs_done") for r in first["rows"] if r["slug"] != "trpo"} == {
         m.slug: 0 for m in table1.methods("pointmass") if m.slug != "trpo"}
+    with open(run_dir / "log.jsonl", "a") as f:
+        f.write('{"epoch": 2, "env_st')  # a line cut short by a kill: read past, then replaced
     assert table1.main(argv) == 0  # goes on from its checkpoint
     logged = (run_dir / "log.jsonl").read_text().splitlines()
     assert [json.loads(x)["epoch"] for x in logged] == [1, 2]
