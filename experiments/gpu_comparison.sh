@@ -17,13 +17,6 @@
 # while that machine is still warm (within its idle release) continues it.
 set -u
 OUT=${OUT:?set OUT to the folder that comes back}
-# brax's PPO compiles its program afresh for every seed (one brax train call each), and a
-# sitting continued on the warm machine compiles every method again: jax's persistent cache
-# serves the same programs from disk. Measured on the CPU (3 seeds of Pusher PPO, 2,048 env
-# steps each): 40 s a seed without it, 18 s for the seeds after the first with it, the same
-# figures to the last digit. Not for experiments/gpu_bench.sh, which times compiles.
-export JAX_COMPILATION_CACHE_DIR=${JAX_COMPILATION_CACHE_DIR:-/tmp/jax_compilation_cache}
-export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=${JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS:-1}
 what=${1:-}
 case $what in
   table1) module=experiments.table1; prefix=table1; pick=--methods ;;
