@@ -19,31 +19,26 @@ set -u
 OUT=${OUT:?set OUT to the folder that comes back}
 what=${1:-}
 case $what in
-  table1) module=experiments.table1; prefix=table1; pick=--methods ;;
-  tune) module=experiments.tune_baselines; prefix=table1; pick=--method ;;
-  hiro) module=experiments.hiro_comparison; prefix=hiro; pick=--methods ;;
+  table1) module=experiments.table1; pick=--methods ;;
+  tune) module=experiments.tune_baselines; pick=--method ;;
+  hiro) module=experiments.hiro_comparison; pick=--methods ;;
   *) echo "error: first argument must be table1, tune or hiro, got '${1:-}'" >&2; exit 2 ;;
 esac
 [ $# -ge 4 ] || { echo "usage: $0 table1|tune|hiro SCENE METHODS SECONDS [section.field=value ...]" >&2; exit 2; }
 scene=$2; methods=$3; seconds=$4; shift 4
 source "$(dirname "$0")/gpu_card.sh"
 write_card mujoco
-# run folders and result files are named by the registry's name of the scene (antpush -> ant_push)
-name=$(python -c "import sys; from envs_mjx import registry; print(registry.canonical(sys.argv[1]))" "$scene" 2>/dev/null \
-  || echo "$scene")
+# the registry's name of the scene (antpush -> ant_push), the stem of the result files and the
+# start of the run folders' names, as the comparison gives them (experiments/result_names.py)
+read -r name result run_prefix < <(python -m experiments.result_names "$what" "$scene" "$methods") \
+  || { echo "error: could not name the result files of $what on $scene" >&2; exit 2; }
 # the checkout's result file goes first into $OUT: its complete rows, measured on machines gone
 # since, are kept beside this call's (experiments/comparison.py), so the file that comes back
 # holds every method measured so far
-case $what in
-  table1) [ "$name" = pointmass ] && result=pointmass_comparison || result=$name ;;
-  tune) [ "$name" = pointmass ] && result=pointmass_comparison_${methods}_tuning || result=${name}_${methods}_tuning ;;
-  hiro) result=hiro_$name ;;
-esac
 [ -e "results/$result.json" ] && cp "results/$result.json" "$OUT/"
 python -m "$module" --env "$scene" "$pick" "$methods" --time-limit "$seconds" --out "$OUT" "$@" \
   >> "$OUT/comparison.log" 2>&1
 echo "rc=$?" >> "$OUT/comparison.log"
-scene=$name
 runs=runs; previous=
 for arg in "$@"; do  # the comparison's --runs, where given
   case $arg in --runs=*) runs=${arg#--runs=} ;; esac
@@ -51,11 +46,11 @@ for arg in "$@"; do  # the comparison's --runs, where given
   previous=$arg
 done
 first=${methods%%,*}
-run=$(ls -td "$runs/$prefix-$scene-$first"-* 2>/dev/null | head -1)  # the newest: this call's
+run=$(ls -td "$runs/$run_prefix-$first"-* 2>/dev/null | head -1)  # the newest: this call's
 if [ -n "$run" ]; then
   cp "$run/log.jsonl" "$OUT/${first}_log.jsonl"
   case $first in composite|no-brnn|released)
-    python -m composer attention "$run" --out "$OUT/${scene}_attention.png" >> "$OUT/comparison.log" 2>&1 ;;
+    python -m composer attention "$run" --out "$OUT/${name}_attention.png" >> "$OUT/comparison.log" 2>&1 ;;
   esac
 fi
 tail -25 "$OUT/comparison.log"

@@ -77,6 +77,16 @@ def table(result: dict) -> str:
     return "\n".join(lines + markdown_rows(result["rows"], SHOWN)) + "\n"
 
 
+def prefix(scene: str) -> str:
+    """The stem of the scene's result files (``results/<stem>.json`` ...)."""
+    return f"hiro_{scene}"
+
+
+def run_prefix(scene: str) -> str:
+    """The start of its methods' run folders' names: ``<runs>/<run prefix>-<method>-<hash>``."""
+    return f"hiro-{scene}"
+
+
 def main(argv=None) -> int:
     parser = argument_parser(__doc__, "ant_push", RESULTS, RUNS)
     parser.add_argument("--pretrain-steps", type=int, default=None,
@@ -104,7 +114,7 @@ def main(argv=None) -> int:
               "pretrain_env_steps": extra_epochs * steps_per_epoch,
               "pretrain_source": "the skills' training steps" if args.pretrain_steps is None else "--pretrain-steps",
               "overrides": args.overrides, "config": C.to_dict(base)}
-    comparison = Comparison(prefix=f"hiro_{scene}", run_prefix=f"hiro-{scene}", title=scene, methods=every,
+    comparison = Comparison(prefix=prefix(scene), run_prefix=run_prefix(scene), title=scene, methods=every,
                             configs=configs, budget_epochs=base.train.epochs, extra_epochs=extra_epochs, shown=SHOWN,
                             describe=table, runs_dir=pathlib.Path(args.runs), out=pathlib.Path(args.out),
                             result_fields=fields, train_only=chosen)

@@ -90,7 +90,13 @@ def _train_trpo(config, run_dir, epochs, time_limit_s, trpo):
 
 
 def prefix(scene: str) -> str:
+    """The stem of the scene's result files (``results/<stem>.json`` ...)."""
     return f"{scene}_comparison" if scene == "pointmass" else scene
+
+
+def run_prefix(scene: str) -> str:
+    """The start of its methods' run folders' names: ``<runs>/<run prefix>-<method>-<hash>``."""
+    return f"table1-{scene}"
 
 
 def table(result: dict) -> str:
@@ -206,7 +212,7 @@ def main(argv=None) -> int:
               "budget_env_steps": base.train.epochs * base.train.steps_per_epoch, "overrides": args.overrides,
               "ppo": dataclasses.asdict(ppo), "trpo": dataclasses.asdict(trpo), "config": C.to_dict(base)}
     out = pathlib.Path(args.out)
-    comparison = Comparison(prefix=prefix(scene), run_prefix=f"table1-{scene}", title=scene, methods=every,
+    comparison = Comparison(prefix=prefix(scene), run_prefix=run_prefix(scene), title=scene, methods=every,
                             configs=configs, budget_epochs=base.train.epochs, extra_epochs=0, shown=SHOWN,
                             describe=table, runs_dir=pathlib.Path(args.runs), out=out, result_fields=fields,
                             train_only=chosen)

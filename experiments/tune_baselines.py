@@ -107,6 +107,12 @@ def _field(config, path: str):
     return list(value) if isinstance(value, tuple) else value
 
 
+def prefix(scene: str, method: str) -> str:
+    """The stem of a baseline's tuning record on the scene (``results/<stem>.json`` ...); its runs
+    are Table 1's (``table1.run_prefix``)."""
+    return f"{table1.prefix(scene)}_{method}_tuning"
+
+
 def main(argv=None) -> int:
     parser = argument_parser(__doc__, "pointmass", table1.RESULTS, table1.RUNS)
     parser.add_argument("--method", required=True, help="the baseline to tune: " + " or ".join(BASELINES))
@@ -141,7 +147,7 @@ def main(argv=None) -> int:
               "settings_class": settings_class, "seeds": base.train.seeds,
               "budget_env_steps": base.train.epochs * base.train.steps_per_epoch, "overrides": args.overrides,
               "settings": settings, "config": C.to_dict(base)}
-    comparison = Comparison(prefix=f"{table1.prefix(scene)}_{args.method}_tuning", run_prefix=f"table1-{scene}",
+    comparison = Comparison(prefix=prefix(scene, args.method), run_prefix=table1.run_prefix(scene),
                             title=f"{scene}: tuning {args.method}", methods=methods, configs=configs,
                             budget_epochs=base.train.epochs, extra_epochs=0, shown=table1.SHOWN, describe=table,
                             runs_dir=pathlib.Path(args.runs), out=pathlib.Path(args.out), result_fields=fields)

@@ -10,7 +10,7 @@ import pytest
 
 from composer import config as C
 from composer.trpo import TRPOConfig
-from experiments import brax_ppo, table1, tune_baselines
+from experiments import brax_ppo, result_names, table1, tune_baselines
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
 
@@ -121,6 +121,9 @@ def test_trpo_spans_two_sittings_and_a_third_trains_nothing(tmp_path):
                                                      "pointmass_comparison_curves.png"]
     assert table1.main(argv) == 0
     assert (run_dir / "log.jsonl").read_text().splitlines() == logged
+    # the names experiments/gpu_comparison.sh looks for are those the comparison wrote
+    scene, stem, run_prefix = result_names.names("table1", "pointmass", "trpo")
+    assert scene == "pointmass" and (out / f"{stem}.json").exists() and run_dir.name.startswith(f"{run_prefix}-trpo-")
 
 
 def test_brax_ppo_trains_our_scene_and_reports_our_evaluation(tmp_path):
@@ -235,3 +238,20 @@ def test_tuning_refuses_bad_input_in_one_line_and_writes_nothing(argv, message, 
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
     assert not list(tmp_path.iterdir())
+
+
+def test_result_names_for_the_gpu_script(capsys):
+    """experiments/gpu_comparison.sh takes the files' names from result_names: those the slow
+    sittings' tests find written (test_tuning_a_baseline..., test_hiro_comparison's), the
+    registry's name for a name users type, and a one-line refusal of an unknown comparison."""
+    assert result_names.names("tune", "pointmass", "trpo") == ("pointmass", "pointmass_comparison_trpo_tuning",
+                                                               "table1-pointmass")
+    assert result_names.names("hiro", "pointmass_maze") == ("pointmass_maze", "hiro_pointmass_maze",
+                                                            "hiro-pointmass_maze")
+    assert result_names.names("table1", "antpush") == ("ant_push", "ant_push", "table1-ant_push")
+    assert result_names.main(["tune", "pusher"]) == 2
+    assert result_names.main(["bench", "pusher"]) == 2
+    assert capsys.readouterr().err.splitlines() == ["error: tune needs the tuned method (flat, ppo or trpo)",
+                                                    "error: the comparison must be table1, tune or hiro, got 'bench'"]
+    assert result_names.main(["hiro", "antfall"]) == 0
+    assert capsys.readouterr().out == "ant_fall hiro_ant_fall hiro-ant_fall\n"

@@ -1,0 +1,48 @@
+"""The names a comparison gives its files, for the shell (``experiments/gpu_comparison.sh``),
+so that the scripts do not spell them out again:
+
+    python -m experiments.result_names table1|tune|hiro SCENE [METHOD]
+
+prints the scene's registry name, the stem of the result files (``results/<stem>.json``) and
+the start of the run folders' names (``<runs>/<run prefix>-<method>-<hash>``), one line,
+space-separated. METHOD (the tuned baseline) is for ``tune`` only.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from envs_mjx import registry
+
+
+def names(what: str, scene: str, method: str | None = None) -> tuple[str, str, str]:
+    """(registry name, result stem, run prefix) of comparison ``what`` on ``scene``."""
+    from experiments import hiro_comparison, table1, tune_baselines
+
+    scene = registry.canonical(scene)
+    if what == "table1":
+        return scene, table1.prefix(scene), table1.run_prefix(scene)
+    if what == "tune":
+        if not method:
+            raise ValueError("tune needs the tuned method (flat, ppo or trpo)")
+        return scene, tune_baselines.prefix(scene, method), table1.run_prefix(scene)
+    if what == "hiro":
+        return scene, hiro_comparison.prefix(scene), hiro_comparison.run_prefix(scene)
+    raise ValueError(f"the comparison must be table1, tune or hiro, got {what!r}")
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) not in (2, 3):
+        print("usage: python -m experiments.result_names table1|tune|hiro SCENE [METHOD]", file=sys.stderr)
+        return 2
+    try:
+        print(" ".join(names(*argv)))
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
