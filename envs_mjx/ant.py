@@ -284,7 +284,9 @@ class _GoalTask(_Ant):
         terms = self.task_reward(data, jnp.zeros(self.action_size), distance, distance)
         metrics = {**{k: zero for k in terms}, "distance": distance, "success": zero, "invalid_action": zero,
                    "unstable": zero}
-        info = {"goal": goal, "initial_distance": distance}
+        # info's distance is the state's own, the step's distance before it (progress rewards):
+        # an auto-reset takes info, unlike metrics, from the fresh episode's reset
+        info = {"goal": goal, "initial_distance": distance, "distance": distance}
         return State(data, self._obs(data, goal), zero, zero, metrics, info)
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -293,7 +295,7 @@ class _GoalTask(_Ant):
         distance = jnp.linalg.norm(self._position(data) - goal)
         success = (distance < self.success_radius).astype(jnp.float32)
         terms = {k: self.unless_unstable(v, unstable)
-                 for k, v in self.task_reward(data, action, distance, state.metrics["distance"]).items()}
+                 for k, v in self.task_reward(data, action, distance, state.info["distance"]).items()}
         reward = sum(terms.values())
         done = jnp.maximum(invalid, unstable)
         if self.ends_at_goal:
@@ -301,7 +303,8 @@ class _GoalTask(_Ant):
         metrics = {**state.metrics, **terms, "distance": self.unless_unstable(distance, unstable), "success": success,
                    "invalid_action": invalid, "unstable": unstable}
         obs = self.unless_unstable(self._obs(data, goal), unstable)
-        return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics)
+        info = {**state.info, "distance": self.unless_unstable(distance, unstable)}
+        return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)
 
 
 class _PaperGoalTask(_GoalTask):

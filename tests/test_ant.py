@@ -173,6 +173,19 @@ def test_progress_distance_reward_by_hand(scene):
         np.testing.assert_allclose(nxt.metrics[term], same.metrics[term], rtol=1e-6)
     np.testing.assert_allclose(nxt.reward - nxt.metrics["reward_distance"],
                                same.reward - same.metrics["reward_distance"], rtol=1e-5, atol=1e-6)
+    # after an auto-reset the term starts from the new episode's initial distance, not from the
+    # last one's final distance (the auto-reset keeps the stepped state's metrics, not its info)
+    wrapped = EpisodeAutoReset(progress.env, episode_length=1)  # every step ends an episode
+    reset, step = jax.jit(wrapped.reset), jax.jit(wrapped.step)
+    start = reset(jax.random.key(3))
+    qpos = np.asarray(start.pipeline_state.qpos).copy()
+    qpos[:2] = 0.4 * np.asarray(start.info["goal"])  # the episode ends 3 m from its goal, the next starts 5 m away
+    first = step(progress.set(start, qpos=qpos), action)
+    assert float(first.metrics["distance"]) == pytest.approx(3.0, abs=0.1)
+    assert float(first.info["initial_distance"]) == pytest.approx(5.0, abs=0.1)
+    second = step(first, action)
+    np.testing.assert_allclose(second.metrics["reward_distance"],
+                               0.3 * (first.info["initial_distance"] - second.metrics["distance"]), rtol=1e-3, atol=1e-6)
 
 
 def test_scene_parameters_are_named_and_checked():
