@@ -118,7 +118,7 @@ def read_run(run_dir) -> dict:
     from composer.config import read_json  # the config module imports no jax
 
     config = read_json(run_dir / "config.json")
-    log, skipped = runlog.read(run_dir / "log.jsonl")  # skipped: lines from one cut short by a kill on
+    log, skipped = runlog.read(run_dir / "log.jsonl")  # skipped: a line cut short by a kill, and any after it
     summary, bad_summary = None, False
     if (run_dir / "summary.json").is_file():
         try:
