@@ -75,14 +75,14 @@ def evaluation_scene(config: C.Config, env):
 def make_scenes(config: C.Config):
     """``config``'s training scene, with ``config.scene``'s parameters, and its evaluation
     scene; a parameter the scene does not take, or a value it refuses, is a ConfigError."""
+    params = C.scene_params(config)
     try:
-        env = registry.make(config.env, **C.scene_params(config))
+        env = registry.make(config.env, **params)
         return env, evaluation_scene(config, env)
     except registry.UnknownSceneError as err:
-        if not C.scene_params(config):
+        if not params:
             raise
-        raise C.ConfigError(f"{' '.join(f'scene.{k}={v}' for k, v in C.scene_params(config).items())}: {err}") \
-            from None
+        raise C.ConfigError(f"{' '.join(f'scene.{k}={v}' for k, v in params.items())}: {err}") from None
 
 
 def build(config: C.Config, scene=None):

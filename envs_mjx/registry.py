@@ -91,9 +91,10 @@ def scene_params(name: str) -> list[str]:
 
 
 def _construct(factory, name: str, params: dict) -> MjxScene:
-    unknown = sorted(set(params) - set(scene_params(name)))
+    accepted = scene_params(name)
+    unknown = sorted(set(params) - set(accepted))
     if unknown:
-        takes = ", ".join(scene_params(name)) or "none"
+        takes = ", ".join(accepted) or "none"
         raise UnknownSceneError(f"scene {name!r} takes no parameter {', '.join(unknown)}; its parameters: {takes}")
     try:
         return factory(**params)

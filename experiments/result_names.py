@@ -13,12 +13,11 @@ from __future__ import annotations
 import sys
 
 from envs_mjx import registry
+from experiments import hiro_comparison, table1, tune_baselines
 
 
 def names(what: str, scene: str, method: str | None = None) -> tuple[str, str, str]:
     """(registry name, result stem, run prefix) of comparison ``what`` on ``scene``."""
-    from experiments import hiro_comparison, table1, tune_baselines
-
     scene = registry.canonical(scene)
     if what == "table1":
         return scene, table1.prefix(scene), table1.run_prefix(scene)

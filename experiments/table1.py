@@ -171,11 +171,10 @@ def _against_targets(scene: str, result: dict, flat_tuned: bool) -> str:
     parts = [f"- {scene} ({composite['env_steps_per_seed']:,} env steps per seed, {where}): composite "
              f"{ours['mean']:.3f} against the paper's {paper:.2f}: " + ("met" if gap <= 0 else f"short by {gap:.3f}")]
     flat = _measured(result, "flat")
-    partial = next((r for r in result["rows"] if r["slug"] == "flat" and r.get("epochs_done")), None)
-    if flat is None and partial is not None:
-        parts.append(f"flat SAC not yet complete ({partial['epochs_done']} of {partial['epochs']} epochs)")
-    elif flat is None:
-        parts.append("flat SAC not yet run")
+    if flat is None:  # a row stopped by a time limit says how far it got
+        partial = next((r for r in result["rows"] if r["slug"] == "flat" and r.get("epochs_done")), None)
+        parts.append(f"flat SAC not yet complete ({partial['epochs_done']} of {partial['epochs']} epochs)"
+                     if partial else "flat SAC not yet run")
     else:
         flat = flat["final"]["eval_normalized_distance"]
         lead, spread = flat["mean"] - ours["mean"], flat["std"] + ours["std"]

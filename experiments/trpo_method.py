@@ -24,7 +24,6 @@ from composer import config as C
 from composer import runlog, runner
 from composer.checkpoint import Checkpointer
 from composer.trpo import TRPOConfig, make_train
-from experiments.comparison import history
 
 
 def trpo_config(config: C.Config, trpo: TRPOConfig) -> TRPOConfig:
@@ -53,13 +52,14 @@ def train_trpo(config: C.Config, trpo: TRPOConfig, run_dir: pathlib.Path, epochs
     evaluate = jax.jit(jax.vmap(trainer.evaluate))
 
     run_dir.mkdir(parents=True, exist_ok=True)
-    done = len(history(run_dir))
+    records, cut = runlog.read(run_dir / "log.jsonl")
+    done = len(records)
     if done >= epochs:
         return True
     checkpoints = Checkpointer(run_dir / "checkpoints", max_to_keep=1)
     described = {"config": C.to_dict(config), "trpo": dataclasses.asdict(trpo), "iterations_per_epoch": iterations}
-    if runlog.read(run_dir / "log.jsonl")[1]:  # a line cut short by a kill goes before anything is appended
-        runlog.rewrite(run_dir / "log.jsonl", history(run_dir))
+    if cut:  # a line cut short by a kill goes before anything is appended
+        runlog.rewrite(run_dir / "log.jsonl", records)
     if done:
         template = jax.eval_shape(init, keys)
         state, meta, step = checkpoints.restore_newest(template, log=log)

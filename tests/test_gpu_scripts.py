@@ -18,7 +18,7 @@ TINY = ["--trpo", "num_envs=4", "--trpo", "rollout_length=8", "--trpo", "hidden=
         "train.episode_length=20"]
 
 
-def _run(args, out, tmp_path):
+def _run(args, out):
     # the script calls `python`: this interpreter's
     env = {**os.environ, "OUT": str(out), "PATH": f"{pathlib.Path(sys.executable).parent}:{os.environ['PATH']}"}
     return subprocess.run(["bash", str(SCRIPT), *args], cwd=ROOT, env=env, capture_output=True, text=True,
@@ -28,7 +28,7 @@ def _run(args, out, tmp_path):
 def test_a_comparison_call_brings_back_its_files(tmp_path):
     out, runs = tmp_path / "out", tmp_path / "runs"
     out.mkdir()
-    done = _run(["table1", "pointmass", "trpo", "60", "--runs", str(runs), *TINY], out, tmp_path)
+    done = _run(["table1", "pointmass", "trpo", "60", "--runs", str(runs), *TINY], out)
     assert done.returncode == 0, done.stderr
     log = (out / "comparison.log").read_text()
     assert log.rstrip().endswith("rc=0"), log[-2000:]
@@ -43,7 +43,7 @@ def test_a_comparison_call_brings_back_its_files(tmp_path):
 
 
 def test_a_wrong_comparison_is_refused_in_one_line(tmp_path):
-    done = _run(["bench", "pointmass", "trpo", "60"], tmp_path, tmp_path)
+    done = _run(["bench", "pointmass", "trpo", "60"], tmp_path)
     assert done.returncode == 2
     assert done.stderr.strip() == "error: first argument must be table1, tune or hiro, got 'bench'"
     assert list(tmp_path.iterdir()) == []
