@@ -43,11 +43,14 @@ class Method:
     settings: dict | None = None
 
 
-def config_hash(config: C.Config, settings: dict | None = None) -> str:
+def config_hash(config: C.Config, settings: dict | None = None, *, before_scene: bool = False) -> str:
     """8 hex digits of the config (and ``settings``) without its name and epochs: more epochs
-    continue a run."""
+    continue a run. ``before_scene``: the hash as it was before the config had a ``scene``
+    section (22c6d1f), for a config that leaves the section unset (the same task then)."""
     described = C.to_dict(dataclasses.replace(config, run_name=None,
                                               train=dataclasses.replace(config.train, epochs=0)))
+    if before_scene:
+        del described["scene"]
     if settings:
         described = {"config": described, "settings": settings}
     return hashlib.sha256(json.dumps(described, sort_keys=True).encode()).hexdigest()[:8]
@@ -191,6 +194,17 @@ class Comparison:
     def run_dir(self, method: Method, config: C.Config) -> pathlib.Path:
         return self.runs_dir / f"{self.run_prefix}-{method.slug}-{config_hash(config, method.settings)}"
 
+    def kept_name(self, method: Method, config: C.Config, kept: dict) -> str:
+        """The name under which an earlier result file keeps this method's run: its folder's, or,
+        for a task the ``scene`` section leaves as it was, the folder's name from before the section
+        existed (rows measured then are the same runs); the folder's name when none is kept."""
+        name = self.run_dir(method, config).name
+        if name not in kept and not C.scene_params(config):
+            before = f"{self.run_prefix}-{method.slug}-{config_hash(config, method.settings, before_scene=True)}"
+            if before in kept:
+                return before
+        return name
+
     def run(self, time_limit_s: float | None) -> tuple[dict, bool]:
         """Trains what is left, within ``time_limit_s``; returns the result and whether all finished."""
         started = time.time()
@@ -202,9 +216,8 @@ class Comparison:
         for method, config in zip(self.methods, self.configs):
             if self.train_only is not None and method.slug not in self.train_only:
                 continue
-            run_dir = self.run_dir(method, config)
-            if run_dir.name in kept and not run_dir.exists() and _covers(kept[run_dir.name], self.epochs_of(method),
-                                                                         config):
+            run_dir, name = self.run_dir(method, config), self.kept_name(method, config, kept)
+            if name in kept and not run_dir.exists() and _covers(kept[name], self.epochs_of(method), config):
                 continue
             epochs = self.epochs_of(method)
             left = None if time_limit_s is None else max(time_limit_s - (time.time() - started), 0.0)
@@ -230,7 +243,7 @@ class Comparison:
         device, code = runner.device_name(), commit()
         done, rows = [], []
         for m, c in zip(self.methods, self.configs):
-            name = self.run_dir(m, c).name
+            name = self.kept_name(m, c, previous)
             records, origin = history(self.run_dir(m, c)), None
             if (name in previous and not previous[name]["history"] and len(records) < self.epochs_of(m)
                     and _covers(previous[name], self.epochs_of(m), c)):
@@ -251,6 +264,19 @@ class Comparison:
                   **self.result_fields, "rows": rows}
         (self.out / f"{self.prefix}.json").write_text(json.dumps(result, indent=2) + "\n")
         (self.out / f"{self.prefix}.md").write_text(self.describe(result))
+        curves(done, self.extra_epochs * self.configs[0].train.steps_per_epoch,
+               self.out / f"{self.prefix}_curves.png", self.title, self.shown)
+        return result
+
+    def render(self) -> dict:
+        """The result's markdown and curves again from its JSON as it stands (no run folder read,
+        its card and commit untouched): after its rows were edited, or how they are shown changed."""
+        result = json.loads((self.out / f"{self.prefix}.json").read_text())
+        (self.out / f"{self.prefix}.md").write_text(self.describe(result))
+        done = []
+        for m in self.methods:
+            row = next((r for r in result["rows"] if r["slug"] == m.slug and r.get("history")), None)
+            done.append((m, row["history"] if row else [], self.budget_epochs))
         curves(done, self.extra_epochs * self.configs[0].train.steps_per_epoch,
                self.out / f"{self.prefix}_curves.png", self.title, self.shown)
         return result

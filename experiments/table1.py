@@ -190,6 +190,8 @@ def main(argv=None) -> int:
                         help="a brax PPO setting (experiments/brax_ppo.PPOConfig), e.g. --ppo num_envs=512; repeatable")
     parser.add_argument("--trpo", action="append", default=[], metavar="FIELD=VALUE",
                         help="a TRPO setting (composer.trpo.TRPOConfig), e.g. --trpo max_kl=0.02; repeatable")
+    parser.add_argument("--render", action="store_true",
+                        help="train nothing: write the scene's markdown, curves and table1.md again from its JSON")
     parser.add_argument("overrides", nargs="*", help="section.field=value, for every method")
     args = parser.parse_args(argv)
     scene = registry.canonical(args.env)
@@ -215,8 +217,13 @@ def main(argv=None) -> int:
                             configs=configs, budget_epochs=base.train.epochs, extra_epochs=0, shown=SHOWN,
                             describe=table, runs_dir=pathlib.Path(args.runs), out=out, result_fields=fields,
                             train_only=chosen)
-    use_persistent_compile_cache()
-    comparison.run_and_print(args.time_limit)
+    if args.render:
+        if not (out / f"{prefix(scene)}.json").exists():
+            parser.exit(2, f"error: --render needs {out / prefix(scene)}.json, which does not exist\n")
+        comparison.render()
+    else:
+        use_persistent_compile_cache()
+        comparison.run_and_print(args.time_limit)
     if scene in TABLE1_SCENES:
         (out / "table1.md").write_text(gather(out))
     return 0

@@ -138,3 +138,70 @@ def test_more_epochs_of_a_kept_run_train_here(tmp_path):
     assert rows(tmp_path)["second"] == (True, 0.75)
     result = json.loads((tmp_path / "results" / "scene.json").read_text())
     assert [len(r["history"]) for r in result["rows"] if r["complete"]] == [3]
+
+
+def _as_before_the_scene_section(tmp_path):
+    """The result file's run names rewritten as a commit before 22c6d1f named them (its config
+    had no ``scene`` section, so its hash had none), its run folders gone with their machine."""
+    import shutil
+
+    from experiments.comparison import config_hash
+
+    path = tmp_path / "results" / "scene.json"
+    result = json.loads(path.read_text())
+    for row in result["rows"]:
+        if row.get("run"):
+            row["run"] = f"test-scene-{row['slug']}-{config_hash(CONFIG, before_scene=True)}"
+    path.write_text(json.dumps(result))
+    shutil.rmtree(tmp_path / "runs")
+
+
+def test_a_row_named_before_the_scene_section_is_kept(tmp_path):
+    from experiments.comparison import config_hash
+
+    # the section changed every run's hash: a later sitting dropped the rows it could not match
+    assert config_hash(CONFIG) != config_hash(CONFIG, before_scene=True)
+    trained = []
+    comparison(tmp_path, trained, frozenset({"second"})).run(None)
+    _as_before_the_scene_section(tmp_path)
+    comparison(tmp_path, trained, frozenset({"first"})).run(None)
+    assert [name.split("-")[2] for name in trained] == ["second", "first"]
+    assert rows(tmp_path) == {"first": (True, 0.5), "second": (True, 0.75)}
+    second = json.loads((tmp_path / "results" / "scene.json").read_text())["rows"][1]
+    assert second["carried"] and second["run"].endswith(config_hash(CONFIG, before_scene=True))
+    # kept by its old name, it is not trained again by a sitting for every method either
+    comparison(tmp_path, trained, None).run(None)
+    assert [name.split("-")[2] for name in trained].count("second") == 1
+
+
+def test_a_row_from_before_the_scene_section_is_not_kept_for_a_set_task(tmp_path):
+    trained = []
+    comparison(tmp_path, trained, frozenset({"second"})).run(None)
+    _as_before_the_scene_section(tmp_path)
+    progress = comparison(tmp_path, trained, frozenset({"second"}))
+    progress.configs = [C.apply_overrides(CONFIG, ["scene.distance_reward=progress"])] * 2
+    progress.run(None)  # another task than the old rows': the method trains again
+    assert [name.split("-")[2] for name in trained] == ["second", "second"]
+    second = json.loads((tmp_path / "results" / "scene.json").read_text())["rows"][1]
+    assert not second["carried"]
+
+
+def test_render_writes_the_markdown_and_curves_from_the_json_alone(tmp_path, monkeypatch):
+    from composer import runner
+    from experiments import comparison as comparison_module
+
+    trained = []
+    monkeypatch.setattr(runner, "device_name", lambda: "GPU one")
+    comparison(tmp_path, trained, None).run(None)
+    path = tmp_path / "results" / "scene.json"
+    result = json.loads(path.read_text())
+    result["rows"][0]["method"] = "first, renamed"  # an edit the run folders do not hold
+    path.write_text(json.dumps(result))
+    (tmp_path / "results" / "scene_curves.png").unlink()
+    monkeypatch.setattr(runner, "device_name", lambda: "cpu")
+    monkeypatch.setattr(comparison_module, "commit", lambda: "ccccccc")
+    comparison(tmp_path, trained, None).render()
+    assert (tmp_path / "results" / "scene.md").read_text() == "first, renamed\nsecond\n"
+    assert (tmp_path / "results" / "scene_curves.png").stat().st_size > 0
+    assert json.loads(path.read_text()) == result  # the card and commit untouched
+    assert len(trained) == 2

@@ -82,6 +82,7 @@ def test_tuning_flat_sac_shares_table1s_run_for_its_default_setting(tmp_path):
     (["--env", "pusher", "--methods", "flat,nope"], "unknown method(s) nope for pusher; known: composite"),
     (["--env", "pusher", "--trpo", "max_kl=big"], "--trpo 'max_kl=big': expected a value of type float"),
     (["--env", "pusher", "sac.batch_size=0"], "sac.batch_size"),
+    (["--env", "pusher", "--render"], "--render needs"),
 ])
 def test_bad_input_is_refused_in_one_line_and_writes_nothing(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
