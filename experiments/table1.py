@@ -178,9 +178,14 @@ def _against_targets(scene: str, result: dict, flat_tuned: bool) -> str:
     else:
         flat = flat["final"]["eval_normalized_distance"]
         lead, spread = flat["mean"] - ours["mean"], flat["std"] + ours["std"]
+        # the issue asks for the lead "wherever the paper's is": where the paper's own composite
+        # leads its SAC by no more than their two spreads (Random Goal, Pusher) there is no target
+        (paper_flat, paper_flat_std), paper_std = PAPER["flat"][scene], PAPER["composite"][scene][1]
+        paper_lead, paper_spread = paper_flat - paper, paper_flat_std + paper_std
+        verdict = (("met" if lead > spread else "not met") if paper_lead > paper_spread else
+                   f"no target (the paper's lead, {paper_lead:.2f}, is within its spread, {paper_spread:.2f})")
         parts.append(f"ahead of flat SAC ({flat['mean']:.3f}) by {lead:.3f} against a spread of {spread:.3f}: "
-                     + ("met" if lead > spread else "not met")
-                     + ("" if flat_tuned else f" (flat SAC untuned: no {scene}_flat_tuning.json yet)"))
+                     + verdict + ("" if flat_tuned else f" (flat SAC untuned: no {scene}_flat_tuning.json yet)"))
     return "; ".join(parts) + "."
 
 

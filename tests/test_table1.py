@@ -165,18 +165,25 @@ def test_the_gathered_targets_need_the_papers_figure_and_a_lead_over_flat_beyond
         return {"method": slug, "slug": slug, "complete": True, "env_steps_per_seed": 1000, "training_s": 1.0,
                 "final": {"eval_normalized_distance": {"mean": mean, "std": std, "per_seed": [mean]}}}
 
-    # the paper's composite on Random Goal: 0.11; Pusher: 0.14
-    (tmp_path / "ant_random_goal.json").write_text(json.dumps(
+    # the paper's composite on Cross Maze: 0.11 ± 0.02 (its SAC 0.78 ± 0.06); Hurdle 0.27 ± 0.22
+    # (SAC 0.79 ± 0.01); Pusher 0.14 ± 0.02 (SAC 0.17 ± 0.02: a lead within the two spreads)
+    (tmp_path / "ant_cross_maze.json").write_text(json.dumps(
         {"device": "H100", "rows": [row("composite", 0.10, 0.05), row("flat", 0.30, 0.10)]}))
+    (tmp_path / "halfcheetah_hurdle.json").write_text(json.dumps(
+        {"device": "H100", "rows": [row("composite", 0.30, 0.05), row("flat", 0.40, 0.06)]}))
+    (tmp_path / "halfcheetah_hurdle_flat_tuning.json").write_text("{}")
     (tmp_path / "pusher.json").write_text(json.dumps(
-        {"device": "H100", "rows": [row("composite", 0.15, 0.05), row("flat", 0.25, 0.06)]}))
+        {"device": "H100", "rows": [row("composite", 0.15, 0.05), row("flat", 0.16, 0.06)]}))
     (tmp_path / "pusher_flat_tuning.json").write_text("{}")
     lines = table1.gather(tmp_path).splitlines()
-    assert ("- ant_random_goal (1,000 env steps per seed, H100): composite 0.100 against the paper's 0.11: met; "
+    assert ("- ant_cross_maze (1,000 env steps per seed, H100): composite 0.100 against the paper's 0.11: met; "
             "ahead of flat SAC (0.300) by 0.200 against a spread of 0.150: met (flat SAC untuned: "
-            "no ant_random_goal_flat_tuning.json yet).") in lines
+            "no ant_cross_maze_flat_tuning.json yet).") in lines
+    assert ("- halfcheetah_hurdle (1,000 env steps per seed, H100): composite 0.300 against the paper's 0.27: "
+            "short by 0.030; ahead of flat SAC (0.400) by 0.100 against a spread of 0.110: not met.") in lines
     assert ("- pusher (1,000 env steps per seed, H100): composite 0.150 against the paper's 0.14: short by 0.010; "
-            "ahead of flat SAC (0.250) by 0.100 against a spread of 0.110: not met.") in lines
+            "ahead of flat SAC (0.160) by 0.010 against a spread of 0.110: no target (the paper's lead, 0.03, "
+            "is within its spread, 0.04).") in lines
 
 
 def test_make_reproduce_runs_table1_on_its_scenes(tmp_path, capsys):
