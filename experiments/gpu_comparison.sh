@@ -49,8 +49,15 @@ first=${methods%%,*}
 run=$(ls -td "$runs/$run_prefix-$first"-* 2>/dev/null | head -1)  # the newest: this call's
 if [ -n "$run" ]; then
   cp "$run/log.jsonl" "$OUT/${first}_log.jsonl"
+  # a run draws its attention picture when it finishes: copied as it is (drawing it afresh
+  # restores the whole checkpoint, replay and all, and compiles a rollout: on Cross Maze that
+  # outlasted the call's time); drawn afresh only for a run stopped before its end
   case $first in composite|no-brnn|released)
-    python -m composer attention "$run" --out "$OUT/${name}_attention.png" >> "$OUT/comparison.log" 2>&1 ;;
+    if [ -e "$run/attention.png" ]; then
+      cp "$run/attention.png" "$OUT/${name}_attention.png"
+    else
+      python -m composer attention "$run" --out "$OUT/${name}_attention.png" >> "$OUT/comparison.log" 2>&1
+    fi ;;
   esac
 fi
 tail -25 "$OUT/comparison.log"

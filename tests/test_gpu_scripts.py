@@ -47,3 +47,17 @@ def test_a_wrong_comparison_is_refused_in_one_line(tmp_path):
     assert done.returncode == 2
     assert done.stderr.strip() == "error: first argument must be table1, tune or hiro, got 'bench'"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_composite_calls_picture_is_the_one_its_run_drew(tmp_path):
+    # drawing it afresh restores the whole checkpoint and compiles a rollout: on Cross Maze that
+    # outlasted a call; the run's own picture, drawn as it finished, is the same policy's
+    out, runs = tmp_path / "out", tmp_path / "runs"
+    out.mkdir()
+    tiny_sac = ["train.num_envs=4", "train.seeds=1", "train.epochs=1", "train.steps_per_epoch=32",
+                "train.warmup_steps=32", "train.eval_episodes=2", "train.episode_length=16", "sac.batch_size=16"]
+    done = _run(["table1", "pointmass", "composite", "60", "--runs", str(runs), *tiny_sac], out)
+    assert done.returncode == 0, done.stderr
+    (run_dir,) = runs.iterdir()
+    assert (out / "pointmass_attention.png").read_bytes() == (run_dir / "attention.png").read_bytes()
+    assert "pointmass_attention.png" not in (out / "comparison.log").read_text()  # not drawn again
