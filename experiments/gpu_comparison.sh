@@ -9,6 +9,7 @@
 #
 #   experiments/gpu_comparison.sh table1|tune|hiro SCENE METHODS SECONDS [section.field=value ...]
 #   experiments/gpu_comparison.sh table1 ant_random_goal composite 450
+#   experiments/gpu_comparison.sh table1 ant_cross_maze composite,flat 450 --paper-budget
 #   experiments/gpu_comparison.sh tune ant_random_goal flat 450 --grid sac.reward_scale=1,20 train.seeds=3
 #   experiments/gpu_comparison.sh hiro ant_maze composite,flat 450
 #
@@ -30,7 +31,9 @@ source "$(dirname "$0")/gpu_card.sh"
 write_card mujoco
 # the registry's name of the scene (antpush -> ant_push), the stem of the result files and the
 # start of the run folders' names, as the comparison gives them (experiments/result_names.py)
-read -r name result run_prefix < <(python -m experiments.result_names "$what" "$scene" "$methods") \
+budget=
+for arg in "$@"; do [ "$arg" = --paper-budget ] && budget=--paper-budget; done  # Table 1's <scene>_3M files
+read -r name result run_prefix < <(python -m experiments.result_names "$what" "$scene" "$methods" $budget) \
   || { echo "error: could not name the result files of $what on $scene" >&2; exit 2; }
 # the checkout's result file goes first into $OUT: its complete rows, measured on machines gone
 # since, are kept beside this call's (experiments/comparison.py), so the file that comes back

@@ -89,9 +89,21 @@ def _train_trpo(config, run_dir, epochs, time_limit_s, trpo):
     return trpo_method.train_trpo(config, trpo, run_dir, epochs, time_limit_s)
 
 
-def prefix(scene: str) -> str:
+# The paper's budget: 3M env steps per trial (its Table 1). Table 1's configs train a third of
+# it (experiments/configs.py); --paper-budget trains every method for as many whole epochs as
+# fit in it, warm-up included, into results/<scene>_3M.*. Epochs are not part of a run folder's
+# name, so on a host that still has the 1M runs the longer sitting continues them.
+PAPER_ENV_STEPS = 3_000_000
+
+
+def prefix(scene: str, paper_budget: bool = False) -> str:
     """The stem of the scene's result files (``results/<stem>.json`` ...)."""
-    return f"{scene}_comparison" if scene == "pointmass" else scene
+    return (f"{scene}_comparison" if scene == "pointmass" else scene) + ("_3M" if paper_budget else "")
+
+
+def paper_budget_epochs(config: C.Config) -> int:
+    """The most whole epochs whose env steps, with the warm-up's, fit in the paper's budget."""
+    return (PAPER_ENV_STEPS - config.train.warmup_steps) // config.train.steps_per_epoch
 
 
 def run_prefix(scene: str) -> str:
@@ -120,12 +132,28 @@ def table(result: dict) -> str:
 
 
 def gather(out: pathlib.Path) -> str:
-    """``results/table1.md``: each scene's rows (where measured) beside the paper's."""
+    """``results/table1.md``: each scene's rows (where measured) beside the paper's; then, where
+    any scene was trained for the paper's budget (``--paper-budget``), those rows too."""
     lines = ["# Table 1: normalized final distance, ours beside the paper's", "",
              "Each scene's figures come from its `results/<scene>.json` (card, seeds, budget and commit there); "
-             "the paper's are its Table 1 (10 trials, 3M env steps). Lower is better.", "",
-             "| method | " + " | ".join(TABLE1_SCENES) + " |", "|---|" + "---|" * len(TABLE1_SCENES)]
-    results = {s: json.loads((out / f"{s}.json").read_text()) for s in TABLE1_SCENES if (out / f"{s}.json").exists()}
+             "the paper's are its Table 1 (10 trials, 3M env steps). Lower is better.", ""]
+    lines += _gathered(out, paper_budget=False)
+    longer = _gathered(out, paper_budget=True)
+    if longer:
+        lines += ["", "## At the paper's budget", "",
+                  "From `results/<scene>_3M.json` (`--paper-budget`): every method trained for as many whole epochs "
+                  "as fit in 3M env steps per trial, warm-up included.", ""] + longer
+    return "\n".join(lines) + "\n"
+
+
+def _gathered(out: pathlib.Path, paper_budget: bool) -> list[str]:
+    """One budget's table and target lines; none where no scene has that budget's file."""
+    stems = {s: prefix(s, paper_budget) for s in TABLE1_SCENES}
+    results = {s: json.loads((out / f"{stems[s]}.json").read_text()) for s in TABLE1_SCENES
+               if (out / f"{stems[s]}.json").exists()}
+    if paper_budget and not results:
+        return []
+    lines = ["| method | " + " | ".join(TABLE1_SCENES) + " |", "|---|" + "---|" * len(TABLE1_SCENES)]
     slugs = []
     for result in results.values():
         slugs += [r["slug"] for r in result["rows"] if r["slug"] not in slugs]
@@ -147,7 +175,7 @@ def gather(out: pathlib.Path) -> str:
     if verdicts:
         lines += ["", "Against the targets (issue 16): the composite's mean at or under the paper's, and ahead of flat "
                   "SAC by more than the seed spread (here the sum of the two standard deviations):", ""] + verdicts
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def _measured(result: dict, slug: str) -> dict | None:
@@ -195,6 +223,9 @@ def main(argv=None) -> int:
                         help="a brax PPO setting (experiments/brax_ppo.PPOConfig), e.g. --ppo num_envs=512; repeatable")
     parser.add_argument("--trpo", action="append", default=[], metavar="FIELD=VALUE",
                         help="a TRPO setting (composer.trpo.TRPOConfig), e.g. --trpo max_kl=0.02; repeatable")
+    parser.add_argument("--paper-budget", action="store_true",
+                        help=f"train every method for the whole epochs that fit in the paper's {PAPER_ENV_STEPS:,} "
+                             "env steps per trial, into <scene>_3M.*")
     parser.add_argument("--render", action="store_true",
                         help="train nothing: write the scene's markdown, curves and table1.md again from its JSON")
     parser.add_argument("overrides", nargs="*", help="section.field=value, for every method")
@@ -209,8 +240,12 @@ def main(argv=None) -> int:
         parser.exit(2, f"error: {err}\n")
     every = methods(scene, ppo, trpo)
     chosen = choose_methods(parser, every, args.methods, scene)
+    if args.paper_budget and any(o.startswith("train.epochs=") for o in args.overrides):
+        parser.exit(2, "error: --paper-budget sets train.epochs; give one or the other\n")
     try:
         base = C.apply_overrides(EXPERIMENTS[scene], args.overrides)
+        if args.paper_budget:
+            base = dataclasses.replace(base, train=dataclasses.replace(base.train, epochs=paper_budget_epochs(base)))
         configs = [C.validate(C.apply_overrides(base, list(m.overrides))) for m in every]
     except C.ConfigError as err:
         parser.exit(2, f"error: {err}\n")
@@ -218,13 +253,15 @@ def main(argv=None) -> int:
               "budget_env_steps": base.train.epochs * base.train.steps_per_epoch, "overrides": args.overrides,
               "ppo": dataclasses.asdict(ppo), "trpo": dataclasses.asdict(trpo), "config": C.to_dict(base)}
     out = pathlib.Path(args.out)
-    comparison = Comparison(prefix=prefix(scene), run_prefix=run_prefix(scene), title=scene, methods=every,
+    stem = prefix(scene, args.paper_budget)
+    comparison = Comparison(prefix=stem, run_prefix=run_prefix(scene),
+                            title=scene + (" (the paper's budget)" if args.paper_budget else ""), methods=every,
                             configs=configs, budget_epochs=base.train.epochs, extra_epochs=0, shown=SHOWN,
                             describe=table, runs_dir=pathlib.Path(args.runs), out=out, result_fields=fields,
                             train_only=chosen)
     if args.render:
-        if not (out / f"{prefix(scene)}.json").exists():
-            parser.exit(2, f"error: --render needs {out / prefix(scene)}.json, which does not exist\n")
+        if not (out / f"{stem}.json").exists():
+            parser.exit(2, f"error: --render needs {out / stem}.json, which does not exist\n")
         comparison.render()
     else:
         use_persistent_compile_cache()

@@ -9,6 +9,7 @@ import json
 import pytest
 
 from composer import config as C
+from composer import runlog
 from composer.trpo import TRPOConfig
 from experiments import brax_ppo, result_names, table1, tune_baselines
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
@@ -83,6 +84,7 @@ def test_tuning_flat_sac_shares_table1s_run_for_its_default_setting(tmp_path):
     (["--env", "pusher", "--trpo", "max_kl=big"], "--trpo 'max_kl=big': expected a value of type float"),
     (["--env", "pusher", "sac.batch_size=0"], "sac.batch_size"),
     (["--env", "pusher", "--render"], "--render needs"),
+    (["--env", "pusher", "--paper-budget", "train.epochs=3"], "--paper-budget sets train.epochs"),
 ])
 def test_bad_input_is_refused_in_one_line_and_writes_nothing(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
@@ -248,6 +250,46 @@ def test_tuning_refuses_bad_input_in_one_line_and_writes_nothing(argv, message, 
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize("scene", table1.TABLE1_SCENES)
+def test_the_papers_budget_is_the_most_whole_epochs_within_3m_env_steps(scene):
+    train = EXPERIMENTS[scene].train
+    epochs = table1.paper_budget_epochs(EXPERIMENTS[scene])
+    assert epochs * train.steps_per_epoch + train.warmup_steps <= 3_000_000
+    assert (epochs + 1) * train.steps_per_epoch + train.warmup_steps > 3_000_000
+    assert epochs > train.epochs  # Table 1's own configs train less
+
+
+def test_a_sitting_at_the_papers_budget_writes_its_own_files_and_continues_the_shorter_run(tmp_path, monkeypatch):
+    out, runs = tmp_path / "results", tmp_path / "runs"
+    argv = ["--env", "pointmass", "--methods", "trpo", "--out", str(out), "--runs", str(runs), *TINY_TRPO,
+            *[o for o in TINY if not o.startswith("train.epochs=")]]
+    assert table1.main(argv + ["train.epochs=1"]) == 0
+    one = json.loads((out / "pointmass_comparison.json").read_text())
+    # a budget of three of TINY's 64-step epochs with its 64 warm-up steps
+    monkeypatch.setattr(table1, "PAPER_ENV_STEPS", 4 * 64 + 10)
+    assert table1.main(argv + ["--paper-budget"]) == 0
+    longer = json.loads((out / "pointmass_comparison_3M.json").read_text())
+    assert longer["budget_env_steps"] == 3 * 64
+    (run_dir,) = runs.iterdir()  # the same run folder, gone on from its first epochs
+    assert len(runlog.read(run_dir / "log.jsonl")[0]) == 3
+    row = next(r for r in longer["rows"] if r["slug"] == "trpo")
+    assert row["complete"] and row["env_steps_per_seed"] == 3 * 64
+    assert json.loads((out / "pointmass_comparison.json").read_text()) == one  # the shorter file untouched
+
+
+def test_the_gathered_table_adds_the_papers_budget_where_measured(tmp_path):
+    row = {"method": "composite SAC (ours)", "slug": "composite", "complete": True, "env_steps_per_seed": 3000,
+           "training_s": 1.0, "final": {"eval_normalized_distance": {"mean": 0.1, "std": 0.01, "per_seed": [0.1]}}}
+    assert "At the paper's budget" not in table1.gather(tmp_path)
+    (tmp_path / "ant_cross_maze_3M.json").write_text(json.dumps({"device": "H100", "rows": [row]}))
+    text = table1.gather(tmp_path)
+    longer = text[text.index("## At the paper's budget"):]
+    assert ("| composite SAC (ours) | —; paper 0.11 ± 0.05 | 0.10 ± 0.01 (1 seeds, H100); paper 0.11 ± 0.02 |"
+            in longer)
+    assert ("- ant_cross_maze (3,000 env steps per seed, H100): composite 0.100 against the paper's 0.11: met; "
+            "flat SAC not yet run.") in longer.splitlines()
+
+
 def test_result_names_for_the_gpu_script(capsys):
     """experiments/gpu_comparison.sh takes the files' names from result_names: those the slow
     sittings' tests find written (test_tuning_a_baseline..., test_hiro_comparison's), the
@@ -257,6 +299,11 @@ def test_result_names_for_the_gpu_script(capsys):
     assert result_names.names("hiro", "pointmass_maze") == ("pointmass_maze", "hiro_pointmass_maze",
                                                             "hiro-pointmass_maze")
     assert result_names.names("table1", "antpush") == ("ant_push", "ant_push", "table1-ant_push")
+    assert result_names.names("table1", "pusher", paper_budget=True) == ("pusher", "pusher_3M", "table1-pusher")
+    assert result_names.main(["table1", "pusher", "composite", "--paper-budget"]) == 0
+    assert capsys.readouterr().out == "pusher pusher_3M table1-pusher\n"
+    assert result_names.main(["tune", "pusher", "flat", "--paper-budget"]) == 2
+    assert capsys.readouterr().err == "error: --paper-budget is Table 1's option, not tune's\n"
     assert result_names.main(["tune", "pusher"]) == 2
     assert result_names.main(["bench", "pusher"]) == 2
     assert capsys.readouterr().err.splitlines() == ["error: tune needs the tuned method (flat, ppo or trpo)",
