@@ -181,13 +181,13 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
 
     periodic = learner.periodic
 
-    def periodic_step(learner_state, buffer, key, due):
-        """``periodic.update`` on its own batch where ``due``; elsewhere the state as it is and
-        zero metrics (a lax.cond on the loop's count)."""
+    def periodic_step(learner_state, buffer, key, due, count):
+        """``periodic.update`` (its ``count``-th of the epoch) on its own batch where ``due``;
+        elsewhere the state as it is and zero metrics (a lax.cond on the loop's count)."""
         def run(state):
             k_sample, k_loss = jax.random.split(key)
             batch = periodic.sample(buffer, k_sample, batch_size)
-            return periodic.update(state, batch, keys_for(k_loss, batch_size, dp))
+            return periodic.update(state, batch, keys_for(k_loss, batch_size, dp), count)
 
         def skip(state):
             shapes = jax.eval_shape(run, state)[1]
@@ -226,7 +226,8 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
                 if periodic is not None:
                     due = index % periodic.period == 0
                     ran = due.astype(jnp.float32)
-                    learner_state, periodic_metrics = periodic_step(learner_state, buffer, k_periodic, due)
+                    learner_state, periodic_metrics = periodic_step(learner_state, buffer, k_periodic, due,
+                                                                    index // periodic.period)
                 leaves = jax.tree.leaves((metrics, periodic_metrics))
                 finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(v)) for v in leaves]))
                 return learner_state, (metrics, periodic_metrics, ran, finite)

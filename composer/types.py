@@ -81,9 +81,11 @@ class Learner(NamedTuple):
 class PeriodicUpdate(NamedTuple):
     """An update the loop runs once per ``period`` of the learner's own gradient steps, on
     its own batch: ``sample(buffer, key, batch_size) -> batch``, then ``update(state, batch,
-    keys) -> (state, metrics)`` on the state the step before it left. The steps are counted
-    from each epoch's start (the loop's count, the same in every trial, so a skipped update
-    costs nothing under vmap); the epoch's metrics average the updates that ran.
+    keys, count) -> (state, metrics)`` on the state the step before it left, ``count`` being
+    its own index within the epoch (0, 1, ...: as ``Learner.update``'s, for a delayed half
+    such as TD3's). The steps are counted from each epoch's start (the loop's count, the same
+    in every trial, so a skipped update costs nothing under vmap); the epoch's metrics average
+    the updates that ran.
     HIRO trains its high level so, as its reference code does (once per 10 low-level steps)."""
 
     period: int

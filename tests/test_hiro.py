@@ -176,6 +176,33 @@ def test_the_high_level_trains_once_per_period_of_low_level_steps(period):
     assert np.isfinite(metrics["high_q_loss"]) and 0.0 < metrics["high_usable"] <= 1.0
 
 
+def test_the_high_levels_delay_follows_its_own_count_in_the_epoch_and_branches_under_vmap():
+    """The loop hands the high level its own index within the epoch (PeriodicUpdate), so TD3's
+    delayed actor half is a real branch under vmap over trials; with an even number of high
+    updates per epoch (as in the shipped configs) it trains as the state's own count would."""
+    from composer.training import over_trials
+
+    env, _ = parts()
+    config = dataclasses.replace(CONFIG, hiro=dataclasses.replace(CONFIG.hiro, high_update_period=7))
+    p = hiro.make_parts(env, flat_policy(env.action_size, config.td3.hidden), config)  # 2 high updates an epoch
+    update_high = p.learner.periodic.update
+    own_count = p.learner._replace(periodic=p.learner.periodic._replace(
+        update=lambda state, batch, keys, count: update_high(state, batch, keys)))
+    ends = []
+    for learner in (p.learner, own_count):
+        trainer = make_train(env, learner, config.train, config.td3.batch_size)
+        ts = jax.jit(trainer.init)(jax.random.key(0))
+        for _ in range(2):
+            ts, _ = jax.jit(trainer.epoch)(ts)
+        ends.append(jax.device_get(ts.learner.high))
+    assert int(ends[0].steps) == 4
+    jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6), ends[0], ends[1])
+    conds = lambda learner: str(jax.make_jaxpr(over_trials(env, learner, config.train, 32).epoch)(  # noqa: E731
+        jax.eval_shape(over_trials(env, learner, config.train, 32).init, jax.random.split(jax.random.key(0), 2), {}),
+        {})).count(" cond[")
+    assert conds(p.learner) == conds(own_count) + 1  # the delay's branch
+
+
 def test_high_level_batch_sums_its_segments_rewards_and_ends_where_they_end():
     ts, _ = trained_state()
     env, p = parts()

@@ -37,12 +37,13 @@ def counting_learner(period: int) -> Learner:
     def periodic_sample(buffer, key, batch_size):
         return jnp.zeros((batch_size + 1,))  # its own batch, not the update's
 
-    def periodic_update(state, batch, keys):
-        return {**state, "periodic": state["periodic"] + 1, "batch": jnp.int32(batch.shape[0])}, {
-            "periodic_metric": jnp.float32(2.0)}
+    def periodic_update(state, batch, keys, count):
+        # count: its own index within the epoch, summed as the update's
+        return {**state, "periodic": state["periodic"] + 1, "batch": jnp.int32(batch.shape[0]),
+                "periodic_counts": state["periodic_counts"] + count}, {"periodic_metric": jnp.float32(2.0)}
 
     return env, Learner(init=lambda key: {"steps": jnp.int32(0), "periodic": jnp.int32(0), "batch": jnp.int32(0),
-                                             "counts": jnp.int32(0)},
+                                             "counts": jnp.int32(0), "periodic_counts": jnp.int32(0)},
                         act=act, act_deterministic=act_deterministic, update=update,
                         periodic=PeriodicUpdate(period, periodic_sample, periodic_update))
 
@@ -57,6 +58,7 @@ def test_periodic_update_runs_every_period_steps_counted_from_each_epochs_start(
         assert int(ts.learner["steps"]) == 14 * n
         assert int(ts.learner["counts"]) == sum(range(14)) * n  # 0..13 in each epoch
         assert int(ts.learner["periodic"]) == 4 * n
+        assert int(ts.learner["periodic_counts"]) == (0 + 1 + 2 + 3) * n  # its own 0..3 in each epoch
         assert int(metrics["periodic_updates"]) == 4
         assert int(ts.learner["batch"]) == 9  # the periodic sample's own batch
         np.testing.assert_allclose(metrics["periodic_metric"], 2.0)  # the mean of the 4 that ran

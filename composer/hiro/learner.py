@@ -173,14 +173,15 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
         metrics = {**{f"low_{k}": v for k, v in low_metrics.items()}, "low_reward": jnp.mean(low_batch.reward)}
         return state._replace(low=low_state), metrics
 
-    def update_high(state: HIROState, batch: dict, keys):
+    def update_high(state: HIROState, batch: dict, keys, count=None):
         """The high level's step, on replayed segments relabelled under the current low level;
-        the loop runs it once per ``hiro.high_update_period`` low-level steps."""
+        the loop runs it once per ``hiro.high_update_period`` low-level steps (``count``: its
+        own index within the epoch, for TD3's delay: a real branch under vmap over trials)."""
         k_high, k_relabel = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
         with jax.named_scope("high_level"):
             high_batch, usable, kept = high_transitions(state.low.policy_params, batch["segment"], batch["written"],
                                                         k_relabel[0])
-            high_state, high_metrics = high.update(state.high, high_batch, k_high, usable)
+            high_state, high_metrics = high.update(state.high, high_batch, k_high, usable, count=count)
         metrics = {**{f"high_{k}": v for k, v in high_metrics.items()},
                    "high_usable": jnp.mean(usable),
                    "relabel_kept_original": jnp.sum(usable * kept) / jnp.maximum(jnp.sum(usable), 1.0)}
