@@ -1,7 +1,9 @@
-"""experiments/gpu_comparison.sh, the script every GPU call of a comparison runs, end to end on
-the CPU with a tiny TRPO: GPU time is scarce, so a script broken here must not be found there.
-It must bring back the card, the log, the scene's result files (the checkout's file having gone
-in first) and the first method's per-epoch log, and refuse a wrong first argument in one line."""
+"""experiments/gpu_comparison.sh, the script every GPU call of a comparison runs, and
+gpu_queue.sh, which runs several in one call, end to end on the CPU with a tiny TRPO: GPU time
+is scarce, so a script broken here must not be found there. A call must bring back the card,
+the log, the scene's result files (the checkout's file having gone in first) and the first
+method's per-epoch log, a queue one archive per sitting; each refuses bad input in one line;
+experiments/collect_gpu.py puts what came back into results/."""
 
 from __future__ import annotations
 
@@ -10,6 +12,8 @@ import os
 import pathlib
 import subprocess
 import sys
+
+import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 SCRIPT = ROOT / "experiments" / "gpu_comparison.sh"
@@ -61,3 +65,72 @@ def test_a_composite_calls_picture_is_the_one_its_run_drew(tmp_path):
     (run_dir,) = runs.iterdir()
     assert (out / "pointmass_attention.png").read_bytes() == (run_dir / "attention.png").read_bytes()
     assert "pointmass_attention.png" not in (out / "comparison.log").read_text()  # not drawn again
+
+
+QUEUE = ROOT / "experiments" / "gpu_queue.sh"
+
+
+def _queue(args, out):
+    env = {**os.environ, "OUT": str(out), "PATH": f"{pathlib.Path(sys.executable).parent}:{os.environ['PATH']}"}
+    return subprocess.run(["bash", str(QUEUE), *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+
+
+def test_a_queue_runs_its_sittings_into_one_archive_each_and_collect_puts_them_in_results(tmp_path):
+    from experiments import collect_gpu
+
+    out, runs, results = tmp_path / "out", tmp_path / "runs", tmp_path / "results"
+    out.mkdir()
+    tiny = " ".join(TINY)
+    first = f"table1 pointmass trpo 60 --runs {runs} {tiny}"
+    # the same run one epoch further: the later sitting's file is the one results keep
+    second = f"table1 pointmass trpo 60 --runs {runs} {tiny.replace('train.epochs=1', 'train.epochs=2')}"
+    done = _queue(["300", first, second], out)
+    assert done.returncode == 0, done.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["1-table1-pointmass.tar.gz", "2-table1-pointmass.tar.gz",
+                                                     "card.txt", "queue.log"]
+    log = (out / "queue.log").read_text().splitlines()
+    assert [line.split(": rc=")[1].split(",")[0] for line in log] == ["0", "0"]
+    lines = []
+    copied = collect_gpu.collect(out, results, log=lines.append)
+    assert lines == [f"{k}-table1-pointmass: rc=0; pointmass_comparison.json, pointmass_comparison.md, "
+                     "pointmass_comparison_curves.png" for k in (1, 2)]
+    assert copied == ["pointmass_comparison.json", "pointmass_comparison.md", "pointmass_comparison_curves.png"] * 2
+    (row,) = [r for r in json.loads((results / "pointmass_comparison.json").read_text())["rows"] if r["complete"]]
+    assert row["slug"] == "trpo" and len(row["history"]) == 2  # the second sitting's
+    assert len(list(runs.iterdir())) == 1  # one run, gone on
+
+
+def test_a_queue_past_its_seconds_starts_no_more_sittings(tmp_path):
+    done = _queue(["0", "table1 pointmass trpo 60"], tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["card.txt", "queue.log"]
+    assert (tmp_path / "queue.log").read_text() == "1 'table1 pointmass trpo 60': not started, the queue's 0 s were spent\n"
+
+
+def test_a_queue_refuses_a_bad_sitting_before_running_any(tmp_path):
+    done = _queue(["300", "table1 pointmass trpo 60", "tabel1 pusher flat 60"], tmp_path)
+    assert done.returncode == 2
+    assert done.stderr.strip() == "error: sitting 'tabel1 pusher flat 60' must start with table1, tune or hiro"
+    done = _queue(["300", "table1 pusher flat"], tmp_path)
+    assert done.stderr.strip() == "error: sitting 'table1 pusher flat' must give WHAT SCENE METHODS SECONDS first"
+    done = _queue(["soon", "table1 pusher flat 60"], tmp_path)
+    assert done.stderr.strip() == "error: first argument must be the queue's seconds, got 'soon'"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_collect_takes_one_calls_files_and_leaves_its_records(tmp_path):
+    from experiments import collect_gpu
+
+    call, results = tmp_path / "call", tmp_path / "results"
+    call.mkdir()
+    for name in ("card.txt", "composite_log.jsonl", "table1.md"):
+        (call / name).write_text("record\n")
+    (call / "comparison.log").write_text("training\nrc=1\n")
+    with pytest.raises(SystemExit) as exit_info:  # nothing but records: refused, nothing written
+        collect_gpu.main([str(call), "--results", str(results)])
+    assert exit_info.value.code == 2 and not results.exists()
+    (call / "pusher_flat_tuning.json").write_text("{}\n")
+    lines = []
+    assert collect_gpu.collect(call, results, log=lines.append) == ["pusher_flat_tuning.json"]
+    assert lines == ["the call: rc=1; pusher_flat_tuning.json"]  # a failed comparison is named
+    assert sorted(p.name for p in results.iterdir()) == ["pusher_flat_tuning.json"]  # no table1.md: no scene file

@@ -1,0 +1,83 @@
+"""Puts what a device call brought back into ``results/``: the files of one
+``experiments/gpu_comparison.sh`` call (a folder such as ``/work/.device/3``), or the
+sittings' archives of an ``experiments/gpu_queue.sh`` call, in the order they ran (a later
+sitting's file on the same scene holds the earlier one's rows too: they shared the host's
+run folders). The call's own records (card, logs, the per-epoch log of its first method)
+stay where they are; ``results/table1.md`` is gathered again from every scene's file here,
+as the call's own copy saw only its scene.
+
+    python -m experiments.collect_gpu /work/.device/3 [--results results]
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import re
+import shutil
+import sys
+import tarfile
+import tempfile
+
+from experiments import table1
+
+# what a call brings back about itself rather than results
+RECORDS = {"card.txt", "comparison.log", "stdout.txt", "queue.log", "table1.md"}
+
+
+def _is_result(path: pathlib.Path) -> bool:
+    return path.is_file() and path.name not in RECORDS and not path.name.endswith(("_log.jsonl", ".tar.gz"))
+
+
+def _outcome(folder: pathlib.Path) -> str:
+    """The comparison's exit status as its log's last ``rc=`` line says, or why there is none."""
+    log = folder / "comparison.log"
+    if not log.exists():
+        return "no comparison.log"
+    codes = re.findall(r"^rc=(\d+)$", log.read_text(), flags=re.M)
+    return f"rc={codes[-1]}" if codes else "no rc line (cut off?)"
+
+
+def collect(call: pathlib.Path, results: pathlib.Path, log=print) -> list[str]:
+    """Copies the call's result files into ``results``; returns their names, in copy order."""
+    archives = sorted(call.glob("*.tar.gz"), key=lambda p: int(p.name.split("-", 1)[0]))
+    copied = []
+    with tempfile.TemporaryDirectory() as unpacked:
+        sittings = [call] if any(_is_result(p) for p in call.iterdir()) else []
+        for archive in archives:
+            with tarfile.open(archive) as tar:
+                tar.extractall(unpacked, filter="data")
+            sittings.append(pathlib.Path(unpacked) / archive.name[: -len(".tar.gz")])
+        if not sittings:
+            raise FileNotFoundError(f"{call} holds no result files and no sittings' archives")
+        results.mkdir(parents=True, exist_ok=True)
+        for sitting in sittings:
+            names = sorted(p.name for p in sitting.iterdir() if _is_result(p))
+            for name in names:
+                shutil.copyfile(sitting / name, results / name)
+            copied += names
+            label = "the call" if sitting == call else sitting.name
+            log(f"{label}: {_outcome(sitting)}; {', '.join(names) or 'no result files'}")
+    if any(f"{table1.prefix(s, budget)}.json" in copied for s in table1.TABLE1_SCENES for budget in (False, True)):
+        (results / "table1.md").write_text(table1.gather(results))
+        log(f"{results / 'table1.md'} gathered again")
+    return copied
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("call", help="the folder a device call's files came back to")
+    parser.add_argument("--results", default=str(table1.RESULTS))
+    args = parser.parse_args(argv)
+    call = pathlib.Path(args.call)
+    if not call.is_dir():
+        parser.exit(2, f"error: {call} is not a folder\n")
+    try:
+        collect(call, pathlib.Path(args.results))
+    except (FileNotFoundError, ValueError, tarfile.TarError) as err:
+        parser.exit(2, f"error: {err}\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
