@@ -40,7 +40,11 @@ def _outcome(folder: pathlib.Path) -> str:
 
 def collect(call: pathlib.Path, results: pathlib.Path, log=print) -> list[str]:
     """Copies the call's result files into ``results``; returns their names, in copy order."""
-    archives = sorted(call.glob("*.tar.gz"), key=lambda p: int(p.name.split("-", 1)[0]))
+    archives = list(call.glob("*.tar.gz"))
+    strangers = [a.name for a in archives if not re.match(r"^\d+-", a.name)]
+    if strangers:  # e.g. gpu_skills.sh's family archives, which hold skill files, not results
+        raise ValueError(f"{', '.join(strangers)}: not a queue sitting's archive (<k>-<what>-<scene>.tar.gz)")
+    archives.sort(key=lambda p: int(p.name.split("-", 1)[0]))
     copied = []
     with tempfile.TemporaryDirectory() as unpacked:
         sittings = [call] if any(_is_result(p) for p in call.iterdir()) else []

@@ -134,3 +134,8 @@ def test_collect_takes_one_calls_files_and_leaves_its_records(tmp_path):
     assert collect_gpu.collect(call, results, log=lines.append) == ["pusher_flat_tuning.json"]
     assert lines == ["the call: rc=1; pusher_flat_tuning.json"]  # a failed comparison is named
     assert sorted(p.name for p in results.iterdir()) == ["pusher_flat_tuning.json"]  # no table1.md: no scene file
+    (call / "ant.tar.gz").write_bytes(b"")  # gpu_skills.sh's kind: refused before anything is copied
+    (results / "pusher_flat_tuning.json").unlink()
+    with pytest.raises(ValueError, match="ant.tar.gz: not a queue sitting's archive"):
+        collect_gpu.collect(call, results)
+    assert not list(results.iterdir())
