@@ -191,16 +191,20 @@ class Comparison:
     def epochs_of(self, method: Method) -> int:
         return self.budget_epochs + (self.extra_epochs if method.pretrained_label else 0)
 
+    def run_name(self, method: Method, config: C.Config, before_scene: bool = False) -> str:
+        """``<run prefix>-<method slug>-<config hash>`` (``before_scene``: config_hash's)."""
+        return f"{self.run_prefix}-{method.slug}-{config_hash(config, method.settings, before_scene=before_scene)}"
+
     def run_dir(self, method: Method, config: C.Config) -> pathlib.Path:
-        return self.runs_dir / f"{self.run_prefix}-{method.slug}-{config_hash(config, method.settings)}"
+        return self.runs_dir / self.run_name(method, config)
 
     def kept_name(self, method: Method, config: C.Config, kept: dict) -> str:
         """The name under which an earlier result file keeps this method's run: its folder's, or,
         for a task the ``scene`` section leaves as it was, the folder's name from before the section
         existed (rows measured then are the same runs); the folder's name when none is kept."""
-        name = self.run_dir(method, config).name
+        name = self.run_name(method, config)
         if name not in kept and not C.scene_params(config):
-            before = f"{self.run_prefix}-{method.slug}-{config_hash(config, method.settings, before_scene=True)}"
+            before = self.run_name(method, config, before_scene=True)
             if before in kept:
                 return before
         return name

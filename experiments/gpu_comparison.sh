@@ -29,10 +29,16 @@ esac
 scene=$2; methods=$3; seconds=$4; shift 4
 source "$(dirname "$0")/gpu_card.sh"
 write_card mujoco
+# the options of the comparison's that name its files: --runs (where its run folders go) and
+# --paper-budget (Table 1's <scene>_3M files)
+runs=runs; budget=; previous=
+for arg in "$@"; do
+  case $arg in --runs=*) runs=${arg#--runs=} ;; --paper-budget) budget=--paper-budget ;; esac
+  [ "$previous" = --runs ] && runs=$arg
+  previous=$arg
+done
 # the registry's name of the scene (antpush -> ant_push), the stem of the result files and the
 # start of the run folders' names, as the comparison gives them (experiments/result_names.py)
-budget=
-for arg in "$@"; do [ "$arg" = --paper-budget ] && budget=--paper-budget; done  # Table 1's <scene>_3M files
 read -r name result run_prefix < <(python -m experiments.result_names "$what" "$scene" "$methods" $budget) \
   || { echo "error: could not name the result files of $what on $scene" >&2; exit 2; }
 # the checkout's result file goes first into $OUT: its complete rows, measured on machines gone
@@ -42,12 +48,6 @@ read -r name result run_prefix < <(python -m experiments.result_names "$what" "$
 python -m "$module" --env "$scene" "$pick" "$methods" --time-limit "$seconds" --out "$OUT" "$@" \
   >> "$OUT/comparison.log" 2>&1
 echo "rc=$?" >> "$OUT/comparison.log"
-runs=runs; previous=
-for arg in "$@"; do  # the comparison's --runs, where given
-  case $arg in --runs=*) runs=${arg#--runs=} ;; esac
-  [ "$previous" = --runs ] && runs=$arg
-  previous=$arg
-done
 first=${methods%%,*}
 run=$(ls -td "$runs/$run_prefix-$first"-* 2>/dev/null | head -1)  # the newest: this call's
 if [ -n "$run" ]; then
