@@ -44,15 +44,16 @@ def main(argv=None) -> int:
     train.add_argument("--no-progress", action="store_true")
     train.add_argument("--results", help="also write the summary (without the state) to this JSON file")
     train.add_argument("--time-limit", type=float, metavar="SECONDS",
-                       help="checkpoint and stop after the first epoch that ends past this many seconds of "
-                            "training; continue later with --resume (for runs longer than one sitting)")
+                       help="checkpoint and stop before an epoch that would end past this many seconds of "
+                            "training (one as long as the quickest so far); continue later with --resume "
+                            "(for runs longer than one sitting)")
     train.add_argument("overrides", nargs="*", help="section.field=value")
     skills = sub.add_parser("skills", help="train and save a scene's skills")
     skills.add_argument("--env", default="pointmass")
     skills.add_argument("--out", help="root folder for skill files (default: the shipped ones)")
     skills.add_argument("--only", nargs="*", help="train only these skills")
     skills.add_argument("--results", default="results", help="folder of skills.json and skills.md")
-    skills.add_argument("--time-limit", type=float, help="stop training after the epoch that ends past this many s")
+    skills.add_argument("--time-limit", type=float, help="stop training before an epoch that would end past this many s")
     skills.add_argument("--evaluate-only", action="store_true",
                         help="evaluate the shipped skills afresh and record them in skills.json, without training")
     skills.add_argument("overrides", nargs="*")

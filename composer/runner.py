@@ -23,7 +23,7 @@ from typing import Any, NamedTuple
 import jax
 import numpy as np
 
-from composer import plots, replay, runlog
+from composer import plots, replay, runlog, time_limit
 from composer import config as C
 from composer import skills as skill_files
 from composer.checkpoint import Checkpointer
@@ -204,8 +204,9 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
 
     ``tasks`` (``{name: task parameters}``, see ``MjxScene.with_task_params``) trains
     ``seeds`` trials of each task of one scene family in the same program, task-major:
-    trial ``i`` is task ``i // seeds``. ``time_limit_s`` stops after the first epoch that
-    ends past it (the summary says so), for jobs that must fit a time slot.
+    trial ``i`` is task ``i // seeds``. ``time_limit_s`` stops before an epoch that would end
+    past it (``composer.time_limit``; the summary says so), for jobs that must fit a time slot;
+    a run so stopped draws no attention picture until it finishes.
     """
     saved = None
     if resume is not None:  # nothing in the run folder is written until its checkpoint has restored
@@ -260,6 +261,9 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
 
     bar = _progress(range(start, t.epochs), progress)
     warnings: list[str] = []
+    # how long an epoch takes, for the time limit: earlier sittings' from the log, this one's
+    # as they end (checkpoint included)
+    epoch_seconds = [r["seconds"] for r in history if isinstance(r.get("seconds"), (int, float))]
     started = time.time()
     for e in bar:
         tic = time.time()
@@ -285,9 +289,11 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
         _append_log(run_dir / "log.jsonl", record)
         if board is not None:
             board.write(record)
-        out_of_time = time_limit_s is not None and time.time() - started > time_limit_s and e + 1 < t.epochs
+        out_of_time = e + 1 < t.epochs and not time_limit.next_fits(
+            time_limit_s, time.time() - started, epoch_seconds + [seconds])
         if out_of_time or (e + 1) % t.checkpoint_every == 0 or e + 1 == t.epochs:
             checkpointer.save(e + 1, ts, {"epoch": e + 1})
+        epoch_seconds.append(time.time() - tic)
         _postfix(bar, record)
         warning = None if warnings else unreached_entropy_warning(config, history, env.action_size)
         if warning is not None:  # said once a run
@@ -299,7 +305,8 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
             log(f"epoch {e + 1}: {int(np.sum(diverged))} episode(s) ended on a diverged physics state "
                 f"(trial(s) {trials})")
         if out_of_time:
-            log(f"time limit of {time_limit_s:.0f} s reached after epoch {e + 1} of {t.epochs}; stopping")
+            log(f"time limit of {time_limit_s:.0f} s: another epoch (about {min(epoch_seconds):.0f} s) would end "
+                f"past it after {time.time() - started:.0f} s; stopping after epoch {e + 1} of {t.epochs}")
             break
     checkpointer.close()
     if board is not None:
@@ -314,7 +321,10 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
         plots.learning_curve(history, run_dir / "learning_curve.png",
                              keys=[k for k in ("eval_success", "eval_normalized_distance", "eval_return")
                                    if k in history[-1]])
-    if skill_set is not None and draws_paths(env) and config.composite.architecture in C.WEIGHTED_ARCHITECTURES:
+    # drawn once the run is done: drawing compiles a rollout, which a sitting stopped by its time
+    # limit has no time left for (on Ant Cross Maze it outlasted a device call's margin)
+    if (skill_set is not None and draws_paths(env) and config.composite.architecture in C.WEIGHTED_ARCHITECTURES
+            and not summary["stopped_by_time_limit"]):
         depict_attention(env, trainer, ts, skill_set.names, run_dir / "attention.png")
     summary["run_dir"] = str(run_dir)
     summary["final_state"] = ts

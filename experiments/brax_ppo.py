@@ -25,7 +25,7 @@ import time
 import jax
 
 from composer import config as C
-from composer import runlog, runner
+from composer import runlog, runner, time_limit
 from composer.training import make_evaluation
 from composer.types import Learner
 from envs_mjx.wrappers import brax_training_wrap
@@ -74,7 +74,9 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
               time_limit_s: float | None, log=print) -> bool:
     """Trains ``config.train.seeds`` seeds of brax's PPO on ``config.env`` for
     ``epochs * config.train.steps_per_epoch`` env steps each, evaluating after each epoch's
-    worth; True when every seed is done (a ``comparison.Method.train``)."""
+    worth; True when every seed is done (a ``comparison.Method.train``). A sitting trains at
+    least one seed, then stops before a seed that would end past ``time_limit_s``
+    (``composer.time_limit``, a seed as long as the quickest of this sitting's)."""
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as brax_ppo
 
@@ -89,12 +91,14 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     steps = epochs * config.train.steps_per_epoch
     started = time.time()
     evaluate = None
+    seed_seconds = []  # this sitting's, each seed's whole training: brax's train cannot stop inside one
     for seed in range(config.train.seeds):
         path = _seed_log(run_dir, seed)
         if len(runlog.read(path)[0]) >= epochs:
             continue
-        if time_limit_s is not None and time.time() - started > time_limit_s and seed > 0:
+        if not time_limit.next_fits(time_limit_s, time.time() - started, seed_seconds):
             return False
+        seed_started = time.time()
         log(f"{run_dir}: brax PPO, seed {seed + 1} of {config.train.seeds}, {steps:,} env steps")
         records, last = [], [time.time()]
 
@@ -127,6 +131,7 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
         )
         runlog.rewrite(path, records)  # in one rename: a seed's log is whole or absent
         runner.release_compiled_programs()
+        seed_seconds.append(time.time() - seed_started)
     _join(run_dir, config.train.seeds)
     return True
 

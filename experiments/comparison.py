@@ -6,8 +6,9 @@ A method's folder is ``<runs>/<run prefix>-<method>-<config hash>``; its ``log.j
 one record per epoch (``env_steps`` per seed, ``seconds``, and every ``eval_*`` figure as a
 per-seed list, as ``composer.runner`` writes it). A method whose log reaches its epochs is
 read, not retrained; one that does not is resumed. A sitting with ``time_limit_s`` stops
-after the epoch that ends past it (and trains at least one), so running the same command
-again goes on. Results are rewritten after every method.
+before an epoch that would end past it (``composer.time_limit``; it trains at least one), and
+starts a method only once the one before it finished with time left, so running the same
+command again goes on. Results are rewritten after every method.
 
 A method is trained by ``composer.runner`` (SAC, TD3, HIRO: ``train_in_runner``) or by its own
 ``train(config, run_dir, epochs, time_limit_s) -> finished`` that writes the same log (brax's
@@ -225,7 +226,7 @@ class Comparison:
                 continue
             epochs = self.epochs_of(method)
             left = None if time_limit_s is None else max(time_limit_s - (time.time() - started), 0.0)
-            # as the runner's limit: a sitting trains at least one epoch, then stops past the limit
+            # as the runner's limit: a sitting trains at least one epoch, then stops before the limit
             if finished and (left is None or left > 0 or not trained_any):
                 trained_any |= len(history(run_dir)) < epochs
                 train = method.train or train_in_runner
@@ -334,7 +335,7 @@ def argument_parser(description: str, default_env: str, results: pathlib.Path, r
     parser.add_argument("--out", default=str(results))
     parser.add_argument("--runs", default=str(runs), help="where the methods' run folders live")
     parser.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
-                        help="stop after the epoch that ends past this many seconds; run again to go on")
+                        help="stop before an epoch that would end past this many seconds; run again to go on")
     parser.add_argument("--methods", default=None,
                         help="comma-separated slugs of the methods to run (default: all of the scene's)")
     return parser

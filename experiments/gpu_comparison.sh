@@ -13,9 +13,12 @@
 #   experiments/gpu_comparison.sh tune ant_random_goal flat 450 --grid sac.reward_scale=1,20 train.seeds=3
 #   experiments/gpu_comparison.sh hiro ant_maze composite,flat 450
 #
-# SECONDS is the comparison's --time-limit: a method still training checkpoints after the
-# first epoch past it and stops; the run folder stays on the GPU host, so a next call made
-# while that machine is still warm (within its idle release) continues it.
+# SECONDS is the comparison's --time-limit: a method still training checkpoints and stops
+# before an epoch that would end past it (composer/time_limit.py: the next epoch is taken to
+# last as long as the quickest so far), and a method not yet begun is started only when the one
+# before it finished with time left (its first epoch, with its compile, always runs: leave the
+# call that margin); the run folder stays on the GPU host, so a next call made while that
+# machine is still warm (within its idle release) continues it.
 set -u
 OUT=${OUT:?set OUT to the folder that comes back}
 what=${1:-}
@@ -52,15 +55,11 @@ first=${methods%%,*}
 run=$(ls -td "$runs/$run_prefix-$first"-* 2>/dev/null | head -1)  # the newest: this call's
 if [ -n "$run" ]; then
   cp "$run/log.jsonl" "$OUT/${first}_log.jsonl"
-  # a run draws its attention picture when it finishes: copied as it is (drawing it afresh
-  # restores the whole checkpoint, replay and all, and compiles a rollout: on Cross Maze that
-  # outlasted the call's time); drawn afresh only for a run stopped before its end
+  # a run draws its attention picture when it finishes, and only then: copied as it is (drawing
+  # it here would restore the whole checkpoint, replay and all, and compile a rollout: on Cross
+  # Maze that outlasted the call's margin); a run stopped by the time limit brings none back
   case $first in composite|no-brnn|released)
-    if [ -e "$run/attention.png" ]; then
-      cp "$run/attention.png" "$OUT/${name}_attention.png"
-    else
-      python -m composer attention "$run" --out "$OUT/${name}_attention.png" >> "$OUT/comparison.log" 2>&1
-    fi ;;
+    [ -e "$run/attention.png" ] && cp "$run/attention.png" "$OUT/${name}_attention.png" ;;
   esac
 fi
 tail -25 "$OUT/comparison.log"

@@ -9,8 +9,9 @@
 #
 # Each sitting is gpu_comparison.sh's arguments, its own time limit last but its options
 # (that limit is cut to what is left of SECONDS, and a sitting is not started once SECONDS
-# are spent). A sitting stops after the first epoch past its limit, so leave the call's
-# timeout a margin of about one epoch and one evaluation beyond SECONDS.
+# are spent). A sitting stops before an epoch that would end past its limit, but a method it
+# starts always runs its first epoch (with its compile), and writing the results follows: leave
+# the call's timeout a margin of about a minute beyond SECONDS.
 set -u
 OUT=${OUT:?set OUT to the folder that comes back}
 total=${1:-}

@@ -21,7 +21,7 @@ HIRO pretrained by the point-mass skills' steps.
 
 Each method trains in its own run folder, ``runs/hiro-<scene>-<method>-<config hash>``; a
 method whose folder is complete is read, not retrained, and an incomplete one is resumed, so
-the comparison spans several sittings (``--time-limit``: stop after the epoch that ends past
+the comparison spans several sittings (``--time-limit``: stop before an epoch that would end past
 it, and run the same command again to go on; ``experiments/comparison.py``). The results are rewritten after every method:
 ``results/hiro_<scene>.json``, ``.md`` and ``_curves.png`` (success and normalized final
 distance against env steps, mean and spread over seeds).

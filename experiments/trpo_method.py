@@ -21,7 +21,7 @@ import jax
 import numpy as np
 
 from composer import config as C
-from composer import runlog, runner
+from composer import runlog, runner, time_limit
 from composer.checkpoint import Checkpointer
 from composer.trpo import TRPOConfig, make_train
 
@@ -36,8 +36,8 @@ def train_trpo(config: C.Config, trpo: TRPOConfig, run_dir: pathlib.Path, epochs
                time_limit_s: float | None, log=print) -> bool:
     """Trains ``config.train.seeds`` seeds of TRPO on ``config.env`` for ``epochs`` epochs of
     ``ceil(steps_per_epoch / steps per iteration)`` iterations each; True when done (a
-    ``comparison.Method.train``). A sitting trains at least one epoch, then stops after the
-    epoch that ends past ``time_limit_s``."""
+    ``comparison.Method.train``). A sitting trains at least one epoch, then stops before an
+    epoch that would end past ``time_limit_s`` (``composer.time_limit``)."""
     trpo = trpo_config(config, trpo)
     env, eval_env = runner.make_scenes(config)
     trainer = make_train(env, trpo, eval_env)
@@ -77,6 +77,7 @@ def train_trpo(config: C.Config, trpo: TRPOConfig, run_dir: pathlib.Path, epochs
         state = init(keys)
         log(f"{run_dir}: TRPO, {config.train.seeds} seeds, {epochs} epochs of {iterations} iterations "
             f"({trainer.steps_per_iteration:,} env steps each)")
+    epoch_seconds = [r["seconds"] for r in records if isinstance(r.get("seconds"), (int, float))]
     started = time.time()
     for epoch in range(done, epochs):
         t0 = time.time()
@@ -90,7 +91,8 @@ def train_trpo(config: C.Config, trpo: TRPOConfig, run_dir: pathlib.Path, epochs
                                                                                          "value_loss")}}
         checkpoints.save(epoch + 1, state, {"epoch": epoch + 1, "record": record})
         runlog.append(run_dir / "log.jsonl", record)
-        if time_limit_s is not None and time.time() - started > time_limit_s and epoch + 1 < epochs:
+        epoch_seconds.append(time.time() - t0)
+        if epoch + 1 < epochs and not time_limit.next_fits(time_limit_s, time.time() - started, epoch_seconds):
             checkpoints.close()
             return False
     checkpoints.close()

@@ -56,6 +56,33 @@ def test_time_limit_stops_after_an_epoch(first_run, tmp_path):
     assert summary["epochs"] == 1 and summary["stopped_by_time_limit"]
 
 
+def test_the_limit_takes_earlier_sittings_epochs_into_account(first_run, tmp_path, monkeypatch):
+    """The next epoch is judged by the quickest epoch seen, the run's earlier sittings' (from
+    its log) included: a resumed sitting's first epoch carries its compile."""
+    from composer import time_limit
+
+    cfg = dataclasses.replace(TINY_FLAT, runs_dir=str(tmp_path), run_name="limited",
+                              train=dataclasses.replace(TINY_FLAT.train, epochs=3))
+    assert runner.run(cfg, progress=False, log=lambda *_: None, time_limit_s=0.0)["epochs"] == 1
+    log_path = tmp_path / "limited" / "log.jsonl"
+    first = json.loads(log_path.read_text())
+    log_path.write_text(json.dumps({**first, "seconds": 123.0}) + "\n")
+    asked, next_fits = [], time_limit.next_fits
+
+    def recording(limit, elapsed, seen):
+        asked.append((limit, list(seen)))
+        return next_fits(limit, elapsed, seen)
+
+    monkeypatch.setattr(time_limit, "next_fits", recording)
+    summary = runner.run(cfg, resume=str(tmp_path / "limited"), progress=False, log=lambda *_: None,
+                         time_limit_s=1e6)
+    assert summary["epochs"] == 3 and not summary["stopped_by_time_limit"]
+    # asked after epoch 2 only (after the last there is nothing to decide): epoch 1's 123 s from
+    # the log, then this sitting's epoch 2
+    assert len(asked) == 1 and asked[0][0] == 1e6
+    assert asked[0][1][0] == 123.0 and len(asked[0][1]) == 2 and 0 < asked[0][1][1] < 123.0
+
+
 def test_run_folder_layout(first_run):
     config, run_dir, summary, logged = first_run
     assert summary["run_dir"] == str(run_dir)
@@ -191,6 +218,23 @@ def test_direct_architecture_composite_run(tmp_path):
     assert set(summary["final"]) == EXPECTED_EVAL
     assert (tmp_path / "direct" / "summary.json").exists() and (tmp_path / "direct" / "learning_curve.png").exists()
     assert not (tmp_path / "direct" / "attention.png").exists()
+
+
+def test_a_weighted_composite_stopped_by_its_limit_draws_its_attention_only_at_the_end(tmp_path):
+    """Drawing compiles a rollout, which a sitting stopped by its limit has no time left for;
+    the picture comes when the run finishes."""
+    config = C.apply_overrides(
+        dataclasses.replace(TINY_FLAT, runs_dir=str(tmp_path), run_name="weighted"),
+        ["policy=composite", "composite.lstm_units=8", "composite.attention_units=8", "composite.decoder_layers=16",
+         "train.seeds=1", "train.epochs=2"],
+    )
+    summary, logged = _run(config, time_limit_s=0.0)
+    assert summary["stopped_by_time_limit"] and summary["epochs"] == 1
+    assert not (tmp_path / "weighted" / "attention.png").exists()
+    assert any("stopping after epoch 1 of 2" in line for line in logged)
+    summary, _ = _run(config, resume=str(tmp_path / "weighted"))
+    assert summary["epochs"] == 2 and not summary["stopped_by_time_limit"]
+    assert (tmp_path / "weighted" / "attention.png").stat().st_size > 1000
 
 
 def _tensorboard_scalars(folder) -> dict:

@@ -129,17 +129,25 @@ def test_trpo_spans_two_sittings_and_a_third_trains_nothing(tmp_path):
     assert scene == "pointmass" and (out / f"{stem}.json").exists() and run_dir.name.startswith(f"{run_prefix}-trpo-")
 
 
-def test_brax_ppo_trains_our_scene_and_reports_our_evaluation(tmp_path):
-    config = C.apply_overrides(EXPERIMENTS["pointmass"], TINY + ["train.seeds=1", "policy=flat"])
+def test_brax_ppo_trains_our_scene_reports_our_evaluation_and_stops_between_seeds(tmp_path):
+    """brax's train cannot stop inside a seed: a sitting with a limit trains one, then starts
+    another only if one as long as the quickest so far still fits; the next sitting goes on."""
+    config = C.apply_overrides(EXPERIMENTS["pointmass"], TINY + ["train.seeds=2", "policy=flat"])
     ppo = brax_ppo.PPOConfig(num_envs=4, batch_size=4, num_minibatches=2, unroll_length=2, hidden=(8, 8))
     run_dir = tmp_path / "ppo"
-    assert brax_ppo.train_ppo(config, ppo, run_dir, 2, None)
+    assert not brax_ppo.train_ppo(config, ppo, run_dir, 2, 0.0, log=lambda *_: None)
+    assert sorted(p.name for p in run_dir.glob("seed_*.jsonl")) == ["seed_0.jsonl"]
+    first = (run_dir / "seed_0.jsonl").read_text()
+    assert brax_ppo.train_ppo(config, ppo, run_dir, 2, 1e6, log=lambda *_: None)
+    assert sorted(p.name for p in run_dir.glob("seed_*.jsonl")) == ["seed_0.jsonl", "seed_1.jsonl"]
+    assert (run_dir / "seed_0.jsonl").read_text() == first  # the done seed is not trained again
     records = [json.loads(x) for x in (run_dir / "log.jsonl").read_text().splitlines()]
     assert [r["epoch"] for r in records] == [1, 2]
     assert records[-1]["env_steps"] >= 128 and records[0]["env_steps"] < records[-1]["env_steps"]
     for key in ("eval_normalized_distance", "eval_success", "eval_return"):
-        assert len(records[-1][key]) == 1  # one seed
-    assert 0.0 <= records[-1]["eval_success"][0] <= 1.0 and records[-1]["eval_normalized_distance"][0] > 0.0
+        assert len(records[-1][key]) == 2  # a figure per seed
+    assert all(0.0 <= x <= 1.0 for x in records[-1]["eval_success"])
+    assert all(x > 0.0 for x in records[-1]["eval_normalized_distance"])
     before = (run_dir / "log.jsonl").read_text()
     assert brax_ppo.train_ppo(config, ppo, run_dir, 2, None)  # its seeds are done: nothing trains
     assert (run_dir / "log.jsonl").read_text() == before
