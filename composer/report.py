@@ -310,6 +310,10 @@ def render(run_dir) -> str:
                 if log else "")
         heading = "Evaluation at the last logged epoch"
     labels = (summary or {}).get("trials")
+    # a scene with a fixed set of goals has each goal's figures too: below the curves, not
+    # between the headline figures and them
+    per_goal = {k: v for k, v in figures.items() if k.startswith("eval_goal")}
+    figures = {k: v for k, v in figures.items() if k not in per_goal}
     parts.append(f"<h2>{_e(heading)}</h2>")
     if figures:
         parts.append(f'<p class="note">{_e(when)}; mean ± std (population) over seeds</p>')
@@ -321,6 +325,10 @@ def render(run_dir) -> str:
 
     parts.append("<h2>Learning curves</h2>")
     parts.append(_curves(run))
+    if per_goal:
+        parts.append("<h3>evaluation per goal (eval_goal&lt;i&gt;: the scene's goal i; fraction: its share "
+                     "of the episodes)</h3>")
+        parts.append(_metric_table(per_goal, labels))
     if log:
         training = _per_seed_metrics(log[-1], evaluation=False)
         if training:

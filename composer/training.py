@@ -62,7 +62,9 @@ def make_evaluation(eval_env, learner: Learner, episode_length: int, eval_episod
       parallel; a finished episode's state is frozen (``traj``: per step, leading axis time)
     - ``evaluate(learner_state, key) -> dict``: means over ``eval_episodes`` episodes
       (``eval_return``, ``eval_<metric>`` at the episode's end, ``eval_mean_<metric>``,
-      ``eval_normalized_distance`` where the scene has an ``initial_distance``)
+      ``eval_normalized_distance`` where the scene has an ``initial_distance``; where it has a
+      fixed set of goals, ``env.goals``, each goal's share of the episodes and its success and
+      normalized distance, ``eval_goal<i>_*``)
     """
 
     def rollout_from(learner_state, reset_keys):
@@ -99,11 +101,49 @@ def make_evaluation(eval_env, learner: Learner, episode_length: int, eval_episod
         for name in getattr(eval_env, "peak_metrics", ()):
             peak = jnp.max(jnp.where(traj["alive"] > 0, traj["metrics"][name], -jnp.inf), axis=0)
             out[f"eval_peak_{name}"] = jnp.mean(peak)  # the episode's highest value
+        per_episode = {}
         if "distance" in final.metrics and "initial_distance" in final.info:
-            out["eval_normalized_distance"] = jnp.mean(final.metrics["distance"] / final.info["initial_distance"])
-        return dp.mean(out)  # equal shares: the mean of the devices' means is the mean
+            per_episode["normalized_distance"] = final.metrics["distance"] / final.info["initial_distance"]
+            out["eval_normalized_distance"] = jnp.mean(per_episode["normalized_distance"])
+        if "success" in final.metrics:
+            per_episode["success"] = final.metrics["success"]
+        goals = getattr(eval_env, "goals", None)  # a fixed set (Cross Maze, the point mass): figures per goal
+        weighted = {} if goals is None or "goal" not in final.info else goal_shares(final.info["goal"], goals,
+                                                                                  per_episode)
+        # equal shares: the mean of the devices' means is the mean
+        return per_goal_means(dp.mean({**out, **weighted}))
 
     return rollout_from, evaluate
+
+
+def goal_shares(episode_goal, goals, per_episode: dict) -> dict:
+    """For a scene with a fixed set of goals (``env.goals``, one row each), each goal's share
+    of the episodes, ``eval_goal<i>_fraction``, and its episodes' figures weighted by it (means
+    over all episodes, so that they average over devices like the rest); ``per_goal_means``
+    turns them into each goal's own means. Which goal an episode had: the nearest to its own."""
+    goals = jnp.asarray(goals)[:, : episode_goal.shape[-1]]
+    nearest = jnp.argmin(jnp.linalg.norm(episode_goal[:, None, :] - goals[None], axis=-1), axis=1)
+    out = {}
+    for i in range(goals.shape[0]):
+        mine = (nearest == i).astype(jnp.float32)
+        out[f"eval_goal{i}_fraction"] = jnp.mean(mine)
+        for name, value in per_episode.items():
+            out[f"weighted_goal{i}_{name}"] = jnp.mean(mine * value)
+    return out
+
+
+def per_goal_means(figures: dict) -> dict:
+    """``figures`` with ``goal_shares``' weighted means turned into ``eval_goal<i>_<figure>``,
+    the mean over the episodes that had goal ``i`` (0 where none had it, as its
+    ``eval_goal<i>_fraction`` then says)."""
+    out = {}
+    for key, value in figures.items():
+        if key.startswith("weighted_goal"):
+            i, name = key[len("weighted_goal"):].split("_", 1)
+            out[f"eval_goal{i}_{name}"] = value / jnp.maximum(figures[f"eval_goal{i}_fraction"], 1e-9)
+        else:
+            out[key] = value
+    return out
 
 
 def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,

@@ -18,7 +18,7 @@ from typing import Callable
 
 from envs_mjx import ant, cheetah, pusher
 from envs_mjx.base import MjxScene
-from envs_mjx.pointmass import PointMassMaze, PointMassMove, PointMassMultiGoal
+from envs_mjx.pointmass import DIAGONAL_GOALS, PointMassMaze, PointMassMove, PointMassMultiGoal
 
 _ANT_TASKS = {
     "ant_random_goal": ant.AntRandomGoal,
@@ -111,6 +111,17 @@ def make_evaluation(name: str, **params) -> MjxScene:
     """The composition task called ``name`` as it is evaluated: HIRO's scenes at their test goal."""
     name = _task(name)
     return _construct(EVALUATION_TASKS.get(name, TASKS[name]), name, params)
+
+
+# The tasks whose goal is one of a fixed set (the scene's ``goals``), for reports that name them
+# without building the scene's model.
+FIXED_GOALS: dict[str, tuple] = {"pointmass": DIAGONAL_GOALS, "ant_cross_maze": ant.CROSS_MAZE_GOALS,
+                                 "ant_cross_maze_low_torque": ant.CROSS_MAZE_GOALS}
+
+
+def fixed_goals(name: str) -> tuple | None:
+    """The task's fixed set of goals, one tuple each, where it has one; else None."""
+    return FIXED_GOALS.get(_task(name))
 
 
 def evaluated_as_trained(name: str) -> bool:

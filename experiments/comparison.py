@@ -92,7 +92,8 @@ def rows_of(method: Method, records: list[dict], budget_epochs: int, extra_epoch
             record = records[epoch - 1]
             rows.append({"method": label, "slug": method.slug, "env_steps_per_seed": record["env_steps"],
                          "training_s": float(sum(h["seconds"] for h in records[:epoch])),
-                         "final": {k: v for k, v in runner.seed_figures(record).items() if k in shown},
+                         "final": {k: v for k, v in runner.seed_figures(record).items()
+                                   if k in shown or k.startswith("eval_goal")},  # (per goal: where the scene has a set)
                          "complete": True})
         else:
             rows.append({"method": label, "slug": method.slug, "complete": False, "epochs_done": len(records),
@@ -154,6 +155,27 @@ def markdown_rows(rows: list[dict], shown: Sequence[str]) -> list[str]:
         where = f" ({r['device']}, commit {r['commit']})" if r.get("carried") else ""
         lines.append(f"| {r['method']}{where} | " + " | ".join(cells) + f" | {r['env_steps_per_seed']:,} | "
                      f"{r['training_s']:.0f} |")
+    return lines
+
+
+def goal_rows(rows: list[dict], goals: Sequence[Sequence[float]]) -> list[str]:
+    """Where a scene has a fixed set of goals (``env.goals``) and the rows carry their figures
+    (``eval_goal<i>_*``, from runs since they were recorded): a table of each goal's success
+    and normalized final distance, mean ± std over seeds, with its share of the episodes."""
+    measured = [r for r in rows if r["complete"] and "eval_goal0_fraction" in r["final"]]
+    if not goals or not measured:
+        return []
+    fmt = lambda f: f"{f['mean']:.2f} ± {f['std']:.2f}"  # noqa: E731
+    lines = ["| method | " + " | ".join(f"goal ({', '.join(f'{x:g}' for x in g)})" for g in goals) + " |",
+             "|---|" + "---|" * len(goals)]
+    for r in measured:
+        cells = []
+        for i in range(len(goals)):
+            f = r["final"]
+            cells.append(f"{fmt(f[f'eval_goal{i}_success'])} success, {fmt(f[f'eval_goal{i}_normalized_distance'])} "
+                         f"distance ({f[f'eval_goal{i}_fraction']['mean']:.0%} of episodes)"
+                         if f"eval_goal{i}_success" in f else "—")
+        lines.append(f"| {r['method']} | " + " | ".join(cells) + " |")
     return lines
 
 

@@ -40,7 +40,7 @@ from composer import config as C
 from envs_mjx import registry
 from composer.trpo import TRPOConfig
 from experiments import brax_ppo, trpo_method
-from experiments.comparison import Comparison, Method, argument_parser, choose_methods, markdown_rows
+from experiments.comparison import Comparison, Method, argument_parser, choose_methods, goal_rows, markdown_rows
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -123,6 +123,10 @@ def table(result: dict) -> str:
              + (" Rows measured in an earlier sitting, on another machine, name its card and commit; the card "
                 "and commit above are this sitting's." if any(r.get("carried") for r in result["rows"]) else ""), ""]
     lines += markdown_rows(result["rows"], SHOWN)
+    per_goal = goal_rows(result["rows"], result.get("goals", ()))
+    if per_goal:
+        lines += ["", "Per goal (the episodes' final success and normalized distance at each of the scene's goals):",
+                  ""] + per_goal
     paper = [(label, PAPER[slug][result["env"]]) for slug, label in (("composite", "composite (ours)"),
              ("flat", "SAC"), ("trpo", "TRPO"), ("ppo", "PPO")) if result["env"] in PAPER[slug]]
     if paper:
@@ -251,7 +255,8 @@ def main(argv=None) -> int:
         parser.exit(2, f"error: {err}\n")
     fields = {"env": scene, "seeds": base.train.seeds, "eval_episodes_per_seed": base.train.eval_episodes,
               "budget_env_steps": base.train.epochs * base.train.steps_per_epoch, "overrides": args.overrides,
-              "ppo": dataclasses.asdict(ppo), "trpo": dataclasses.asdict(trpo), "config": C.to_dict(base)}
+              "ppo": dataclasses.asdict(ppo), "trpo": dataclasses.asdict(trpo), "config": C.to_dict(base),
+              "goals": [list(g) for g in registry.fixed_goals(scene) or ()]}
     out = pathlib.Path(args.out)
     stem = prefix(scene, args.paper_budget)
     comparison = Comparison(prefix=stem, run_prefix=run_prefix(scene),

@@ -202,7 +202,11 @@ def test_browser_parses_the_tables(run_dir, page, tmp_path):
     summary = json.loads((run_dir / "summary.json").read_text())
     table = re.search(r'<table class="metrics">.*?</table>', dom, re.S).group(0)
     rows = re.findall(r'<tr id="metric-(\w+)">', table)
-    assert rows == list(summary["final"])
+    # the headline table, then (the point mass has four fixed goals) each goal's figures in their own
+    assert rows == [k for k in summary["final"] if not k.startswith("eval_goal")]
+    every = re.findall(r'<tr id="metric-(\w+)">', dom)
+    assert [k for k in every if k.startswith("eval_goal")] == [k for k in summary["final"] if k.startswith("eval_goal")]
+    assert len([k for k in every if k.startswith("eval_goal")]) == 12
     fig = summary["final"]["eval_return"]
     assert f"{fig['mean']:.4g} ± {fig['std']:.4g}" in table
     assert "<h2>Config</h2>" in dom and "<th>batch_size</th><td>16</td>" in dom

@@ -1,0 +1,83 @@
+"""Evaluation's per-goal figures for scenes with a fixed set of goals (Cross Maze, the point mass)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from composer.training import goal_shares, per_goal_means
+
+GOALS = jnp.array([[6.0, -6.0], [6.0, 6.0], [12.0, 0.0]])
+
+
+def _figures(episode_goal, success, distance):
+    return per_goal_means(goal_shares(episode_goal, GOALS, {"success": success, "normalized_distance": distance}))
+
+
+def test_each_goal_gets_the_mean_of_its_own_episodes_and_its_share():
+    goal = jnp.array([[6.0, -6.0], [12.0, 0.0], [6.0, -6.0], [12.0, 0.0]])
+    f = jax.jit(_figures)(goal, jnp.array([1.0, 0.0, 1.0, 1.0]), jnp.array([0.10, 0.90, 0.12, 0.08]))
+    np.testing.assert_allclose([f[f"eval_goal{i}_fraction"] for i in range(3)], [0.5, 0.0, 0.5])
+    np.testing.assert_allclose(f["eval_goal0_success"], 1.0)
+    np.testing.assert_allclose(f["eval_goal0_normalized_distance"], 0.11, rtol=1e-6)
+    np.testing.assert_allclose(f["eval_goal2_success"], 0.5)
+    np.testing.assert_allclose(f["eval_goal2_normalized_distance"], 0.49, rtol=1e-6)
+    # a goal no episode had reads 0, and its share says so
+    assert float(f["eval_goal1_success"]) == 0.0 and float(f["eval_goal1_fraction"]) == 0.0
+    assert not any(k.startswith("weighted") for k in f)
+
+
+def test_the_shares_weighted_by_episodes_give_the_overall_mean_back():
+    key = jax.random.key(0)
+    goal = GOALS[jax.random.randint(key, (32,), 0, 3)]
+    distance = jax.random.uniform(jax.random.key(1), (32,))
+    f = _figures(goal, jnp.zeros(32), distance)
+    overall = sum(f[f"eval_goal{i}_fraction"] * f[f"eval_goal{i}_normalized_distance"] for i in range(3))
+    np.testing.assert_allclose(overall, jnp.mean(distance), rtol=1e-5)
+
+
+def test_an_episode_belongs_to_the_goal_nearest_its_own_and_higher_goal_dims_are_cut():
+    goals3 = jnp.concatenate([GOALS, jnp.zeros((3, 1))], axis=1)  # a set with a z column
+    goal = jnp.array([[6.01, 5.99], [11.9, 0.1]])
+    f = per_goal_means(goal_shares(goal, goals3, {"success": jnp.array([1.0, 0.0])}))
+    np.testing.assert_allclose([f[f"eval_goal{i}_fraction"] for i in range(3)], [0.0, 0.5, 0.5])
+
+
+def test_under_vmap_over_trials():
+    goal = jnp.stack([GOALS[jnp.array([0, 1])], GOALS[jnp.array([2, 2])]])
+    success = jnp.array([[1.0, 0.0], [1.0, 1.0]])
+    f = jax.jit(jax.vmap(_figures))(goal, success, jnp.ones((2, 2)))
+    np.testing.assert_allclose(f["eval_goal0_success"], [1.0, 0.0])
+    np.testing.assert_allclose(f["eval_goal1_success"], [0.0, 0.0])
+    np.testing.assert_allclose(f["eval_goal2_success"], [0.0, 1.0])
+    np.testing.assert_allclose(f["eval_goal2_fraction"], [0.0, 1.0])
+
+
+def test_the_registry_names_the_goals_of_every_scene_that_has_a_fixed_set_and_no_other():
+    from envs_mjx import registry
+
+    for name in registry.known_scenes():
+        scene, named = registry.make(name), registry.fixed_goals(name)
+        if hasattr(scene, "goals"):
+            np.testing.assert_allclose(np.asarray(scene.goals), np.asarray(named), err_msg=name)
+        else:
+            assert named is None, name
+
+
+def test_the_table_shows_each_goal_of_the_rows_that_carry_them():
+    from experiments.comparison import goal_rows
+
+    def figure(mean, std=0.0):
+        return {"mean": mean, "std": std}
+
+    final = {"eval_goal0_fraction": figure(0.5), "eval_goal0_success": figure(1.0),
+             "eval_goal0_normalized_distance": figure(0.11, 0.01),
+             "eval_goal1_fraction": figure(0.5), "eval_goal1_success": figure(0.8, 0.1),
+             "eval_goal1_normalized_distance": figure(0.2, 0.05)}
+    rows = [{"method": "composite SAC (ours)", "complete": True, "final": final},
+            {"method": "flat SAC", "complete": True, "final": {}},  # measured before rows carried them
+            {"method": "TRPO", "complete": False, "epochs_done": 3, "epochs": 20}]
+    lines = goal_rows(rows, [(6.0, -6.0), (6.0, 6.0)])
+    assert lines[0] == "| method | goal (6, -6) | goal (6, 6) |"
+    assert lines[2:] == ["| composite SAC (ours) | 1.00 ± 0.00 success, 0.11 ± 0.01 distance (50% of episodes) | "
+                         "0.80 ± 0.10 success, 0.20 ± 0.05 distance (50% of episodes) |"]
+    assert goal_rows(rows[1:], [(6.0, -6.0)]) == [] and goal_rows(rows, []) == []
