@@ -261,9 +261,11 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
 
     bar = _progress(range(start, t.epochs), progress)
     warnings: list[str] = []
-    # how long an epoch takes, for the time limit: earlier sittings' from the log, this one's
-    # as they end (checkpoint included)
+    # for the time limit: how long an epoch takes (earlier sittings' from the log, this one's as
+    # they end), and the last checkpoint's save, which stopping costs (Table 1's replays are
+    # gigabytes, saved every 5 epochs but always on a stop)
     epoch_seconds = [r["seconds"] for r in history if isinstance(r.get("seconds"), (int, float))]
+    save_seconds = 0.0
     started = time.time()
     for e in bar:
         tic = time.time()
@@ -289,11 +291,13 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
         _append_log(run_dir / "log.jsonl", record)
         if board is not None:
             board.write(record)
+        epoch_seconds.append(seconds)
         out_of_time = e + 1 < t.epochs and not time_limit.next_fits(
-            time_limit_s, time.time() - started, epoch_seconds + [seconds])
+            time_limit_s, time.time() - started + save_seconds, epoch_seconds)
         if out_of_time or (e + 1) % t.checkpoint_every == 0 or e + 1 == t.epochs:
+            saving = time.time()
             checkpointer.save(e + 1, ts, {"epoch": e + 1})
-        epoch_seconds.append(time.time() - tic)
+            save_seconds = time.time() - saving
         _postfix(bar, record)
         warning = None if warnings else unreached_entropy_warning(config, history, env.action_size)
         if warning is not None:  # said once a run
@@ -305,8 +309,9 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
             log(f"epoch {e + 1}: {int(np.sum(diverged))} episode(s) ended on a diverged physics state "
                 f"(trial(s) {trials})")
         if out_of_time:
-            log(f"time limit of {time_limit_s:.0f} s: another epoch (about {min(epoch_seconds):.0f} s) would end "
-                f"past it after {time.time() - started:.0f} s; stopping after epoch {e + 1} of {t.epochs}")
+            log(f"time limit of {time_limit_s:.0f} s: another epoch (about {min(epoch_seconds):.0f} s, and "
+                f"{save_seconds:.0f} s to save it) would end past it after {time.time() - started:.0f} s; "
+                f"stopping after epoch {e + 1} of {t.epochs}")
             break
     checkpointer.close()
     if board is not None:

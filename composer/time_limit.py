@@ -4,8 +4,10 @@ A device call is killed at its own timeout, so a training sitting's ``time_limit
 a bound, not a floor: stopping after the first epoch that *ends* past the limit overran it by
 a whole epoch (and, on Ant Cross Maze's composite, by more than the call's margin). The next
 epoch is taken to last as long as the quickest one seen, in this sitting or in the run's earlier
-ones (the first epoch of a sitting carries its compile, so it overstates the rest). A sitting
-always does one piece of work: without one nothing is known of how long they take.
+ones (the first epoch of a sitting carries its compile, so it overstates the rest). The caller
+adds to the elapsed time what stopping itself will cost (the runner: its last checkpoint's
+save). A sitting always does one piece of work: without one nothing is known of how long they
+take.
 """
 
 from __future__ import annotations

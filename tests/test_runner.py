@@ -58,31 +58,44 @@ def test_time_limit_stops_after_an_epoch(first_run, tmp_path):
     assert summary["epochs"] == 1 and summary["stopped_by_time_limit"]
 
 
-def test_the_limit_takes_earlier_sittings_epochs_into_account(first_run, tmp_path, monkeypatch):
+def test_the_limit_takes_earlier_sittings_epochs_and_the_save_into_account(first_run, tmp_path, monkeypatch):
     """The next epoch is judged by the quickest epoch seen, the run's earlier sittings' (from
-    its log) included: a resumed sitting's first epoch carries its compile."""
+    its log) included: a resumed sitting's first epoch carries its compile. To the time spent
+    is added what stopping costs: the last checkpoint's save."""
+    import time
+
     from composer import time_limit
+    from composer.checkpoint import Checkpointer
 
     cfg = dataclasses.replace(TINY_FLAT, runs_dir=str(tmp_path), run_name="limited",
-                              train=dataclasses.replace(TINY_FLAT.train, epochs=3))
+                              train=dataclasses.replace(TINY_FLAT.train, epochs=4, checkpoint_every=1))
     assert runner.run(cfg, progress=False, log=lambda *_: None, time_limit_s=0.0)["epochs"] == 1
     log_path = tmp_path / "limited" / "log.jsonl"
     first = json.loads(log_path.read_text())
     log_path.write_text(json.dumps({**first, "seconds": 123.0}) + "\n")
-    asked, next_fits = [], time_limit.next_fits
+    asked, next_fits, save = [], time_limit.next_fits, Checkpointer.save
 
     def recording(limit, elapsed, seen):
-        asked.append((limit, list(seen)))
+        asked.append((limit, elapsed, list(seen)))
         return next_fits(limit, elapsed, seen)
 
+    def slow_save(self, *args, **kwargs):
+        time.sleep(2.0)
+        return save(self, *args, **kwargs)
+
     monkeypatch.setattr(time_limit, "next_fits", recording)
+    monkeypatch.setattr(Checkpointer, "save", slow_save)
     summary = runner.run(cfg, resume=str(tmp_path / "limited"), progress=False, log=lambda *_: None,
                          time_limit_s=1e6)
-    assert summary["epochs"] == 3 and not summary["stopped_by_time_limit"]
-    # asked after epoch 2 only (after the last there is nothing to decide): epoch 1's 123 s from
-    # the log, then this sitting's epoch 2
-    assert len(asked) == 1 and asked[0][0] == 1e6
-    assert asked[0][1][0] == 123.0 and len(asked[0][1]) == 2 and 0 < asked[0][1][1] < 123.0
+    assert summary["epochs"] == 4 and not summary["stopped_by_time_limit"]
+    # asked after epochs 2 and 3 (after the last there is nothing to decide): epoch 1's 123 s
+    # from the log, then this sitting's own
+    assert len(asked) == 2 and all(limit == 1e6 for limit, _, _ in asked)
+    assert asked[0][2][0] == 123.0 and len(asked[0][2]) == 2 and 0 < asked[0][2][1] < 123.0
+    assert asked[1][2][:2] == asked[0][2] and len(asked[1][2]) == 3
+    # between the two: epoch 2's save (2 s) and epoch 3, and the second carries that save again
+    # as what stopping would cost
+    assert asked[1][1] - asked[0][1] >= 4.0 + asked[1][2][2]
 
 
 def test_run_folder_layout(first_run):
