@@ -17,9 +17,9 @@ from typing import Iterable
 
 def next_fits(time_limit_s: float | None, elapsed_s: float, seconds_seen: Iterable[float]) -> bool:
     """Whether one more piece of work (an epoch, a seed), taking as long as the quickest of
-    ``seconds_seen`` (wall seconds of those done, checkpoint included), ends within
-    ``time_limit_s`` of the sitting's start, ``elapsed_s`` ago. No limit: always; nothing
-    seen yet: always (a sitting does at least one)."""
+    ``seconds_seen`` (the wall seconds of those done), ends within ``time_limit_s`` of the
+    sitting's start, ``elapsed_s`` ago (plus whatever the caller reserves for stopping). No
+    limit: always; nothing seen yet: always (a sitting does at least one)."""
     if time_limit_s is None:
         return True
     seen = [float(s) for s in seconds_seen if s is not None and s >= 0]
