@@ -33,6 +33,7 @@ import functools
 import json
 import pathlib
 import sys
+from typing import Sequence
 
 import jax
 
@@ -174,7 +175,8 @@ def _gathered(out: pathlib.Path, paper_budget: bool) -> list[str]:
             cells.append(ours + (f"; paper {paper[0]:.2f} ± {paper[1]:.2f}" if paper else ""))
         label = next((r["method"] for res in results.values() for r in res["rows"] if r["slug"] == slug), slug)
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    verdicts = [v for v in (_against_targets(scene, results[scene], (out / f"{scene}_flat_tuning.json").exists())
+    verdicts = [v for v in (_against_targets(scene, results[scene], (out / f"{scene}_flat_tuning.json").exists(),
+                                             _tried(out, scene, paper_budget))
                             for scene in TABLE1_SCENES if scene in results) if v]
     if verdicts:
         lines += ["", "Against the targets (issue 16): the composite's mean at or under the paper's, and ahead of flat "
@@ -190,9 +192,23 @@ def _measured(result: dict, slug: str) -> dict | None:
     return row
 
 
-def _against_targets(scene: str, result: dict, flat_tuned: bool) -> str:
+def _tried(out: pathlib.Path, scene: str, paper_budget: bool) -> list[str]:
+    """The scene's other records of the composite (the other budget's Table 1 file, probes,
+    longer and CPU-sized runs; not the baselines' tunings nor videos), for a composite that
+    falls short: the issue asks what was tried."""
+    def composite_record(name: str) -> bool:
+        return not any(part in name for part in ("_flat", "_ppo", "_trpo", "_video"))
+
+    found = [p.name for p in sorted(out.glob(f"{scene}*.md"))
+             if p.name != f"{prefix(scene, paper_budget)}.md" and composite_record(p.name)]
+    found += ["cpu/" + p.name for p in sorted((out / "cpu").glob(f"{scene}*.md")) if composite_record(p.name)]
+    return found
+
+
+def _against_targets(scene: str, result: dict, flat_tuned: bool, tried: Sequence[str] = ()) -> str:
     """One line on the scene's composite against the paper's figure and against flat SAC ("" if no composite);
-    a lead over a flat SAC without a tuning record (experiments/tune_baselines.py) says so."""
+    a lead over a flat SAC without a tuning record (experiments/tune_baselines.py) says so; a
+    composite short of the paper's figure names what else was tried (``tried``: record files)."""
     composite = _measured(result, "composite")
     if composite is None:
         return ""
@@ -201,7 +217,8 @@ def _against_targets(scene: str, result: dict, flat_tuned: bool) -> str:
     gap = ours["mean"] - paper
     where = composite.get("device", result["device"])
     parts = [f"- {scene} ({composite['env_steps_per_seed']:,} env steps per seed, {where}): composite "
-             f"{ours['mean']:.3f} against the paper's {paper:.2f}: " + ("met" if gap <= 0 else f"short by {gap:.3f}")]
+             f"{ours['mean']:.3f} against the paper's {paper:.2f}: " + ("met" if gap <= 0 else f"short by {gap:.3f}")
+             + (f" (tried besides: {', '.join(f'`results/{t}`' for t in tried)})" if gap > 0 and tried else "")]
     flat = _measured(result, "flat")
     if flat is None:  # a row stopped by a time limit says how far it got
         partial = next((r for r in result["rows"] if r["slug"] == "flat" and r.get("epochs_done")), None)

@@ -194,6 +194,17 @@ def test_the_gathered_targets_need_the_papers_figure_and_a_lead_over_flat_beyond
     assert ("- pusher (1,000 env steps per seed, H100): composite 0.150 against the paper's 0.14: short by 0.010; "
             "ahead of flat SAC (0.160) by 0.010 against a spread of 0.110: no target (the paper's lead, 0.03, "
             "is within its spread, 0.04).") in lines
+    # a composite short of the paper's names the scene's other records of it: the other budget's
+    # file, probes and CPU-sized runs, not the baselines' tunings nor videos
+    (tmp_path / "cpu").mkdir()
+    for name in ("pusher_3M.md", "pusher_video.md", "pusher_ppo_tuning.md", "cpu/pusher.md",
+                 "cpu/pusher_target_entropy.md", "cpu/pusher_flat_tuning.md", "cpu/halfcheetah_hurdle.md"):
+        (tmp_path / name).write_text("x")
+    (pusher,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- pusher")]
+    assert ("short by 0.010 (tried besides: `results/pusher_3M.md`, `results/cpu/pusher.md`, "
+            "`results/cpu/pusher_target_entropy.md`); ahead of flat SAC") in pusher
+    (cross,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- ant_cross_maze")]
+    assert "tried besides" not in cross  # met: nothing to explain
 
 
 def test_make_reproduce_runs_table1_on_its_scenes(tmp_path, capsys):
