@@ -7,8 +7,8 @@ one record per epoch (``env_steps`` per seed, ``seconds``, and every ``eval_*`` 
 per-seed list, as ``composer.runner`` writes it). A method whose log reaches its epochs is
 read, not retrained; one that does not is resumed. A sitting with ``time_limit_s`` stops
 before an epoch that would end past it (``composer.time_limit``; it trains at least one), and
-starts a method only once the one before it finished with time left, so running the same
-command again goes on. Results are rewritten after every method.
+starts a method only once the one before it finished with time left for a first epoch as long
+as that one's (compile included), so running the same command again goes on. Results are rewritten after every method.
 
 A method is trained by ``composer.runner`` (SAC, TD3, HIRO: ``train_in_runner``) or by its own
 ``train(config, run_dir, epochs, time_limit_s) -> finished`` that writes the same log (brax's
@@ -240,6 +240,9 @@ class Comparison:
         result = {}
         # methods measured in an earlier sitting elsewhere: their rows are kept (write), not retrained
         kept = _previous_runs(self.out / f"{self.prefix}.json")
+        # the first epoch (compile included) of the method this sitting trained last: a method is
+        # started only with that much time left, as its own first epoch always runs
+        first_epoch_s = 0.0
         for method, config in zip(self.methods, self.configs):
             if self.train_only is not None and method.slug not in self.train_only:
                 continue
@@ -249,11 +252,15 @@ class Comparison:
             epochs = self.epochs_of(method)
             left = None if time_limit_s is None else max(time_limit_s - (time.time() - started), 0.0)
             # as the runner's limit: a sitting trains at least one epoch, then stops before the limit
-            if finished and (left is None or left > 0 or not trained_any):
-                trained_any |= len(history(run_dir)) < epochs
+            if finished and (left is None or not trained_any or (left > 0 and left >= first_epoch_s)):
+                before = len(history(run_dir))
+                trained_any |= before < epochs
                 train = method.train or train_in_runner
                 finished = train(config, run_dir, epochs, left)
                 runner.release_compiled_programs()
+                after = history(run_dir)
+                if len(after) > before:
+                    first_epoch_s = float(after[before].get("seconds", 0.0))
             else:
                 finished = False
             result = self.write()

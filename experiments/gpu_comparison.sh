@@ -15,10 +15,11 @@
 #
 # SECONDS is the comparison's --time-limit: a method still training checkpoints and stops
 # before an epoch that would end past it (composer/time_limit.py: the next epoch is taken to
-# last as long as the quickest so far), and a method not yet begun is started only when the one
-# before it finished with time left (its first epoch, with its compile, always runs: leave the
-# call that margin); the run folder stays on the GPU host, so a next call made while that
-# machine is still warm (within its idle release) continues it.
+# last as long as the quickest so far), and a next method is started only when the one before
+# it finished with time left for a first epoch as long as that one's first (compile included:
+# a method's first epoch always runs, so leave the call the margin of one); the run folder stays
+# on the GPU host, so a next call made while that machine is still warm (within its idle
+# release) continues it.
 set -u
 OUT=${OUT:?set OUT to the folder that comes back}
 what=${1:-}

@@ -14,13 +14,14 @@ SHOWN = ("eval_normalized_distance",)
 CONFIG = C.Config(env="pointmass", train=dataclasses.replace(C.Config().train, steps_per_epoch=100))
 
 
-def fake_trainer(distance: float, trained: list):
-    """A method's ``train`` that logs one epoch per call with ``distance`` for both seeds."""
+def fake_trainer(distance: float, trained: list, seconds: float = 1.0):
+    """A method's ``train`` that logs all its epochs at once, with ``distance`` for both seeds,
+    each epoch taking ``seconds`` by its record (none in fact)."""
 
     def train(config, run_dir, epochs, time_limit_s):
         trained.append(run_dir.name)
         run_dir.mkdir(parents=True, exist_ok=True)
-        lines = [json.dumps({"epoch": e + 1, "env_steps": 100 * (e + 1), "seconds": 1.0,
+        lines = [json.dumps({"epoch": e + 1, "env_steps": 100 * (e + 1), "seconds": seconds,
                              "eval_normalized_distance": [distance, distance + 0.5]}) + "\n" for e in range(epochs)]
         (run_dir / "log.jsonl").write_text("".join(lines))
         return True
@@ -28,9 +29,9 @@ def fake_trainer(distance: float, trained: list):
     return train
 
 
-def comparison(tmp_path, trained, train_only):
-    methods = [Method("first", "first", (), train=fake_trainer(0.25, trained)),
-               Method("second", "second", (), train=fake_trainer(0.5, trained))]
+def comparison(tmp_path, trained, train_only, seconds=1.0):
+    methods = [Method("first", "first", (), train=fake_trainer(0.25, trained, seconds)),
+               Method("second", "second", (), train=fake_trainer(0.5, trained, seconds))]
     return Comparison(prefix="scene", run_prefix="test-scene", title="scene", methods=methods,
                       configs=[CONFIG] * 2, budget_epochs=2, extra_epochs=0, shown=SHOWN,
                       describe=lambda result: "".join(f"{r['method']}\n" for r in result["rows"]),
@@ -61,6 +62,19 @@ def test_without_a_choice_every_method_trains(tmp_path):
     trained = []
     comparison(tmp_path, trained, None).run(None)
     assert [name.split("-")[2] for name in trained] == ["first", "second"]
+    assert rows(tmp_path) == {"first": (True, 0.5), "second": (True, 0.75)}
+
+
+def test_a_method_starts_only_with_time_left_for_a_first_epoch_as_long_as_the_last_ones(tmp_path):
+    """Its first epoch, compile included, always runs: the first method's (50 s by its log)
+    stands for it, so with less left than that the sitting stops and a next one goes on."""
+    trained = []
+    result, finished = comparison(tmp_path, trained, None, seconds=50.0).run(30.0)
+    assert [name.split("-")[2] for name in trained] == ["first"] and not finished
+    assert rows(tmp_path) == {"first": (True, 0.5), "second": (False, None)}
+    result, finished = comparison(tmp_path, trained, None, seconds=50.0).run(100.0)
+    # (the done first method is handed to its train again, which a real one returns from at once)
+    assert [name.split("-")[2] for name in trained] == ["first", "first", "second"] and finished
     assert rows(tmp_path) == {"first": (True, 0.5), "second": (True, 0.75)}
 
 
