@@ -370,6 +370,21 @@ def argument_parser(description: str, default_env: str, results: pathlib.Path, r
     return parser
 
 
+def refuse_other_overrides(parser, path: pathlib.Path, overrides: Sequence[str], remedy: str) -> None:
+    """Exits 2, before anything is written, where the result file ``path`` holds rows measured
+    with other config overrides than ``overrides``: its rows would not be kept (their run
+    names differ) and this sitting's would replace them in the file. ``remedy`` says how to
+    keep both (another ``--out``, a ``--tag``)."""
+    try:
+        recorded = json.loads(path.read_text()).get("overrides")
+    except (OSError, ValueError, AttributeError):
+        return  # none, or not a result file: nothing measured to keep
+    if recorded is not None and sorted(recorded) != sorted(overrides):
+        shown = lambda o: " ".join(o) if o else "none"  # noqa: E731
+        parser.exit(2, f"error: {path} holds rows measured with the overrides {shown(recorded)}, not these "
+                       f"({shown(list(overrides))}), and this sitting would replace them; {remedy}\n")
+
+
 def choose_methods(parser, all_methods: list[Method], chosen: str | None, scene: str) -> frozenset[str] | None:
     """The slugs ``--methods`` names (comma-separated), checked against ``all_methods``, for
     ``Comparison.train_only``; None for all; exits 2 on an unknown one."""

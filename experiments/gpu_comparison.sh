@@ -33,17 +33,19 @@ esac
 scene=$2; methods=$3; seconds=$4; shift 4
 source "$(dirname "$0")/gpu_card.sh"
 write_card mujoco
-# the options of the comparison's that name its files: --runs (where its run folders go) and
-# --paper-budget (Table 1's <scene>_3M files)
-runs=runs; budget=; previous=
+# the options of the comparison's that name its files: --runs (where its run folders go),
+# --paper-budget (Table 1's <scene>_3M files) and --tag (a variant's <scene>_<tag> files)
+runs=runs; budget=; tag=(); previous=
 for arg in "$@"; do
-  case $arg in --runs=*) runs=${arg#--runs=} ;; --paper-budget) budget=--paper-budget ;; esac
+  case $arg in --runs=*) runs=${arg#--runs=} ;; --paper-budget) budget=--paper-budget ;;
+    --tag=*) tag=(--tag "${arg#--tag=}") ;; esac
   [ "$previous" = --runs ] && runs=$arg
+  [ "$previous" = --tag ] && tag=(--tag "$arg")
   previous=$arg
 done
 # the registry's name of the scene (antpush -> ant_push), the stem of the result files and the
 # start of the run folders' names, as the comparison gives them (experiments/result_names.py)
-read -r name result run_prefix < <(python -m experiments.result_names "$what" "$scene" "$methods" $budget) \
+read -r name result run_prefix < <(python -m experiments.result_names "$what" "$scene" "$methods" $budget ${tag[@]+"${tag[@]}"}) \
   || { echo "error: could not name the result files of $what on $scene" >&2; exit 2; }
 # the checkout's result file goes first into $OUT: its complete rows, measured on machines gone
 # since, are kept beside this call's (experiments/comparison.py), so the file that comes back

@@ -37,7 +37,8 @@ import sys
 
 from composer import config as C
 from envs_mjx import registry
-from experiments.comparison import Comparison, Method, argument_parser, choose_methods, markdown_rows, rows_of  # noqa: F401
+from experiments.comparison import (Comparison, Method, argument_parser, choose_methods, markdown_rows,  # noqa: F401
+                                    refuse_other_overrides, rows_of)
 from experiments.configs import EXPERIMENTS, SKILLS
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -106,6 +107,8 @@ def main(argv=None) -> int:
         configs = [C.validate(C.apply_overrides(base, list(m.overrides))) for m in every]
     except C.ConfigError as err:
         parser.exit(2, f"error: {err}\n")
+    refuse_other_overrides(parser, pathlib.Path(args.out) / f"{prefix(scene)}.json", args.overrides,
+                           "give another --out")
     steps_per_epoch = base.train.steps_per_epoch
     pretrain_steps = skill_training_steps(scene) if args.pretrain_steps is None else args.pretrain_steps
     extra_epochs = math.ceil(pretrain_steps / steps_per_epoch)

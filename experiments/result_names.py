@@ -1,12 +1,13 @@
 """The names a comparison gives its files, for the shell (``experiments/gpu_comparison.sh``),
 so that the scripts do not spell them out again:
 
-    python -m experiments.result_names table1|tune|hiro SCENE [METHOD] [--paper-budget]
+    python -m experiments.result_names table1|tune|hiro SCENE [METHOD] [--paper-budget] [--tag NAME]
 
 prints the scene's registry name, the stem of the result files (``results/<stem>.json``) and
 the start of the run folders' names (``<runs>/<run prefix>-<method>-<hash>``), one line,
-space-separated. METHOD (the tuned baseline) is for ``tune`` only; ``--paper-budget``, for
-``table1`` only, names Table 1's files at the paper's budget (``experiments/table1.py``).
+space-separated. METHOD (the tuned baseline) is for ``tune`` only; ``--paper-budget`` and
+``--tag``, for ``table1`` only, name Table 1's files at the paper's budget and a variant's
+(``experiments/table1.py``).
 """
 
 from __future__ import annotations
@@ -17,13 +18,15 @@ from envs_mjx import registry
 from experiments import hiro_comparison, table1, tune_baselines
 
 
-def names(what: str, scene: str, method: str | None = None, paper_budget: bool = False) -> tuple[str, str, str]:
+def names(what: str, scene: str, method: str | None = None, paper_budget: bool = False,
+          tag: str | None = None) -> tuple[str, str, str]:
     """(registry name, result stem, run prefix) of comparison ``what`` on ``scene``."""
     scene = registry.canonical(scene)
-    if paper_budget and what != "table1":
-        raise ValueError(f"--paper-budget is Table 1's option, not {what}'s")
+    for given, option in ((paper_budget, "--paper-budget"), (tag, "--tag")):
+        if given and what != "table1":
+            raise ValueError(f"{option} is Table 1's option, not {what}'s")
     if what == "table1":
-        return scene, table1.prefix(scene, paper_budget), table1.run_prefix(scene)
+        return scene, table1.prefix(scene, paper_budget, tag), table1.run_prefix(scene)
     if what == "tune":
         if not method:
             raise ValueError("tune needs the tuned method (flat, ppo or trpo)")
@@ -34,15 +37,19 @@ def names(what: str, scene: str, method: str | None = None, paper_budget: bool =
 
 
 def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    argv = list(sys.argv[1:] if argv is None else argv)
     paper_budget = "--paper-budget" in argv
     argv = [a for a in argv if a != "--paper-budget"]
-    if len(argv) not in (2, 3):
-        print("usage: python -m experiments.result_names table1|tune|hiro SCENE [METHOD] [--paper-budget]",
+    tag = None
+    if "--tag" in argv and argv.index("--tag") + 1 < len(argv):
+        at = argv.index("--tag")
+        tag, argv = argv[at + 1], argv[:at] + argv[at + 2:]
+    if len(argv) not in (2, 3) or "--tag" in argv:
+        print("usage: python -m experiments.result_names table1|tune|hiro SCENE [METHOD] [--paper-budget] [--tag NAME]",
               file=sys.stderr)
         return 2
     try:
-        print(" ".join(names(*argv, paper_budget=paper_budget)))
+        print(" ".join(names(*argv, paper_budget=paper_budget, tag=tag)))
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

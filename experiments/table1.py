@@ -32,6 +32,7 @@ import dataclasses
 import functools
 import json
 import pathlib
+import re
 import sys
 from typing import Sequence
 
@@ -41,7 +42,8 @@ from composer import config as C
 from envs_mjx import registry
 from composer.trpo import TRPOConfig
 from experiments import brax_ppo, trpo_method
-from experiments.comparison import Comparison, Method, argument_parser, choose_methods, goal_rows, markdown_rows
+from experiments.comparison import (Comparison, Method, argument_parser, choose_methods, goal_rows, markdown_rows,
+                                    refuse_other_overrides)
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -97,9 +99,14 @@ def _train_trpo(config, run_dir, epochs, time_limit_s, trpo):
 PAPER_ENV_STEPS = 3_000_000
 
 
-def prefix(scene: str, paper_budget: bool = False) -> str:
-    """The stem of the scene's result files (``results/<stem>.json`` ...)."""
-    return (f"{scene}_comparison" if scene == "pointmass" else scene) + ("_3M" if paper_budget else "")
+def prefix(scene: str, paper_budget: bool = False, tag: str | None = None) -> str:
+    """The stem of the scene's result files (``results/<stem>.json`` ...); a ``--tag``'s
+    variant (other overrides) has its own, ``<stem>_<tag>``, beside the paper config's."""
+    return ((f"{scene}_comparison" if scene == "pointmass" else scene) + ("_3M" if paper_budget else "")
+            + (f"_{tag}" if tag else ""))
+
+
+TAG_PATTERN = re.compile(r"[a-z0-9][a-z0-9-]*")
 
 
 def paper_budget_epochs(config: C.Config) -> int:
@@ -249,11 +256,17 @@ def main(argv=None) -> int:
                              "env steps per trial, into <scene>_3M.*")
     parser.add_argument("--render", action="store_true",
                         help="train nothing: write the scene's markdown, curves and table1.md again from its JSON")
+    parser.add_argument("--tag", default=None, metavar="NAME",
+                        help="a variant's own result files, <scene>_<NAME>.* (lower-case letters, digits, '-'), "
+                             "so that its overrides do not replace the paper config's rows")
     parser.add_argument("overrides", nargs="*", help="section.field=value, for every method")
     args = parser.parse_args(argv)
     scene = registry.canonical(args.env)
     if scene not in SCENES:
         parser.exit(2, f"error: {args.env!r} is not one of Table 1's scenes; known: {', '.join(SCENES)}\n")
+    if args.tag is not None and not TAG_PATTERN.fullmatch(args.tag):
+        parser.exit(2, f"error: --tag {args.tag!r} must be lower-case letters, digits and '-', starting with "
+                       f"a letter or digit\n")
     try:
         ppo = _settings(brax_ppo.PPOConfig(), "--ppo", args.ppo)
         trpo = _settings(TRPOConfig(), "--trpo", args.trpo)
@@ -275,9 +288,14 @@ def main(argv=None) -> int:
               "ppo": dataclasses.asdict(ppo), "trpo": dataclasses.asdict(trpo), "config": C.to_dict(base),
               "goals": [list(g) for g in registry.fixed_goals(scene) or ()]}
     out = pathlib.Path(args.out)
-    stem = prefix(scene, args.paper_budget)
+    stem = prefix(scene, args.paper_budget, args.tag)
+    if not args.render:
+        refuse_other_overrides(parser, out / f"{stem}.json", args.overrides,
+                               "give --tag NAME (results to <scene>_<NAME>.*) or another --out")
     comparison = Comparison(prefix=stem, run_prefix=run_prefix(scene),
-                            title=scene + (" (the paper's budget)" if args.paper_budget else ""), methods=every,
+                            title=scene + (" (the paper's budget)" if args.paper_budget else "")
+                            + (f", {args.tag}: {' '.join(args.overrides) or 'no overrides'}" if args.tag else ""),
+                            methods=every,
                             configs=configs, budget_epochs=base.train.epochs, extra_epochs=0, shown=SHOWN,
                             describe=table, runs_dir=pathlib.Path(args.runs), out=out, result_fields=fields,
                             train_only=chosen)
@@ -288,7 +306,7 @@ def main(argv=None) -> int:
     else:
         use_persistent_compile_cache()
         comparison.run_and_print(args.time_limit)
-    if scene in TABLE1_SCENES:
+    if scene in TABLE1_SCENES and args.tag is None:  # (a variant is not the paper config's table)
         (out / "table1.md").write_text(gather(out))
     return 0
 

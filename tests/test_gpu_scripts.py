@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import pathlib
+import shutil
 import subprocess
 import sys
 
@@ -22,11 +23,23 @@ TINY = ["--trpo", "num_envs=4", "--trpo", "rollout_length=8", "--trpo", "hidden=
         "train.episode_length=20"]
 
 
+def _env(out):
+    # the script calls `python`: this interpreter's, with this checkout's code
+    return {**os.environ, "OUT": str(out), "PATH": f"{pathlib.Path(sys.executable).parent}:{os.environ['PATH']}",
+            "PYTHONPATH": str(ROOT)}
+
+
+def _workdir(out):
+    """Where a call runs, as the GPU host runs it from a checkout: its own results/ (empty here,
+    not this checkout's: a tiny sitting is not the committed rows' config) and runs/."""
+    work = out.parent / f"{out.name}-work"  # beside OUT (which some tests make their tmp_path)
+    (work / "results").mkdir(parents=True, exist_ok=True)
+    return work
+
+
 def _run(args, out):
-    # the script calls `python`: this interpreter's
-    env = {**os.environ, "OUT": str(out), "PATH": f"{pathlib.Path(sys.executable).parent}:{os.environ['PATH']}"}
-    return subprocess.run(["bash", str(SCRIPT), *args], cwd=ROOT, env=env, capture_output=True, text=True,
-                          timeout=600)
+    return subprocess.run(["bash", str(SCRIPT), *args], cwd=_workdir(out), env=_env(out), capture_output=True,
+                          text=True, timeout=600)
 
 
 def test_a_comparison_call_brings_back_its_files(tmp_path):
@@ -44,6 +57,27 @@ def test_a_comparison_call_brings_back_its_files(tmp_path):
     rows = {r["slug"]: r for r in json.loads((out / "pointmass_comparison.json").read_text())["rows"]}
     assert rows["trpo"]["complete"] and rows["trpo"]["env_steps_per_seed"] == 64
     assert len(out.joinpath("card.txt").read_text().splitlines()) >= 2  # the card, then jax's and mujoco's versions
+    # a fresh host: the checkout's result file (here, this call's) goes in first, and its
+    # complete row is kept, not trained again
+    again = tmp_path / "again"
+    again.mkdir()
+    shutil.copy(out / "pointmass_comparison.json", _workdir(again) / "results")
+    done = _run(["table1", "pointmass", "trpo", "60", "--runs", str(tmp_path / "fresh_runs"), *TINY], again)
+    assert done.returncode == 0, done.stderr
+    kept = {r["slug"]: r for r in json.loads((again / "pointmass_comparison.json").read_text())["rows"]}
+    assert kept["trpo"]["complete"] and kept["trpo"]["history"] == rows["trpo"]["history"]
+    assert not (tmp_path / "fresh_runs").exists() and not (again / "trpo_log.jsonl").exists()
+
+
+def test_a_tagged_variants_call_brings_back_its_own_files(tmp_path):
+    out, runs = tmp_path / "out", tmp_path / "runs"
+    out.mkdir()
+    done = _run(["table1", "pointmass", "trpo", "60", "--runs", str(runs), "--tag", "short", *TINY], out)
+    assert done.returncode == 0, done.stderr
+    assert (out / "comparison.log").read_text().rstrip().endswith("rc=0")
+    assert sorted(p.name for p in out.iterdir()) == [
+        "card.txt", "comparison.log", "pointmass_comparison_short.json", "pointmass_comparison_short.md",
+        "pointmass_comparison_short_curves.png", "trpo_log.jsonl"]
 
 
 def test_a_wrong_comparison_is_refused_in_one_line(tmp_path):
@@ -71,8 +105,8 @@ QUEUE = ROOT / "experiments" / "gpu_queue.sh"
 
 
 def _queue(args, out):
-    env = {**os.environ, "OUT": str(out), "PATH": f"{pathlib.Path(sys.executable).parent}:{os.environ['PATH']}"}
-    return subprocess.run(["bash", str(QUEUE), *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    return subprocess.run(["bash", str(QUEUE), *args], cwd=_workdir(out), env=_env(out), capture_output=True,
+                          text=True, timeout=600)
 
 
 def test_a_queue_runs_its_sittings_into_one_archive_each_and_collect_puts_them_in_results(tmp_path):

@@ -329,3 +329,36 @@ def test_result_names_for_the_gpu_script(capsys):
                                                     "error: the comparison must be table1, tune or hiro, got 'bench'"]
     assert result_names.main(["hiro", "antfall"]) == 0
     assert capsys.readouterr().out == "ant_fall hiro_ant_fall hiro-ant_fall\n"
+    assert result_names.main(["table1", "ant_cross_maze", "composite", "--paper-budget", "--tag", "progress"]) == 0
+    assert capsys.readouterr().out == "ant_cross_maze ant_cross_maze_3M_progress table1-ant_cross_maze\n"
+    assert result_names.main(["hiro", "antfall", "composite", "--tag", "x"]) == 2
+    assert capsys.readouterr().err == "error: --tag is Table 1's option, not hiro's\n"
+
+
+def test_other_overrides_go_to_a_tagged_file_and_never_replace_the_rows_measured(tmp_path, capsys):
+    """A sitting with other overrides than the result file's rows were measured with would
+    replace them (their run names differ, so they are not kept): refused in one line before
+    anything is written; with --tag its rows go to <scene>_<tag>.* and table1.md stays."""
+    out, runs = tmp_path / "results", tmp_path / "runs"
+    argv = ["--env", "pointmass", "--methods", "trpo", "--out", str(out), "--runs", str(runs), *TINY_TRPO, *TINY]
+    assert table1.main(argv) == 0
+    capsys.readouterr()
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    with pytest.raises(SystemExit) as exit_info:
+        table1.main(argv + ["train.eval_episodes=8"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "pointmass_comparison.json holds rows measured with the overrides " in err
+    assert "not these (" in err and "train.eval_episodes=8" in err and "give --tag NAME" in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before and len(list(runs.iterdir())) == 1
+    # the same overrides in another order are the same sitting
+    assert table1.main(argv[:-len(TINY)] + TINY[::-1]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert table1.main(["--tag", "eight-episodes"] + argv + ["train.eval_episodes=8"]) == 0
+    tagged = json.loads((out / "pointmass_comparison_eight-episodes.json").read_text())
+    assert tagged["overrides"][-1] == "train.eval_episodes=8" and tagged["eval_episodes_per_seed"] == 8
+    assert {name: (out / name).read_bytes() for name in before} == before  # table1.md too
+    for bad in ("Bad", "-x", "a b"):
+        with pytest.raises(SystemExit):
+            table1.main([f"--tag={bad}"] + argv)
+        assert "must be lower-case letters, digits and '-'" in capsys.readouterr().err
