@@ -129,7 +129,9 @@ def table(result: dict) -> str:
              f"the epochs' own seconds (the first epoch's include its compile; SAC's seeds train side by side in "
              f"one program, PPO's one after another)."
              + (" Rows measured in an earlier sitting, on another machine, name its card and commit; the card "
-                "and commit above are this sitting's." if any(r.get("carried") for r in result["rows"]) else ""), ""]
+                "and commit above are this sitting's." if any(r.get("carried") for r in result["rows"]) else "")
+             + (f" Config overrides, for every method: `{' '.join(result['overrides'])}`."
+                if result.get("overrides") else ""), ""]
     lines += markdown_rows(result["rows"], SHOWN)
     per_goal = goal_rows(result["rows"], result.get("goals", ()))
     if per_goal:

@@ -357,6 +357,8 @@ def test_other_overrides_go_to_a_tagged_file_and_never_replace_the_rows_measured
     assert table1.main(["--tag", "eight-episodes"] + argv + ["train.eval_episodes=8"]) == 0
     tagged = json.loads((out / "pointmass_comparison_eight-episodes.json").read_text())
     assert tagged["overrides"][-1] == "train.eval_episodes=8" and tagged["eval_episodes_per_seed"] == 8
+    described = (out / "pointmass_comparison_eight-episodes.md").read_text()
+    assert "Config overrides, for every method: `" in described and "train.eval_episodes=8`." in described
     assert {name: (out / name).read_bytes() for name in before} == before  # table1.md too
     for bad in ("Bad", "-x", "a b"):
         with pytest.raises(SystemExit):
