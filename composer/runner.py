@@ -264,7 +264,7 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     # for the time limit: how long an epoch takes (earlier sittings' from the log, this one's as
     # they end), and the last checkpoint's save, which stopping costs (Table 1's replays are
     # gigabytes, saved every 5 epochs but always on a stop)
-    epoch_seconds = [r["seconds"] for r in history if isinstance(r.get("seconds"), (int, float))]
+    epoch_seconds = time_limit.logged_seconds(history)
     save_seconds = 0.0
     started = time.time()
     for e in bar:

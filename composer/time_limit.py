@@ -15,6 +15,11 @@ from __future__ import annotations
 from typing import Iterable
 
 
+def logged_seconds(records: Iterable[dict]) -> list[float]:
+    """The ``seconds`` of a run log's epoch records (earlier sittings'), where they have one."""
+    return [r["seconds"] for r in records if isinstance(r.get("seconds"), (int, float))]
+
+
 def next_fits(time_limit_s: float | None, elapsed_s: float, seconds_seen: Iterable[float]) -> bool:
     """Whether one more piece of work (an epoch, a seed), taking as long as the quickest of
     ``seconds_seen`` (the wall seconds of those done), ends within ``time_limit_s`` of the

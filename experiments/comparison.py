@@ -8,7 +8,8 @@ per-seed list, as ``composer.runner`` writes it). A method whose log reaches its
 read, not retrained; one that does not is resumed. A sitting with ``time_limit_s`` stops
 before an epoch that would end past it (``composer.time_limit``; it trains at least one), and
 starts a method only once the one before it finished with time left for a first epoch as long
-as that one's (compile included), so running the same command again goes on. Results are rewritten after every method.
+as that one's (compile included), so running the same command again goes on. Results are
+rewritten after every method.
 
 A method is trained by ``composer.runner`` (SAC, TD3, HIRO: ``train_in_runner``) or by its own
 ``train(config, run_dir, epochs, time_limit_s) -> finished`` that writes the same log (brax's

@@ -77,7 +77,7 @@ def train_trpo(config: C.Config, trpo: TRPOConfig, run_dir: pathlib.Path, epochs
         state = init(keys)
         log(f"{run_dir}: TRPO, {config.train.seeds} seeds, {epochs} epochs of {iterations} iterations "
             f"({trainer.steps_per_iteration:,} env steps each)")
-    epoch_seconds = [r["seconds"] for r in records if isinstance(r.get("seconds"), (int, float))]
+    epoch_seconds = time_limit.logged_seconds(records)  # earlier sittings'; this one's as they end
     started = time.time()
     for epoch in range(done, epochs):
         t0 = time.time()

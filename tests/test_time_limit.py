@@ -29,3 +29,9 @@ def test_the_end_exactly_at_the_limit_fits():
 
 def test_unknown_or_negative_seconds_are_not_taken_for_quick_ones():
     assert not next_fits(30.0, 25.0, [None, -1.0, 10.0])
+
+
+def test_a_logs_seconds_are_its_records_that_have_a_number():
+    from composer.time_limit import logged_seconds
+
+    assert logged_seconds([{"seconds": 12.5}, {"epoch": 2}, {"seconds": None}, {"seconds": 3}]) == [12.5, 3]
