@@ -11,7 +11,10 @@ brax trains one seed per call; the seeds run one after another. Each seed's eval
 to ``seed_<k>.jsonl`` in the run folder as it finishes, so a sitting stopped by its time
 limit goes on from the next seed; once every seed is done they are joined into the
 ``log.jsonl`` that ``experiments/comparison.py`` reads (one record per evaluation, each
-figure a per-seed list).
+figure a per-seed list). A result file's incomplete PPO row carries the finished seeds' logs
+(``progress``), so a sitting on a fresh GPU host goes on from them too. ``seeds_at_once``
+seeds train side by side, each brax's own program in a thread: on an H100 four of Pusher's at
+once took 50 s where one after another took 96 s (``results/bench_ppo_seeds.json``).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import dataclasses
 import functools
 import json
 import pathlib
+import threading
 import time
 
 import jax
@@ -64,6 +68,17 @@ class PPOConfig:
     # 0.18 at 49k; tanh 2x64 0.17 at 41k. TRPO also did better with tanh, by less
     # (TRPOConfig.activation); results/*_ppo_tuning.* hold the seeded comparisons.
     activation: str = "tanh"
+    # How many seeds train at once, each brax's own program in a thread of its own: brax's
+    # train runs one seed, and at Table 1's 32 envs a seed leaves an accelerator mostly idle.
+    # How the run is executed, not what it learns: left out of the run's name (run_settings).
+    seeds_at_once: int = 1
+
+
+def run_settings(ppo: PPOConfig) -> dict:
+    """The settings that decide what a PPO run learns (its folder's name hashes them)."""
+    settings = dataclasses.asdict(ppo)
+    del settings["seeds_at_once"]
+    return settings
 
 
 def _seed_log(run_dir: pathlib.Path, seed: int) -> pathlib.Path:
@@ -74,12 +89,10 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
               time_limit_s: float | None, log=print) -> bool:
     """Trains ``config.train.seeds`` seeds of brax's PPO on ``config.env`` for
     ``epochs * config.train.steps_per_epoch`` env steps each, evaluating after each epoch's
-    worth; True when every seed is done (a ``comparison.Method.train``). A sitting trains at
-    least one seed, then stops before a seed that would end past ``time_limit_s``
-    (``composer.time_limit``, a seed as long as the quickest of this sitting's)."""
-    from brax.training.agents.ppo import networks as ppo_networks
-    from brax.training.agents.ppo import train as brax_ppo
-
+    worth; True when every seed is done (a ``comparison.Method.train``). ``ppo.seeds_at_once``
+    seeds train side by side, each in its own thread (brax's train is one seed's program). A
+    sitting trains at least its first seeds, then starts a seed only if one as long as the
+    quickest of this sitting's still ends within ``time_limit_s`` (``composer.time_limit``)."""
     from experiments.bench import _ensure_device_put_replicated
 
     _ensure_device_put_replicated()  # (brax calls what jax 0.10 removed)
@@ -87,53 +100,133 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.json").write_text(json.dumps({"config": C.to_dict(config), "ppo": dataclasses.asdict(ppo),
                                                      "epochs": epochs}, indent=2) + "\n")
-    episode_length = config.train.episode_length or env.episode_length
-    steps = epochs * config.train.steps_per_epoch
+    pending = [s for s in range(config.train.seeds) if len(runlog.read(_seed_log(run_dir, s))[0]) < epochs]
     started = time.time()
-    evaluate = None
+    lock = threading.Lock()
     seed_seconds = []  # this sitting's, each seed's whole training: brax's train cannot stop inside one
-    for seed in range(config.train.seeds):
-        path = _seed_log(run_dir, seed)
-        if len(runlog.read(path)[0]) >= epochs:
-            continue
-        if not time_limit.next_fits(time_limit_s, time.time() - started, seed_seconds):
-            return False
-        seed_started = time.time()
-        log(f"{run_dir}: brax PPO, seed {seed + 1} of {config.train.seeds}, {steps:,} env steps")
-        records, last = [], [time.time()]
+    stopped, failures = [], []
+    evaluation = _shared_evaluation(config, eval_env)
+    one_at_a_time = max(1, min(ppo.seeds_at_once, len(pending))) == 1
 
-        def evaluated(step, make_policy, params, seed=seed):
-            nonlocal evaluate
-            if step == 0:
-                return  # brax also evaluates the initial policy; the records start after training
-            if evaluate is None:
+    def next_seed() -> int | None:
+        with lock:
+            if stopped or failures or not pending:
+                return None
+            if not time_limit.next_fits(time_limit_s, time.time() - started, seed_seconds):
+                stopped.append(True)
+                return None
+            return pending.pop(0)
+
+    def work() -> None:
+        try:
+            while (seed := next_seed()) is not None:
+                seed_started = time.time()
+                log(f"{run_dir}: brax PPO, seed {seed + 1} of {config.train.seeds}, "
+                    f"{epochs * config.train.steps_per_epoch:,} env steps")
+                records = _train_seed(config, ppo, env, epochs, seed, evaluation)
+                runlog.rewrite(_seed_log(run_dir, seed), records)  # in one rename: a seed's log is whole or absent
+                if one_at_a_time:
+                    # (side by side, another seed may be compiling: the caches are dropped after all)
+                    runner.release_compiled_programs()
+                with lock:
+                    seed_seconds.append(time.time() - seed_started)
+        except BaseException as err:  # noqa: BLE001 (re-raised in the calling thread)
+            with lock:
+                failures.append(err)
+
+    if one_at_a_time:
+        work()
+    else:
+        threads = [threading.Thread(target=work, name=f"ppo-seeds-{k}")
+                   for k in range(min(ppo.seeds_at_once, len(pending)))]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+        runner.release_compiled_programs()
+    if failures:
+        raise failures[0]
+    if stopped or pending:
+        return False
+    _join(run_dir, config.train.seeds)
+    return True
+
+
+def _shared_evaluation(config: C.Config, eval_env):
+    """``evaluate(make_policy, params, key) -> figures``: Table 1's evaluation of brax's
+    deterministic policy, compiled once for every seed (and thread) of the sitting."""
+    lock, compiled = threading.Lock(), []
+    episode_length = config.train.episode_length or eval_env.episode_length
+
+    def evaluate(make_policy, params, key):
+        with lock:
+            if not compiled:
                 learner = Learner(init=None, act=None, update=None,
                                   act_deterministic=lambda p, obs: (make_policy(p, deterministic=True)(
                                       obs, jax.random.key(0))[0], {}))
-                evaluate = jax.jit(make_evaluation(eval_env, learner, episode_length, config.train.eval_episodes)[1])
-            figures = jax.device_get(evaluate(params, jax.random.key(1000 * seed + len(records))))
-            now = time.time()
-            records.append({"epoch": len(records) + 1, "env_steps": int(step), "seconds": now - last[0],
-                            **{k: float(v) for k, v in figures.items()}})
-            last[0] = now
+                compiled.append(jax.jit(make_evaluation(eval_env, learner, episode_length,
+                                                        config.train.eval_episodes)[1]))
+        return jax.device_get(compiled[0](params, key))
 
-        brax_ppo.train(
-            environment=env, num_timesteps=steps, episode_length=episode_length, wrap_env_fn=brax_training_wrap,
-            num_envs=ppo.num_envs, batch_size=ppo.batch_size, num_minibatches=ppo.num_minibatches,
-            unroll_length=ppo.unroll_length, num_updates_per_batch=ppo.num_updates_per_batch,
-            learning_rate=ppo.learning_rate, entropy_cost=ppo.entropy_cost, discounting=ppo.discounting,
-            reward_scaling=ppo.reward_scaling, gae_lambda=ppo.gae_lambda, clipping_epsilon=ppo.clipping_epsilon,
-            normalize_observations=ppo.normalize_observations, num_evals=epochs + 1, run_evals=False,
-            network_factory=functools.partial(ppo_networks.make_ppo_networks,
-                                              policy_hidden_layer_sizes=tuple(ppo.hidden),
-                                              activation=getattr(jax.nn, ppo.activation)),
-            seed=config.train.seed + seed, policy_params_fn=evaluated,
-        )
-        runlog.rewrite(path, records)  # in one rename: a seed's log is whole or absent
-        runner.release_compiled_programs()
-        seed_seconds.append(time.time() - seed_started)
-    _join(run_dir, config.train.seeds)
-    return True
+    return evaluate
+
+
+def _train_seed(config: C.Config, ppo: PPOConfig, env, epochs: int, seed: int, evaluate) -> list[dict]:
+    """One seed of brax's PPO: its evaluation records, one per epoch's worth of env steps."""
+    from brax.training.agents.ppo import networks as ppo_networks
+    from brax.training.agents.ppo import train as brax_ppo
+
+    records, last, device = [], [time.time()], runner.device_name()
+
+    def evaluated(step, make_policy, params):
+        if step == 0:
+            return  # brax also evaluates the initial policy; the records start after training
+        figures = evaluate(make_policy, params, jax.random.key(1000 * seed + len(records)))
+        now = time.time()
+        records.append({"epoch": len(records) + 1, "env_steps": int(step), "seconds": now - last[0],
+                        "device": device, **{k: float(v) for k, v in figures.items()}})
+        last[0] = now
+
+    brax_ppo.train(
+        environment=env, num_timesteps=epochs * config.train.steps_per_epoch,
+        episode_length=config.train.episode_length or env.episode_length, wrap_env_fn=brax_training_wrap,
+        num_envs=ppo.num_envs, batch_size=ppo.batch_size, num_minibatches=ppo.num_minibatches,
+        unroll_length=ppo.unroll_length, num_updates_per_batch=ppo.num_updates_per_batch,
+        learning_rate=ppo.learning_rate, entropy_cost=ppo.entropy_cost, discounting=ppo.discounting,
+        reward_scaling=ppo.reward_scaling, gae_lambda=ppo.gae_lambda, clipping_epsilon=ppo.clipping_epsilon,
+        normalize_observations=ppo.normalize_observations, num_evals=epochs + 1, run_evals=False,
+        network_factory=functools.partial(ppo_networks.make_ppo_networks,
+                                          policy_hidden_layer_sizes=tuple(ppo.hidden),
+                                          activation=getattr(jax.nn, ppo.activation)),
+        seed=config.train.seed + seed, policy_params_fn=evaluated,
+    )
+    return records
+
+
+def progress(run_dir: pathlib.Path) -> dict | None:
+    """The run's finished seeds, for a result file's incomplete row
+    (``comparison.Method.progress``): their logs, so a sitting on another machine trains only
+    the others. None before any seed finished."""
+    try:
+        described = json.loads((run_dir / "config.json").read_text())
+    except (OSError, ValueError):
+        return None
+    seeds, epochs = described["config"]["train"]["seeds"], described["epochs"]
+    logs = {}
+    for seed in range(seeds):
+        records = runlog.read(_seed_log(run_dir, seed))[0]
+        if len(records) >= epochs:
+            logs[str(seed)] = records
+    return {"done": len(logs), "of": seeds, "unit": "seeds", "epochs": epochs, "logs": logs} if logs else None
+
+
+def restore(run_dir: pathlib.Path, carried: dict) -> None:
+    """Writes the carried seeds' logs (``progress``) where the run folder lacks them."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    for seed, records in carried["logs"].items():
+        path = _seed_log(run_dir, int(seed))
+        if len(runlog.read(path)[0]) < len(records):
+            runlog.rewrite(path, records)
 
 
 def _join(run_dir: pathlib.Path, seeds: int) -> None:
@@ -144,7 +237,11 @@ def _join(run_dir: pathlib.Path, seeds: int) -> None:
     for i in range(length):
         rows = [records[i] for records in per_seed]
         record = {"epoch": i + 1, "env_steps": rows[0]["env_steps"],
-                  "seconds": sum(r["seconds"] for r in rows)}  # the seeds ran one after another
+                  "seconds": sum(r["seconds"] for r in rows)}  # each seed's own: their sum, side by side or not
+        # seeds carried from another machine's sitting (progress) may have trained on another card
+        devices = sorted({r["device"] for r in rows if r.get("device")})
+        if devices:
+            record["device"] = " + ".join(devices)
         record.update({k: [r[k] for r in rows] for k in rows[0] if k.startswith("eval_")})
         joined.append(record)
     runlog.rewrite(run_dir / "log.jsonl", joined)

@@ -43,6 +43,12 @@ class Method:
     train: Callable | None = None
     # what else decides the method's run (its own trainer's settings): hashed into its folder's name
     settings: dict | None = None
+    # A method whose run is made of pieces that finish on their own (brax PPO's seeds) can carry
+    # the finished ones in its incomplete row, so a sitting on another machine (GPU hosts do not
+    # outlive a session) goes on from them: ``progress(run_dir)`` -> {"done", "of", "unit", ...}
+    # or None, and ``restore(run_dir, progress)`` puts the pieces back where they are missing.
+    progress: Callable | None = None
+    restore: Callable | None = None
 
 
 def config_hash(config: C.Config, settings: dict | None = None, *, before_scene: bool = False) -> str:
@@ -148,8 +154,9 @@ def markdown_rows(rows: list[dict], shown: Sequence[str]) -> list[str]:
              "|---|" + "---|" * (len(shown) + 2)]
     for r in rows:
         if not r["complete"]:
-            lines.append(f"| {r['method']} | not yet run ({r['epochs_done']} of {r['epochs']} epochs) |"
-                         + " |" * (len(shown) + 1))
+            p = r.get("progress")
+            done = f"{p['done']} of {p['of']} {p['unit']}" if p else f"{r['epochs_done']} of {r['epochs']} epochs"
+            lines.append(f"| {r['method']} | not yet run ({done}) |" + " |" * (len(shown) + 1))
             continue
         cells = [f"{r['final'][k]['mean']:.3f} ± {r['final'][k]['std']:.3f}" if k in r["final"] else "—" for k in shown]
         # a row kept from an earlier result file says where it was measured
@@ -241,6 +248,7 @@ class Comparison:
         result = {}
         # methods measured in an earlier sitting elsewhere: their rows are kept (write), not retrained
         kept = _previous_runs(self.out / f"{self.prefix}.json")
+        partial = _previous_progress(self.out / f"{self.prefix}.json")
         # the first epoch (compile included) of the method this sitting trained last: a method is
         # started only with that much time left, as its own first epoch always runs
         first_epoch_s = 0.0
@@ -250,6 +258,8 @@ class Comparison:
             run_dir, name = self.run_dir(method, config), self.kept_name(method, config, kept)
             if name in kept and not run_dir.exists() and _covers(kept[name], self.epochs_of(method), config):
                 continue
+            if method.restore and name in partial:
+                method.restore(run_dir, partial[name])
             epochs = self.epochs_of(method)
             left = None if time_limit_s is None else max(time_limit_s - (time.time() - started), 0.0)
             # as the runner's limit: a sitting trains at least one epoch, then stops before the limit
@@ -275,6 +285,7 @@ class Comparison:
         commit, from the per-epoch figures every complete row carries (a row written before rows
         carried them is kept as it stands, without its curve)."""
         previous = _previous_runs(self.out / f"{self.prefix}.json")
+        partial = _previous_progress(self.out / f"{self.prefix}.json")
         device, code = runner.device_name(), commit()
         done, rows = [], []
         for m, c in zip(self.methods, self.configs):
@@ -291,9 +302,16 @@ class Comparison:
             done.append((m, records, self.budget_epochs))
             for row in rows_of(m, records, self.budget_epochs, self.extra_epochs, self.shown):
                 if row["complete"]:
-                    row.update(run=name, device=origin["device"] if origin else device,
+                    # (a run joined from pieces trained on several machines names their cards)
+                    measured_on = records[self.epochs_of(m) - 1].get("device") or device
+                    row.update(run=name, device=origin["device"] if origin else measured_on,
                                commit=origin["commit"] if origin else code, carried=origin is not None,
                                history=[_figures_of(r, self.shown) for r in records[:self.epochs_of(m)]])
+                elif m.progress:
+                    here, before = m.progress(self.run_dir(m, c)), partial.get(name)
+                    best = max((p for p in (here, before) if p), key=lambda p: p["done"], default=None)
+                    if best:
+                        row.update(run=name, progress=best)
                 rows.append(row)
         result = {"device": device, "versions": runner._versions(), "commit": code,
                   **self.result_fields, "rows": rows}
@@ -353,6 +371,16 @@ def _previous_runs(path: pathlib.Path) -> dict:
                                                 "commit": row["commit"], "rows": []})
             kept["rows"].append(row)
     return runs
+
+
+def _previous_progress(path: pathlib.Path) -> dict:
+    """Run folder name -> the ``progress`` an existing result file's incomplete row carries."""
+    try:
+        result = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return {row["run"]: row["progress"] for row in result.get("rows", [])
+            if not row.get("complete") and row.get("run") and row.get("progress")}
 
 
 def argument_parser(description: str, default_env: str, results: pathlib.Path, runs: pathlib.Path):

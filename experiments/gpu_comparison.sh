@@ -5,7 +5,8 @@
 # (experiments/hiro_comparison.py). At most 8 files come back in $OUT: card.txt,
 # comparison.log, the scene's results (.json, .md, _curves.png; Table 1 also table1.md), the
 # first method's per-epoch log (tune: the newest run of its one method) and, for a composite,
-# its attention picture.
+# its attention picture (<scene>_attention.png the paper variant's, <scene>_<method>_attention.png
+# an ablation's).
 #
 #   experiments/gpu_comparison.sh table1|tune|hiro SCENE METHODS SECONDS [section.field=value ...]
 #   experiments/gpu_comparison.sh table1 ant_random_goal composite 450
@@ -57,12 +58,13 @@ echo "rc=$?" >> "$OUT/comparison.log"
 first=${methods%%,*}
 run=$(ls -td "$runs/$run_prefix-$first"-* 2>/dev/null | head -1)  # the newest: this call's
 if [ -n "$run" ]; then
-  cp "$run/log.jsonl" "$OUT/${first}_log.jsonl"
+  [ -e "$run/log.jsonl" ] && cp "$run/log.jsonl" "$OUT/${first}_log.jsonl"  # (PPO: once all its seeds are done)
   # a run draws its attention picture when it finishes, and only then: copied as it is (drawing
   # it here would restore the whole checkpoint, replay and all, and compile a rollout: on Cross
-  # Maze that outlasted the call's margin); a run stopped by the time limit brings none back
-  case $first in composite|no-brnn|released)
-    [ -e "$run/attention.png" ] && cp "$run/attention.png" "$OUT/${name}_attention.png" ;;
-  esac
+  # Maze that outlasted the call's margin); a run stopped by the time limit brings none back.
+  # <scene>_attention.png is the composite's; an ablation's picture is named by its method.
+  case $first in composite) picture=${name}_attention.png ;; no-brnn|released) picture=${name}_${first}_attention.png ;;
+    *) picture= ;; esac
+  [ -n "$picture" ] && [ -e "$run/attention.png" ] && cp "$run/attention.png" "$OUT/$picture"
 fi
 tail -25 "$OUT/comparison.log"

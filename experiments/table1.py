@@ -78,7 +78,7 @@ def methods(scene: str, ppo: brax_ppo.PPOConfig = brax_ppo.PPOConfig(), trpo: TR
                 Method("composite, the authors' released variant", "released", ("composite.variant=released", own))]
     out += [Method("flat SAC", "flat", ("policy=flat", own)),
             Method("PPO (brax)", "ppo", ("policy=flat", own), train=functools.partial(_train_ppo, ppo=ppo),
-                   settings=dataclasses.asdict(ppo)),
+                   settings=brax_ppo.run_settings(ppo), progress=brax_ppo.progress, restore=brax_ppo.restore),
             Method("TRPO", "trpo", ("policy=flat", own), train=functools.partial(_train_trpo, trpo=trpo),
                    settings=dataclasses.asdict(trpo))]
     return out
@@ -127,7 +127,7 @@ def table(result: dict) -> str:
              f"Commit {result['commit']}. Normalized final distance: the distance to the target at an evaluation "
              f"episode's end over its initial distance (lower is better; about 1 or more is failure). Training s: "
              f"the epochs' own seconds (the first epoch's include its compile; SAC's seeds train side by side in "
-             f"one program, PPO's one after another)."
+             f"one program; PPO's figure is the sum of its seeds' own, trained one after another or a few at once)."
              + (" Rows measured in an earlier sitting, on another machine, name its card and commit; the card "
                 "and commit above are this sitting's." if any(r.get("carried") for r in result["rows"]) else "")
              + (f" Config overrides, for every method: `{' '.join(result['overrides'])}`."
@@ -287,7 +287,7 @@ def main(argv=None) -> int:
         parser.exit(2, f"error: {err}\n")
     fields = {"env": scene, "seeds": base.train.seeds, "eval_episodes_per_seed": base.train.eval_episodes,
               "budget_env_steps": base.train.epochs * base.train.steps_per_epoch, "overrides": args.overrides,
-              "ppo": dataclasses.asdict(ppo), "trpo": dataclasses.asdict(trpo), "config": C.to_dict(base),
+              "ppo": brax_ppo.run_settings(ppo), "trpo": dataclasses.asdict(trpo), "config": C.to_dict(base),
               "goals": [list(g) for g in registry.fixed_goals(scene) or ()]}
     out = pathlib.Path(args.out)
     stem = prefix(scene, args.paper_budget, args.tag)

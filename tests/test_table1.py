@@ -4,6 +4,7 @@ through our evaluation, TRPO across two sittings, the gathered table, and bad in
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -129,18 +130,29 @@ def test_trpo_spans_two_sittings_and_a_third_trains_nothing(tmp_path):
     assert scene == "pointmass" and (out / f"{stem}.json").exists() and run_dir.name.startswith(f"{run_prefix}-trpo-")
 
 
-def test_brax_ppo_trains_our_scene_reports_our_evaluation_and_stops_between_seeds(tmp_path):
+TINY_PPO = ["--ppo", "num_envs=4", "--ppo", "batch_size=4", "--ppo", "num_minibatches=2", "--ppo", "unroll_length=2",
+            "--ppo", "hidden=8,8"]
+
+
+def test_brax_ppo_trains_our_scene_reports_our_evaluation_and_goes_on_from_its_seeds_elsewhere(tmp_path):
     """brax's train cannot stop inside a seed: a sitting with a limit trains one, then starts
-    another only if one as long as the quickest so far still fits; the next sitting goes on."""
-    config = C.apply_overrides(EXPERIMENTS["pointmass"], TINY + ["train.seeds=2", "policy=flat"])
-    ppo = brax_ppo.PPOConfig(num_envs=4, batch_size=4, num_minibatches=2, unroll_length=2, hidden=(8, 8))
-    run_dir = tmp_path / "ppo"
-    assert not brax_ppo.train_ppo(config, ppo, run_dir, 2, 0.0, log=lambda *_: None)
-    assert sorted(p.name for p in run_dir.glob("seed_*.jsonl")) == ["seed_0.jsonl"]
-    first = (run_dir / "seed_0.jsonl").read_text()
-    assert brax_ppo.train_ppo(config, ppo, run_dir, 2, 1e6, log=lambda *_: None)
-    assert sorted(p.name for p in run_dir.glob("seed_*.jsonl")) == ["seed_0.jsonl", "seed_1.jsonl"]
-    assert (run_dir / "seed_0.jsonl").read_text() == first  # the done seed is not trained again
+    another only if one as long as the quickest so far still fits. The result file carries the
+    finished seeds, so the next sitting, on a host without the run folder, trains only the rest."""
+    out = tmp_path / "results"
+    argv = ["--env", "pointmass", "--methods", "ppo", "--out", str(out), *TINY_PPO, *TINY]
+    assert table1.main(argv + ["--runs", str(tmp_path / "gone"), "--time-limit", "0"]) == 0
+    (gone,) = (tmp_path / "gone").iterdir()
+    assert sorted(p.name for p in gone.glob("seed_*.jsonl")) == ["seed_0.jsonl"]
+    first = (gone / "seed_0.jsonl").read_text()
+    (row,) = [r for r in json.loads((out / "pointmass_comparison.json").read_text())["rows"] if r["slug"] == "ppo"]
+    assert not row["complete"] and row["run"] == gone.name
+    assert (row["progress"]["done"], row["progress"]["of"], row["progress"]["unit"]) == (1, 2, "seeds")
+    assert "| PPO (brax) | not yet run (1 of 2 seeds) |" in (out / "pointmass_comparison.md").read_text()
+    runs = tmp_path / "runs"  # another host's: the first run folder is not there
+    assert table1.main(argv + ["--runs", str(runs)]) == 0
+    (run_dir,) = runs.iterdir()
+    assert run_dir.name == gone.name
+    assert (run_dir / "seed_0.jsonl").read_text() == first  # carried, not trained again (its seconds too)
     records = [json.loads(x) for x in (run_dir / "log.jsonl").read_text().splitlines()]
     assert [r["epoch"] for r in records] == [1, 2]
     assert records[-1]["env_steps"] >= 128 and records[0]["env_steps"] < records[-1]["env_steps"]
@@ -148,9 +160,32 @@ def test_brax_ppo_trains_our_scene_reports_our_evaluation_and_stops_between_seed
         assert len(records[-1][key]) == 2  # a figure per seed
     assert all(0.0 <= x <= 1.0 for x in records[-1]["eval_success"])
     assert all(x > 0.0 for x in records[-1]["eval_normalized_distance"])
+    (row,) = [r for r in json.loads((out / "pointmass_comparison.json").read_text())["rows"] if r["slug"] == "ppo"]
+    assert row["complete"] and "progress" not in row
+    assert row["final"]["eval_normalized_distance"]["per_seed"] == records[-1]["eval_normalized_distance"]
     before = (run_dir / "log.jsonl").read_text()
-    assert brax_ppo.train_ppo(config, ppo, run_dir, 2, None)  # its seeds are done: nothing trains
+    assert table1.main(argv + ["--runs", str(runs)]) == 0  # its seeds are done: nothing trains
     assert (run_dir / "log.jsonl").read_text() == before
+
+
+def test_brax_ppo_seeds_side_by_side_learn_what_they_learn_one_at_a_time(tmp_path):
+    """Threads change when seeds train, not what: each seed's records equal its records trained
+    alone. A sitting with no time left still trains its first seeds at once, then no more."""
+    config = C.apply_overrides(EXPERIMENTS["pointmass"], TINY + ["train.seeds=3", "policy=flat"])
+    ppo = brax_ppo.PPOConfig(num_envs=4, batch_size=4, num_minibatches=2, unroll_length=2, hidden=(8, 8))
+    alone, together = tmp_path / "alone", tmp_path / "together"
+    assert brax_ppo.train_ppo(config, ppo, alone, 2, None, log=lambda *_: None)
+    side_by_side = dataclasses.replace(ppo, seeds_at_once=2)
+    assert not brax_ppo.train_ppo(config, side_by_side, together, 2, 0.0, log=lambda *_: None)
+    assert sorted(p.name for p in together.glob("seed_*.jsonl")) == ["seed_0.jsonl", "seed_1.jsonl"]
+    assert brax_ppo.train_ppo(config, side_by_side, together, 2, None, log=lambda *_: None)
+    learnt = lambda path: [{k: v for k, v in json.loads(line).items() if k != "seconds"}  # noqa: E731
+                           for line in path.read_text().splitlines()]
+    for seed in range(3):
+        assert learnt(together / f"seed_{seed}.jsonl") == learnt(alone / f"seed_{seed}.jsonl")
+    # the run's folder is named by what it learns: seeds_at_once is not part of it
+    assert brax_ppo.run_settings(side_by_side) == brax_ppo.run_settings(ppo)
+    assert "seeds_at_once" not in brax_ppo.run_settings(ppo)
 
 
 def test_the_gathered_table_puts_ours_beside_the_papers(tmp_path):
