@@ -1,9 +1,10 @@
 """How long brax's PPO takes per seed at Table 1's settings, one seed at a time against
 ``seeds_at_once`` seeds side by side (``experiments/brax_ppo.py``), measured in one process.
 
-brax's train runs one seed; at Table 1's 32 envs and batch of 1,024 env steps a seed is
-32 vectorised steps per policy iteration, so an accelerator waits on each step's launch more
-than it computes. A first one-epoch seed fills jax's persistent compile cache, so the two timed
+brax's train runs one seed; at Table 1's batch of 1,024 env steps a seed is 1,024 / num_envs
+vectorised steps per policy iteration (8 at the default 128 envs, 32 at the 32 it had before),
+so an accelerator waits on each step's launch more than it computes. ``--ppo num_envs=32``
+times the old setting. A first one-epoch seed fills jax's persistent compile cache, so the two timed
 sittings both read their programs from it.
 
     python -m experiments.bench_ppo_seeds --env pusher --seeds 4 --epochs 2 --out results/bench_ppo_seeds.json

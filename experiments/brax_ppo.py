@@ -14,7 +14,7 @@ limit goes on from the next seed; once every seed is done they are joined into t
 figure a per-seed list). A result file's incomplete PPO row carries the finished seeds' logs
 (``progress``), so a sitting on a fresh GPU host goes on from them too. ``seeds_at_once``
 seeds train side by side, each brax's own program in a thread: on an H100 four of Pusher's at
-once took 50 s where one after another took 96 s (``results/bench_ppo_seeds.json``).
+once took 50 s where one after another took 96 s (32 envs then; ``results/bench_ppo_seeds.json``).
 """
 
 from __future__ import annotations
@@ -39,13 +39,20 @@ from envs_mjx.wrappers import brax_training_wrap
 class PPOConfig:
     """brax's PPO settings. Defaults: the paper's Table 4 where it says (discount 0.99, a batch
     of 1000 samples per policy iteration: here 32 x 4 minibatches x unroll 8 = 1,024 env
-    steps, 32 envs), else brax's published ant settings (its training notebook:
+    steps, 128 envs), else brax's published ant settings (its training notebook:
     entropy 1e-2, 4 passes, normalized observations, reward scaling 10), except the activation
     and the learning rate (below, each with its tuning).
     brax's batch counts unrolls; its ant notebook's 4,096 envs, batch 2,048 x 32 minibatches
     x unroll 5 spend 0.33M env steps on one iteration, 3 in Table 1's budget of 1M."""
 
-    num_envs: int = 32
+    # The paper gives no number of actors. At 128 each env contributes one unroll of 8 steps to
+    # an iteration's 1,024 samples; at 32 (the default until 2026-12-23) four unrolls one after
+    # another, so a seed is 4x the sequential env steps: on a GPU, where brax trains one seed
+    # per program, its time is mostly those steps' launches (results/bench_ppo_seeds.json).
+    # What PPO learns did not change: Pusher, 3 seeds x 258k env steps (CPU), 0.927 +- 0.116
+    # against 0.916 +- 0.069 at 32 (results/cpu/pusher_ppo_envs_tuning.md); brax requires
+    # batch_size * num_minibatches to be a multiple of it.
+    num_envs: int = 128
     batch_size: int = 32
     num_minibatches: int = 4
     unroll_length: int = 8
@@ -69,7 +76,7 @@ class PPOConfig:
     # (TRPOConfig.activation); results/*_ppo_tuning.* hold the seeded comparisons.
     activation: str = "tanh"
     # How many seeds train at once, each brax's own program in a thread of its own: brax's
-    # train runs one seed, and at Table 1's 32 envs a seed leaves an accelerator mostly idle.
+    # train runs one seed, and at Table 1's 128 envs a seed leaves an accelerator mostly idle.
     # How the run is executed, not what it learns: left out of the run's name (run_settings).
     seeds_at_once: int = 1
 
