@@ -122,31 +122,48 @@ def leaf_names(tree) -> list[str]:
 
 
 class Checkpointer:
-    """Keeps the latest ``max_to_keep`` checkpoints of one run under ``directory``."""
+    """Keeps the latest ``max_to_keep`` checkpoints of one run under ``directory``.
+
+    ``save(..., wait=False)`` writes in the background: the state is copied to host memory
+    first, then written while training goes on (Table 1's replays are gigabytes: 7 s a save on
+    Ant Cross Maze's GPU host, every 5 epochs of about 10 s). A later save, ``wait`` and
+    ``close`` wait for it; until it is done the checkpoint before it is the newest on disk."""
 
     def __init__(self, directory: str | pathlib.Path, max_to_keep: int = 2):
         self.directory = pathlib.Path(directory).absolute()
-        options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, enable_async_checkpointing=False, create=True)
+        options = ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, enable_async_checkpointing=True, create=True)
         # Handlers named up front, so reading a checkpoint's metadata needs no restore args.
         handlers = {"state": ocp.StandardCheckpointHandler(), "meta": ocp.JsonCheckpointHandler()}
         self._manager = ocp.CheckpointManager(self.directory, options=options, item_handlers=handlers)
 
-    def save(self, step: int, state: Any, meta: dict) -> pathlib.Path:
+    def save(self, step: int, state: Any, meta: dict, wait: bool = True) -> pathlib.Path:
+        """Saves ``state`` as ``step``; with ``wait`` False returns once it is copied to host
+        memory, the write going on in the background. The caller may hand the device buffers
+        on, donated, to the next epoch: the host arrays are the save's own (a device's are
+        copied off it; on the CPU, jax does not reuse a donated buffer numpy still views)."""
+        self._manager.wait_until_finished()  # one write at a time
         state = _to_storable(state)
         self._manager.save(
             step, args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta))
         )
-        self._manager.wait_until_finished()
+        if wait:
+            self._manager.wait_until_finished()
         return self.path(step)
+
+    def wait(self) -> None:
+        """Returns once a background save is on disk (raises what it failed with)."""
+        self._manager.wait_until_finished()
 
     def path(self, step: int) -> pathlib.Path:
         return self.directory / str(step)
 
     def latest_step(self) -> int | None:
+        self._manager.wait_until_finished()
         return self._manager.latest_step()
 
     def steps(self) -> list[int]:
         """The saved steps, newest first."""
+        self._manager.wait_until_finished()
         return sorted(self._manager.all_steps(), reverse=True)
 
     def check_fits(self, template: Any, step: int) -> None:
@@ -211,4 +228,5 @@ class Checkpointer:
         return dest
 
     def close(self) -> None:
+        self._manager.wait_until_finished()
         self._manager.close()

@@ -265,7 +265,7 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     # they end), and the last checkpoint's save, which stopping costs (Table 1's replays are
     # gigabytes, saved every 5 epochs but always on a stop)
     epoch_seconds = time_limit.logged_seconds(history)
-    save_seconds = 0.0
+    save_seconds, timed_save = 0.0, False
     started = time.time()
     for e in bar:
         tic = time.time()
@@ -295,9 +295,13 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
         out_of_time = e + 1 < t.epochs and not time_limit.next_fits(
             time_limit_s, time.time() - started + save_seconds, epoch_seconds)
         if out_of_time or (e + 1) % t.checkpoint_every == 0 or e + 1 == t.epochs:
+            # A periodic save is written while the next epochs train; the sitting's first save
+            # waits, so its time is what a stop (which waits for its save) is known to cost.
+            wait = out_of_time or e + 1 == t.epochs or not timed_save
             saving = time.time()
-            checkpointer.save(e + 1, ts, {"epoch": e + 1})
-            save_seconds = time.time() - saving
+            checkpointer.save(e + 1, ts, {"epoch": e + 1}, wait=wait)
+            if wait:
+                save_seconds, timed_save = time.time() - saving, True
         _postfix(bar, record)
         warning = None if warnings else unreached_entropy_warning(config, history, env.action_size)
         if warning is not None:  # said once a run

@@ -64,9 +64,10 @@ def install(point: str, epoch: int) -> None:
 
     save, saving = checkpoint.Checkpointer.save, []
 
-    def save_marked(self, step, state, meta):
+    def save_marked(self, step, state, meta, **kwargs):
+        self.wait()  # (a save in the background is finalized under the step it saves)
         saving.append(step)
-        return save(self, step, state, meta)
+        return save(self, step, state, meta, **kwargs)
 
     checkpoint.Checkpointer.save = save_marked
     finalize = atomicity.AtomicRenameTemporaryPath.finalize

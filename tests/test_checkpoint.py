@@ -65,3 +65,43 @@ def test_keeps_the_latest(tiny_trainer, tmp_path):
     with pytest.raises(FileNotFoundError, match="no checkpoint"):
         empty.restore(ts)
     empty.close()
+
+
+def test_a_background_save_holds_the_state_as_it_was_while_its_buffers_are_donated_on(tmp_path):
+    """``wait=False`` returns before the write: training goes on with the state's buffers
+    donated to the next epoch (the runner's ``epoch_fn``), so the save must hold its own copy."""
+    state = {"replay": jnp.arange(1 << 20, dtype=jnp.float32), "step": jnp.int32(5)}
+    expected = jax.tree.map(np.asarray, jax.device_get(state))
+    expected = jax.tree.map(np.copy, expected)
+    ckpt = Checkpointer(tmp_path / "ckpt")
+    ckpt.save(1, state, {"epoch": 1}, wait=False)
+    overwrite = jax.jit(lambda s: jax.tree.map(lambda x: x * 0 - 1, s), donate_argnums=0)
+    state = overwrite(state)  # the old buffers may now hold the new values
+    assert float(state["replay"][3]) == -1.0
+    assert ckpt.latest_step() == 1  # (waits for the write)
+    restored, meta = ckpt.restore(jax.tree.map(jnp.zeros_like, state))
+    assert meta == {"epoch": 1}
+    assert_trees_equal(restored, expected)
+    ckpt.close()
+
+
+def test_a_save_without_wait_returns_before_its_write_is_on_disk(tmp_path, monkeypatch):
+    import threading
+
+    from orbax.checkpoint._src.path import atomicity
+
+    release, finalized = threading.Event(), []
+    finalize = atomicity.AtomicRenameTemporaryPath.finalize
+
+    async def held_back(self, *args, **kwargs):  # the write's last step waits for the test
+        release.wait(timeout=60)
+        finalized.append(True)
+        return await finalize(self, *args, **kwargs)
+
+    monkeypatch.setattr(atomicity.AtomicRenameTemporaryPath, "finalize", held_back)
+    ckpt = Checkpointer(tmp_path / "ckpt")
+    ckpt.save(1, {"w": jnp.ones(8)}, {"epoch": 1}, wait=False)
+    assert not finalized  # back with the write still going on
+    release.set()
+    assert ckpt.latest_step() == 1 and finalized  # waited for it
+    ckpt.close()
