@@ -98,8 +98,10 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     ``epochs * config.train.steps_per_epoch`` env steps each, evaluating after each epoch's
     worth; True when every seed is done (a ``comparison.Method.train``). ``ppo.seeds_at_once``
     seeds train side by side, each in its own thread (brax's train is one seed's program). A
-    sitting trains at least its first seeds, then starts a seed only if one as long as the
-    quickest of this sitting's still ends within ``time_limit_s`` (``composer.time_limit``)."""
+    sitting starts one seed, then another (beside it or after it) only if one as long as the
+    quickest finished so far, earlier sittings' included, still ends within ``time_limit_s``
+    (``composer.time_limit``): with nothing finished yet, the first seeds side by side start
+    together."""
     from experiments.bench import _ensure_device_put_replicated
 
     _ensure_device_put_replicated()  # (brax calls what jax 0.10 removed)
@@ -110,8 +112,11 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     pending = [s for s in range(config.train.seeds) if len(runlog.read(_seed_log(run_dir, s))[0]) < epochs]
     started = time.time()
     lock = threading.Lock()
-    seed_seconds = []  # this sitting's, each seed's whole training: brax's train cannot stop inside one
-    stopped, failures = [], []
+    # each seed's whole training (brax's train cannot stop inside one): the finished seeds' own
+    # from their logs (earlier sittings', carried ones), then this sitting's as they end
+    seed_seconds = [sum(time_limit.logged_seconds(runlog.read(_seed_log(run_dir, s))[0]))
+                    for s in range(config.train.seeds) if s not in pending]
+    stopped, failures, begun = [], [], []
     evaluation = _shared_evaluation(config, eval_env)
     one_at_a_time = max(1, min(ppo.seeds_at_once, len(pending))) == 1
 
@@ -119,9 +124,11 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
         with lock:
             if stopped or failures or not pending:
                 return None
-            if not time_limit.next_fits(time_limit_s, time.time() - started, seed_seconds):
+            # a sitting always starts one seed; another (side by side too) only if it fits
+            if begun and not time_limit.next_fits(time_limit_s, time.time() - started, seed_seconds):
                 stopped.append(True)
                 return None
+            begun.append(pending[0])
             return pending.pop(0)
 
     def work() -> None:
