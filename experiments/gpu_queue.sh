@@ -7,6 +7,9 @@
 #
 #   experiments/gpu_queue.sh SECONDS 'table1 pusher trpo 150' 'table1 ant_cross_maze trpo 150' ...
 #
+# queue.log says, per sitting, its exit status, when it ended and which rows it left begun but
+# not finished (their epochs are on this host only: continue them before it is given back).
+#
 # Each sitting is gpu_comparison.sh's arguments, its own time limit last but its options
 # (that limit is cut to what is left of SECONDS, and a sitting is not started once SECONDS
 # are spent). A sitting stops before an epoch that would end past its limit, but a method it
@@ -44,7 +47,12 @@ for sitting in "$@"; do
   mkdir -p "$OUT/$name"
   OUT="$OUT/$name" bash "$here/gpu_comparison.sh" "${words[@]}" > "$OUT/$name/stdout.txt" 2>&1
   rc=$?
+  # rows begun but not finished: their epochs live in this host's run folders only (PPO's
+  # finished seeds travel in the result file), so say so before the host is given back
+  partial=$(grep -ho '^| [^|]* | not yet run ([1-9][0-9]* of [0-9]* [a-z]*)' "$OUT/$name"/*.md 2>/dev/null \
+    | sed 's/^| //; s/ | not yet run / /' | paste -sd ';' -)
   tar -czf "$OUT/$name.tar.gz" -C "$OUT" "$name" && rm -rf "${OUT:?}/$name"
-  echo "$k '${words[*]}': rc=$rc, done at $(( $(date +%s) - start )) s" >> "$OUT/queue.log"
+  echo "$k '${words[*]}': rc=$rc, done at $(( $(date +%s) - start )) s${partial:+; begun, not finished: $partial}" \
+    >> "$OUT/queue.log"
 done
 cat "$OUT/queue.log"

@@ -118,16 +118,19 @@ def test_a_queue_runs_its_sittings_into_one_archive_each_and_collect_puts_them_i
 
     out, runs, results = tmp_path / "out", tmp_path / "runs", tmp_path / "results"
     out.mkdir()
-    tiny = " ".join(TINY)
-    first = f"table1 pointmass trpo 60 --runs {runs} {tiny}"
-    # the same run one epoch further: the later sitting's file is the one results keep
-    second = f"table1 pointmass trpo 60 --runs {runs} {tiny.replace('train.epochs=1', 'train.epochs=2')}"
+    tiny = " ".join(TINY).replace("train.epochs=1", "train.epochs=2")
+    # stopped by its limit after one epoch of two; the next sitting finishes the same run: the
+    # later sitting's file is the one results keep
+    first = f"table1 pointmass trpo 0 --runs {runs} {tiny}"
+    second = f"table1 pointmass trpo 60 --runs {runs} {tiny}"
     done = _queue(["300", first, second], out)
     assert done.returncode == 0, done.stderr
     assert sorted(p.name for p in out.iterdir()) == ["1-table1-pointmass.tar.gz", "2-table1-pointmass.tar.gz",
                                                      "card.txt", "queue.log"]
     log = (out / "queue.log").read_text().splitlines()
     assert [line.split(": rc=")[1].split(",")[0] for line in log] == ["0", "0"]
+    # the log says which row the first left on the host half done; the second left none
+    assert log[0].endswith("; begun, not finished: TRPO (1 of 2 epochs)") and "begun" not in log[1]
     lines = []
     copied = collect_gpu.collect(out, results, log=lines.append)
     assert lines == [f"{k}-table1-pointmass: rc=0; pointmass_comparison.json, pointmass_comparison.md, "
