@@ -1,0 +1,102 @@
+"""What Table 1 still lacks on the GPU, and about how long each missing row's sitting takes,
+from the rows already measured (``results/<scene>.json``), so device calls can be planned
+without leaving a row half trained on a host that is then given back.
+
+A SAC-trained row's estimate is the same method's training seconds on the other scenes, each
+scaled by how long flat SAC took here against there (flat SAC is measured on every scene), the
+median of those, plus a sitting's own start and writing (``SITTING_OVERHEAD_S``). A PPO row
+with finished seeds (carried in its result file) is estimated from them. Rows nothing predicts
+say so. Estimates are of the card the measured rows name, usually an H100.
+
+    python -m experiments.gpu_plan [--results results] [--paper-budget]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import statistics
+import sys
+
+from experiments import table1
+
+# Start (python, scene and skills, compile beyond the first epoch's own) and the result files'
+# writing: the 2026-12-23 H200 queue's Cross Maze sitting ended 57 s after its 18 epochs' 200 s.
+SITTING_OVERHEAD_S = 60.0
+
+
+# a method measured nowhere yet, estimated by one of the same networks on the same scene
+STAND_IN = {"released": "composite"}
+
+
+def _rows(results: pathlib.Path, paper_budget: bool) -> dict[str, dict[str, dict]]:
+    """Scene -> slug -> its row (the paper config's files only, not a --tag's)."""
+    out = {}
+    for scene in table1.TABLE1_SCENES:
+        path = results / f"{table1.prefix(scene, paper_budget)}.json"
+        if path.exists():
+            out[scene] = {r["slug"]: r for r in json.loads(path.read_text())["rows"]}
+    return out
+
+
+def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str) -> tuple[float | None, str]:
+    """Seconds of training the row is expected to take, and what the figure rests on."""
+    row = rows[scene][slug]
+    progress = row.get("progress")
+    if progress:
+        per_seed = [sum(r.get("seconds", 0.0) for r in records) for records in progress["logs"].values()]
+        left = progress["of"] - progress["done"]
+        return left * min(per_seed), f"{left} seeds left at {min(per_seed):.0f} s each, one at a time"
+    flat_here = rows[scene].get("flat", {})
+    if not flat_here.get("complete"):
+        return None, "flat SAC not measured here"
+    scaled = []
+    for other, theirs in rows.items():
+        mine, flat_there = theirs.get(slug, {}), theirs.get("flat", {})
+        if other != scene and mine.get("complete") and flat_there.get("complete"):
+            scaled.append(mine["training_s"] * flat_here["training_s"] / flat_there["training_s"])
+    if not scaled and slug in STAND_IN and rows[scene].get(STAND_IN[slug], {}).get("complete"):
+        return rows[scene][STAND_IN[slug]]["training_s"], f"{STAND_IN[slug]}'s here (not measured on any scene)"
+    if not scaled:
+        return None, "not measured on any scene"
+    return statistics.median(scaled), f"median of {len(scaled)} scene(s), scaled by flat SAC's seconds"
+
+
+def plan(results: pathlib.Path, paper_budget: bool = False) -> str:
+    rows = _rows(results, paper_budget)
+    if not rows:
+        raise FileNotFoundError(f"no Table 1 result file in {results}")
+    lines = ["| scene | method | state | sitting s (estimate) | from |", "|---|---|---|---|---|"]
+    total = 0.0
+    for scene, by_slug in rows.items():
+        for slug, row in by_slug.items():
+            if row["complete"]:
+                continue
+            p = row.get("progress")
+            state = (f"{p['done']} of {p['of']} {p['unit']} (carried)" if p
+                     else f"{row['epochs_done']} of {row['epochs']} epochs, on the host that trained them only"
+                     if row["epochs_done"] else "not run")
+            seconds, basis = estimate(rows, scene, slug)
+            cell = "—" if seconds is None else f"{seconds + SITTING_OVERHEAD_S:.0f}"
+            total += 0.0 if seconds is None else seconds + SITTING_OVERHEAD_S
+            lines.append(f"| {scene} | {row['method']} | {state} | {cell} | {basis} |")
+    if len(lines) == 2:
+        return "Every row of Table 1 is measured.\n"
+    return "\n".join(lines + ["", f"Estimated in all: {total:.0f} s, rows without an estimate aside."]) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--results", default=str(table1.RESULTS))
+    parser.add_argument("--paper-budget", action="store_true", help="the <scene>_3M files' rows")
+    args = parser.parse_args(argv)
+    try:
+        print(plan(pathlib.Path(args.results), args.paper_budget), end="")
+    except FileNotFoundError as err:
+        parser.exit(2, f"error: {err}\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

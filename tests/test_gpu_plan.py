@@ -1,0 +1,44 @@
+"""experiments/gpu_plan.py: Table 1's missing rows and their sittings' estimated seconds."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from experiments import gpu_plan
+
+
+def _row(slug, method, training_s=None, **incomplete):
+    if training_s is not None:
+        return {"slug": slug, "method": method, "complete": True, "training_s": training_s}
+    return {"slug": slug, "method": method, "complete": False, "epochs_done": 0, "epochs": 20, **incomplete}
+
+
+def _write(results, scene, rows):
+    (results / f"{scene}.json").write_text(json.dumps({"rows": rows}))
+
+
+def test_missing_rows_are_estimated_from_the_same_method_elsewhere_scaled_by_flat_sac(tmp_path):
+    carried = {"done": 1, "of": 3, "unit": "seeds", "logs": {"0": [{"seconds": 10.0}, {"seconds": 20.0}]}}
+    _write(tmp_path, "ant_random_goal", [_row("composite", "composite", 300.0), _row("no-brnn", "no BRNN", 50.0),
+                                         _row("flat", "flat SAC", 200.0)])
+    _write(tmp_path, "pusher", [_row("composite", "composite", 180.0), _row("no-brnn", "no BRNN", epochs_done=7),
+                                _row("released", "released"), _row("flat", "flat SAC", 100.0),
+                                _row("ppo", "PPO", progress=carried), _row("trpo", "TRPO")])
+    lines = gpu_plan.plan(tmp_path).splitlines()
+    cells = {line.split(" | ")[1]: line.split(" | ")[2:4] for line in lines[2:] if line.startswith("| pusher")}
+    overhead = gpu_plan.SITTING_OVERHEAD_S
+    # 50 s on Random Goal, where flat SAC took 200 s against 100 s here
+    assert cells["no BRNN"] == ["7 of 20 epochs, on the host that trained them only", f"{25 + overhead:.0f}"]
+    assert cells["released"] == ["not run", f"{180 + overhead:.0f}"]  # the composite's here stands in
+    assert cells["PPO"] == ["1 of 3 seeds (carried)", f"{2 * 30 + overhead:.0f}"]  # two seeds of 30 s left
+    assert cells["TRPO"] == ["not run", "—"]  # measured nowhere: no figure
+    assert lines[-1] == f"Estimated in all: {25 + 180 + 60 + 3 * overhead:.0f} s, rows without an estimate aside."
+
+
+def test_no_result_file_is_refused_in_one_line(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        gpu_plan.main(["--results", str(tmp_path)])
+    assert exit_.value.code == 2
+    assert capsys.readouterr().err == f"error: no Table 1 result file in {tmp_path}\n"
