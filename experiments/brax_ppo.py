@@ -81,6 +81,34 @@ class PPOConfig:
     seeds_at_once: int = 1
 
 
+ACTIVATIONS = ("tanh", "relu", "swish", "elu", "gelu", "sigmoid")  # of jax.nn, between hidden layers
+
+
+def check(ppo: PPOConfig) -> None:
+    """Refuses, in one line naming the setting, what brax's train would fail on deep inside
+    (its assertion on the batch) or train nonsense with."""
+    for name in ("num_envs", "batch_size", "num_minibatches", "unroll_length", "num_updates_per_batch",
+                 "seeds_at_once"):
+        if getattr(ppo, name) < 1:
+            raise ValueError(f"ppo.{name} must be a positive integer, got {getattr(ppo, name)!r}")
+    if not ppo.hidden or min(ppo.hidden) < 1:
+        raise ValueError(f"ppo.hidden must be one or more positive layer widths, got {ppo.hidden!r}")
+    for name in ("learning_rate", "reward_scaling", "clipping_epsilon"):
+        if not 0.0 < getattr(ppo, name) < float("inf"):
+            raise ValueError(f"ppo.{name} must be positive and finite, got {getattr(ppo, name)!r}")
+    if not 0.0 <= ppo.entropy_cost < float("inf"):
+        raise ValueError(f"ppo.entropy_cost must be >= 0 and finite, got {ppo.entropy_cost!r}")
+    for name in ("discounting", "gae_lambda"):
+        if not 0.0 <= getattr(ppo, name) <= 1.0:
+            raise ValueError(f"ppo.{name} must lie in [0, 1], got {getattr(ppo, name)!r}")
+    if ppo.activation not in ACTIVATIONS:
+        raise ValueError(f"ppo.activation must be one of {', '.join(ACTIVATIONS)}, got {ppo.activation!r}")
+    samples = ppo.batch_size * ppo.num_minibatches
+    if samples % ppo.num_envs:
+        raise ValueError(f"ppo.num_envs ({ppo.num_envs}) must divide batch_size x num_minibatches ({samples}): "
+                         "brax's PPO collects whole unrolls of every env")
+
+
 def run_settings(ppo: PPOConfig) -> dict:
     """The settings that decide what a PPO run learns (its folder's name hashes them)."""
     settings = dataclasses.asdict(ppo)

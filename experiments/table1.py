@@ -41,6 +41,7 @@ import jax
 from composer import config as C
 from envs_mjx import registry
 from composer.trpo import TRPOConfig
+from composer.trpo import check as trpo_check
 from experiments import brax_ppo, trpo_method
 from experiments.comparison import (Comparison, Method, argument_parser, choose_methods, goal_rows, markdown_rows,
                                     refuse_other_overrides)
@@ -250,7 +251,7 @@ def _against_targets(scene: str, result: dict, flat_tuned: bool, tried: Sequence
 def main(argv=None) -> int:
     parser = argument_parser(__doc__, "ant_random_goal", RESULTS, RUNS)
     parser.add_argument("--ppo", action="append", default=[], metavar="FIELD=VALUE",
-                        help="a brax PPO setting (experiments/brax_ppo.PPOConfig), e.g. --ppo num_envs=512; repeatable")
+                        help="a brax PPO setting (experiments/brax_ppo.PPOConfig), e.g. --ppo seeds_at_once=4; repeatable")
     parser.add_argument("--trpo", action="append", default=[], metavar="FIELD=VALUE",
                         help="a TRPO setting (composer.trpo.TRPOConfig), e.g. --trpo max_kl=0.02; repeatable")
     parser.add_argument("--paper-budget", action="store_true",
@@ -321,7 +322,8 @@ def use_persistent_compile_cache() -> None:
 
 
 def _settings(defaults, flag: str, pairs: list[str]):
-    """``FIELD=VALUE`` pairs over the dataclass ``defaults``; a ValueError names a bad one and the fields."""
+    """``FIELD=VALUE`` pairs over the dataclass ``defaults``; a ValueError names a bad one and
+    the fields, or (PPO's and TRPO's settings) a value out of its range."""
     fields = [f.name for f in dataclasses.fields(defaults)]
     changes = {}
     for pair in pairs:
@@ -342,7 +344,10 @@ def _settings(defaults, flag: str, pairs: list[str]):
                 changes[name] = type(default)(value)
         except ValueError:
             raise ValueError(f"{flag} {pair!r}: expected a value of type {type(default).__name__}") from None
-    return dataclasses.replace(defaults, **changes)
+    chosen = dataclasses.replace(defaults, **changes)
+    # out-of-range settings are refused here, before any folder is written, not deep in training
+    {brax_ppo.PPOConfig: brax_ppo.check, TRPOConfig: trpo_check}.get(type(chosen), lambda _: None)(chosen)
+    return chosen
 
 
 if __name__ == "__main__":

@@ -137,7 +137,8 @@ class TRPOTrainer(NamedTuple):
     eval_env: Any
 
 
-def _check(config: TRPOConfig) -> None:
+def check(config: TRPOConfig) -> None:
+    """Refuses a setting out of its range, in one line naming it (before anything is built)."""
     positive = ("num_envs", "rollout_length", "iterations", "cg_iterations", "line_search_steps", "value_epochs",
                 "value_minibatches", "eval_episodes", "max_kl", "value_learning_rate", "observation_clip")
     for name in positive:
@@ -159,7 +160,7 @@ def _check(config: TRPOConfig) -> None:
 def make_train(env, config: TRPOConfig, eval_env=None) -> TRPOTrainer:
     """The pieces of one TRPO trial on ``env`` (a brax-style scene, actions in [-1, 1]);
     ``eval_env`` (by default ``env``) is the scene that ``evaluate`` runs."""
-    _check(config)
+    check(config)
     episode_length = config.episode_length or getattr(env, "episode_length", 1000)
     n, t = config.num_envs, config.rollout_length
     batch = n * t
