@@ -105,8 +105,9 @@ def make_evaluation(eval_env, learner: Learner, episode_length: int, eval_episod
         if "distance" in final.metrics and "initial_distance" in final.info:
             per_episode["normalized_distance"] = final.metrics["distance"] / final.info["initial_distance"]
             out["eval_normalized_distance"] = jnp.mean(per_episode["normalized_distance"])
-        if "success" in final.metrics:
-            per_episode["success"] = final.metrics["success"]
+        for name in ("success", "fallen"):  # (fallen: the ant goal tasks' episodes that end fallen)
+            if name in final.metrics:
+                per_episode[name] = final.metrics[name]
         goals = getattr(eval_env, "goals", None)  # a fixed set (Cross Maze, the point mass): figures per goal
         weighted = {} if goals is None or "goal" not in final.info else goal_shares(final.info["goal"], goals,
                                                                                   per_episode)

@@ -283,7 +283,7 @@ class _GoalTask(_Ant):
         zero = jnp.zeros(())
         terms = self.task_reward(data, jnp.zeros(self.action_size), distance, distance)
         metrics = {**{k: zero for k in terms}, "distance": distance, "success": zero, "invalid_action": zero,
-                   "unstable": zero}
+                   "unstable": zero, "fallen": 1.0 - self.alive(data)}
         # info's distance is the state's own, the step's distance before it (progress rewards):
         # an auto-reset takes info, unlike metrics, from the fresh episode's reset
         info = {"goal": goal, "initial_distance": distance, "distance": distance}
@@ -300,8 +300,10 @@ class _GoalTask(_Ant):
         done = jnp.maximum(invalid, unstable)
         if self.ends_at_goal:
             done = jnp.maximum(done, success)
+        # fallen: on its side, upside down or the torso down (a goal task goes on after a fall, so
+        # an episode that ends fallen is one the ant could not finish; evaluation's eval_fallen)
         metrics = {**state.metrics, **terms, "distance": self.unless_unstable(distance, unstable), "success": success,
-                   "invalid_action": invalid, "unstable": unstable}
+                   "invalid_action": invalid, "unstable": unstable, "fallen": 1.0 - self.alive(data)}
         obs = self.unless_unstable(self._obs(data, goal), unstable)
         info = {**state.info, "distance": self.unless_unstable(distance, unstable)}
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=metrics, info=info)

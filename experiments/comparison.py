@@ -87,6 +87,12 @@ def train_in_runner(config: C.Config, run_dir: pathlib.Path, epochs: int, time_l
     return not summary["stopped_by_time_limit"]
 
 
+# Figures a row keeps beside the shown ones where its scene has them (and per goal, where the
+# scene has a set of goals): the share of evaluation episodes that end with the ant fallen
+# (the ant goal tasks go on after a fall), which says why episodes failed.
+DIAGNOSTICS = ("eval_fallen",)
+
+
 def rows_of(method: Method, records: list[dict], budget_epochs: int, extra_epochs: int,
             shown: Sequence[str]) -> list[dict]:
     """The method's row at the budget (and its pretrained row ``extra_epochs`` on), or what is missing."""
@@ -100,7 +106,7 @@ def rows_of(method: Method, records: list[dict], budget_epochs: int, extra_epoch
             rows.append({"method": label, "slug": method.slug, "env_steps_per_seed": record["env_steps"],
                          "training_s": float(sum(h["seconds"] for h in records[:epoch])),
                          "final": {k: v for k, v in runner.seed_figures(record).items()
-                                   if k in shown or k.startswith("eval_goal")},  # (per goal: where the scene has a set)
+                                   if k in shown or k in DIAGNOSTICS or k.startswith("eval_goal")},
                          "complete": True})
         else:
             rows.append({"method": label, "slug": method.slug, "complete": False, "epochs_done": len(records),
@@ -166,6 +172,18 @@ def markdown_rows(rows: list[dict], shown: Sequence[str]) -> list[str]:
     return lines
 
 
+def fallen_line(rows: list[dict]) -> list[str]:
+    """Where rows carry ``eval_fallen``: one line of each row's share of evaluation episodes
+    that ended with the ant fallen, mean ± std over seeds."""
+    measured = [r for r in rows if r["complete"] and "eval_fallen" in r["final"]]
+    if not measured:
+        return []
+    parts = [f"{r['method']} {r['final']['eval_fallen']['mean']:.2f} ± {r['final']['eval_fallen']['std']:.2f}"
+             for r in measured]
+    return ["Evaluation episodes that ended with the ant fallen (it cannot reach the goal then): "
+            + "; ".join(parts) + "."]
+
+
 def goal_rows(rows: list[dict], goals: Sequence[Sequence[float]]) -> list[str]:
     """Where a scene has a fixed set of goals (``env.goals``) and the rows carry their figures
     (``eval_goal<i>_*``, from runs since they were recorded): a table of each goal's success
@@ -180,8 +198,9 @@ def goal_rows(rows: list[dict], goals: Sequence[Sequence[float]]) -> list[str]:
         cells = []
         for i in range(len(goals)):
             f = r["final"]
+            fallen = f", {fmt(f[f'eval_goal{i}_fallen'])} fallen" if f"eval_goal{i}_fallen" in f else ""
             cells.append(f"{fmt(f[f'eval_goal{i}_success'])} success, {fmt(f[f'eval_goal{i}_normalized_distance'])} "
-                         f"distance ({f[f'eval_goal{i}_fraction']['mean']:.0%} of episodes)"
+                         f"distance{fallen} ({f[f'eval_goal{i}_fraction']['mean']:.0%} of episodes)"
                          if f"eval_goal{i}_success" in f else "—")
         lines.append(f"| {r['method']} | " + " | ".join(cells) + " |")
     return lines

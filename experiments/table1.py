@@ -43,8 +43,8 @@ from envs_mjx import registry
 from composer.trpo import TRPOConfig
 from composer.trpo import check as trpo_check
 from experiments import brax_ppo, trpo_method
-from experiments.comparison import (Comparison, Method, argument_parser, choose_methods, goal_rows, markdown_rows,
-                                    refuse_other_overrides)
+from experiments.comparison import (Comparison, Method, argument_parser, choose_methods, fallen_line, goal_rows,
+                                    markdown_rows, refuse_other_overrides)
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -134,9 +134,12 @@ def table(result: dict) -> str:
              + (f" Config overrides, for every method: `{' '.join(result['overrides'])}`."
                 if result.get("overrides") else ""), ""]
     lines += markdown_rows(result["rows"], SHOWN)
+    fallen = fallen_line(result["rows"])
+    if fallen:
+        lines += [""] + fallen
     per_goal = goal_rows(result["rows"], result.get("goals", ()))
     if per_goal:
-        lines += ["", "Per goal (the episodes' final success and normalized distance at each of the scene's goals):",
+        lines += ["", "Per goal (the episodes' final success and normalized distance at each of the scene's goals, and, on an ant scene, the share that ended fallen):",
                   ""] + per_goal
     paper = [(label, PAPER[slug][result["env"]]) for slug, label in (("composite", "composite (ours)"),
              ("flat", "SAC"), ("trpo", "TRPO"), ("ppo", "PPO")) if result["env"] in PAPER[slug]]

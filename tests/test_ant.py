@@ -316,6 +316,20 @@ def test_move_ends_when_fallen(scene):
     assert low_torque.survive_reward == 0.25 and low_torque.control_cost == 0.01
 
 
+@pytest.mark.parametrize("name", ["ant_cross_maze", "ant_maze"])
+def test_a_goal_task_goes_on_after_a_fall_and_says_the_ant_is_down(scene, name):
+    """The goal tasks do not end an episode at a fall: its ``fallen`` metric (1 - alive) says
+    the ant lies on its side or back, so evaluation can count the episodes that ended so."""
+    s = scene(name)
+    state = s.reset(jax.random.key(6))
+    assert float(state.metrics["fallen"]) == 0.0
+    assert float(s.step(state, jnp.zeros(8)).metrics["fallen"]) == 0.0
+    flipped = np.asarray(state.pipeline_state.qpos).copy()
+    flipped[3:7] = (0.0, 1.0, 0.0, 0.0)  # turned over about x, at its standing height
+    nxt = s.step(s.set(state, qpos=flipped), jnp.zeros(8))
+    assert float(nxt.metrics["fallen"]) == 1.0 and float(nxt.done) == 0.0
+
+
 # ---- bad input --------------------------------------------------------------------------------
 def test_bad_actions(scene):
     s = scene("ant_cross_maze")

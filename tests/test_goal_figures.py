@@ -64,7 +64,7 @@ def test_the_registry_names_the_goals_of_every_scene_that_has_a_fixed_set_and_no
 
 
 def test_the_table_shows_each_goal_of_the_rows_that_carry_them():
-    from experiments.comparison import goal_rows
+    from experiments.comparison import fallen_line, goal_rows
 
     def figure(mean, std=0.0):
         return {"mean": mean, "std": std}
@@ -81,3 +81,11 @@ def test_the_table_shows_each_goal_of_the_rows_that_carry_them():
     assert lines[2:] == ["| composite SAC (ours) | 1.00 ± 0.00 success, 0.11 ± 0.01 distance (50% of episodes) | "
                          "0.80 ± 0.10 success, 0.20 ± 0.05 distance (50% of episodes) |"]
     assert goal_rows(rows[1:], [(6.0, -6.0)]) == [] and goal_rows(rows, []) == []
+    # an ant scene's rows also say how many of each goal's episodes ended with the ant fallen
+    final.update(eval_goal0_fallen=figure(0.0), eval_goal1_fallen=figure(0.15, 0.05), eval_fallen=figure(0.08, 0.02))
+    assert goal_rows(rows, [(6.0, -6.0), (6.0, 6.0)])[2] == (
+        "| composite SAC (ours) | 1.00 ± 0.00 success, 0.11 ± 0.01 distance, 0.00 ± 0.00 fallen (50% of episodes) | "
+        "0.80 ± 0.10 success, 0.20 ± 0.05 distance, 0.15 ± 0.05 fallen (50% of episodes) |")
+    assert fallen_line(rows) == ["Evaluation episodes that ended with the ant fallen (it cannot reach the goal "
+                                 "then): composite SAC (ours) 0.08 ± 0.02."]
+    assert fallen_line(rows[1:]) == []
