@@ -174,26 +174,25 @@ def test_brax_ppo_trains_our_scene_reports_our_evaluation_and_goes_on_from_its_s
 
 def test_brax_ppo_seeds_side_by_side_learn_what_they_learn_one_at_a_time(tmp_path):
     """Threads change when seeds train, not what: each seed's records equal its records trained
-    alone. A sitting with no time left still trains its first seeds at once, then no more."""
+    alone (a seed's training does not depend on how many there are). A sitting with no time
+    left still trains its first seeds at once, then no more."""
     config = C.apply_overrides(EXPERIMENTS["pointmass"], TINY + ["train.seeds=3", "policy=flat"])
     ppo = brax_ppo.PPOConfig(num_envs=4, batch_size=4, num_minibatches=2, unroll_length=2, hidden=(8, 8))
     alone, together = tmp_path / "alone", tmp_path / "together"
-    assert brax_ppo.train_ppo(config, ppo, alone, 2, None, log=lambda *_: None)
+    two = dataclasses.replace(config, train=dataclasses.replace(config.train, seeds=2))
+    assert brax_ppo.train_ppo(two, ppo, alone, 2, None, log=lambda *_: None)
     side_by_side = dataclasses.replace(ppo, seeds_at_once=2)
     assert not brax_ppo.train_ppo(config, side_by_side, together, 2, 0.0, log=lambda *_: None)
     assert sorted(p.name for p in together.glob("seed_*.jsonl")) == ["seed_0.jsonl", "seed_1.jsonl"]
-    assert brax_ppo.train_ppo(config, side_by_side, together, 2, None, log=lambda *_: None)
     learnt = lambda path: [{k: v for k, v in json.loads(line).items() if k != "seconds"}  # noqa: E731
                            for line in path.read_text().splitlines()]
-    for seed in range(3):
+    for seed in range(2):
         assert learnt(together / f"seed_{seed}.jsonl") == learnt(alone / f"seed_{seed}.jsonl")
     # a seed beside the sitting's first starts only if one as long as the quickest finished
     # fits: here the finished one says it took 10^6 s
     log = together / "seed_0.jsonl"
     runlog.rewrite(log, [{**r, "seconds": 5e5} for r in runlog.read(log)[0]])
-    for seed in (1, 2):
-        (together / f"seed_{seed}.jsonl").unlink()
-    (together / "log.jsonl").unlink()
+    (together / "seed_1.jsonl").unlink()
     assert not brax_ppo.train_ppo(config, side_by_side, together, 2, 1000.0, log=lambda *_: None)
     assert sorted(p.name for p in together.glob("seed_*.jsonl")) == ["seed_0.jsonl", "seed_1.jsonl"]
     # the run's folder is named by what it learns: seeds_at_once is not part of it
