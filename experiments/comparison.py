@@ -13,7 +13,9 @@ rewritten after every method.
 
 A method is trained by ``composer.runner`` (SAC, TD3, HIRO: ``train_in_runner``) or by its own
 ``train(config, run_dir, epochs, time_limit_s) -> finished`` that writes the same log (brax's
-PPO, TRPO: ``experiments/table1.py``).
+PPO, TRPO: ``experiments/table1.py``). A run folder does not outlive its GPU host, so a method
+trained in pieces that finish on their own (brax PPO's seeds) carries the finished ones in its
+incomplete row (``Method.progress``), and a sitting elsewhere puts them back (``restore``).
 """
 
 from __future__ import annotations
