@@ -324,7 +324,7 @@ class Comparison:
             for row in rows_of(m, records, self.budget_epochs, self.extra_epochs, self.shown):
                 if row["complete"]:
                     # (a run joined from pieces trained on several machines names their cards)
-                    measured_on = records[self.epochs_of(m) - 1].get("device") or device
+                    measured_on = records[-1].get("device") or device
                     row.update(run=name, device=origin["device"] if origin else measured_on,
                                commit=origin["commit"] if origin else code, carried=origin is not None,
                                history=[_figures_of(r, self.shown) for r in records[:self.epochs_of(m)]])

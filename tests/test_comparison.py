@@ -219,3 +219,24 @@ def test_render_writes_the_markdown_and_curves_from_the_json_alone(tmp_path, mon
     assert (tmp_path / "results" / "scene_curves.png").stat().st_size > 0
     assert json.loads(path.read_text()) == result  # the card and commit untouched
     assert len(trained) == 2
+
+
+def test_a_row_at_the_budget_is_written_while_its_pretrained_row_is_still_training(tmp_path):
+    """HIRO's pretrained rows read the same run ``extra_epochs`` further on: with the budget's
+    epochs logged and the extra ones not yet, the first row is complete, the second not."""
+    trained = []
+
+    def partly(config, run_dir, epochs, time_limit_s):  # logs the budget's 2 epochs of its 3
+        fake_trainer(0.25, trained)(config, run_dir, 2, time_limit_s)
+        return False
+
+    method = Method("hiro", "hiro", (), pretrained_label="hiro, pretrained", train=partly)
+    result, finished = Comparison(
+        prefix="scene", run_prefix="test-scene", title="scene", methods=[method], configs=[CONFIG],
+        budget_epochs=2, extra_epochs=1, shown=SHOWN, describe=lambda result: "", runs_dir=tmp_path / "runs",
+        out=tmp_path / "results", result_fields={}).run(None)
+    assert not finished
+    first, pretrained = result["rows"]
+    assert first["complete"] and first["env_steps_per_seed"] == 200 and len(first["history"]) == 2
+    assert first["device"] and not first["carried"]
+    assert (pretrained["method"], pretrained["complete"], pretrained["epochs_done"]) == ("hiro, pretrained", False, 2)
