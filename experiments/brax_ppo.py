@@ -137,26 +137,28 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "config.json").write_text(json.dumps({"config": C.to_dict(config), "ppo": dataclasses.asdict(ppo),
                                                      "epochs": epochs}, indent=2) + "\n")
-    pending = [s for s in range(config.train.seeds) if len(runlog.read(_seed_log(run_dir, s))[0]) < epochs]
+    logged = [runlog.read(_seed_log(run_dir, s))[0] for s in range(config.train.seeds)]
+    pending = [s for s, records in enumerate(logged) if len(records) < epochs]
+    to_train = len(pending)
     started = time.time()
     lock = threading.Lock()
     # each seed's whole training (brax's train cannot stop inside one): the finished seeds' own
     # from their logs (earlier sittings', carried ones), then this sitting's as they end
-    seed_seconds = [sum(time_limit.logged_seconds(runlog.read(_seed_log(run_dir, s))[0]))
-                    for s in range(config.train.seeds) if s not in pending]
-    stopped, failures, begun = [], [], []
+    seed_seconds = [sum(time_limit.logged_seconds(records)) for records in logged if len(records) >= epochs]
+    stopped, failures = [], []
     evaluation = _shared_evaluation(config, eval_env)
-    one_at_a_time = max(1, min(ppo.seeds_at_once, len(pending))) == 1
+    side_by_side = min(ppo.seeds_at_once, to_train)
+    one_at_a_time = side_by_side <= 1
 
     def next_seed() -> int | None:
         with lock:
             if stopped or failures or not pending:
                 return None
             # a sitting always starts one seed; another (side by side too) only if it fits
-            if begun and not time_limit.next_fits(time_limit_s, time.time() - started, seed_seconds):
+            if len(pending) < to_train and not time_limit.next_fits(time_limit_s, time.time() - started,
+                                                                    seed_seconds):
                 stopped.append(True)
                 return None
-            begun.append(pending[0])
             return pending.pop(0)
 
     def work() -> None:
@@ -180,7 +182,7 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
         work()
     else:
         threads = [threading.Thread(target=work, name=f"ppo-seeds-{k}")
-                   for k in range(min(ppo.seeds_at_once, len(pending)))]
+                   for k in range(side_by_side)]
         for thread in threads:
             thread.start()
         for thread in threads:

@@ -268,8 +268,7 @@ class Comparison:
         finished, trained_any = True, False
         result = {}
         # methods measured in an earlier sitting elsewhere: their rows are kept (write), not retrained
-        kept = _previous_runs(self.out / f"{self.prefix}.json")
-        partial = _previous_progress(self.out / f"{self.prefix}.json")
+        kept, partial = _previous(self.out / f"{self.prefix}.json")
         # the first epoch (compile included) of the method this sitting trained last: a method is
         # started only with that much time left, as its own first epoch always runs
         first_epoch_s = 0.0
@@ -305,8 +304,7 @@ class Comparison:
         another machine: GPU hosts do not outlive a session) is kept, with its own device and
         commit, from the per-epoch figures every complete row carries (a row written before rows
         carried them is kept as it stands, without its curve)."""
-        previous = _previous_runs(self.out / f"{self.prefix}.json")
-        partial = _previous_progress(self.out / f"{self.prefix}.json")
+        previous, partial = _previous(self.out / f"{self.prefix}.json")
         device, code = runner.device_name(), commit()
         done, rows = [], []
         for m, c in zip(self.methods, self.configs):
@@ -378,30 +376,23 @@ def _covers(kept: dict, epochs: int, config: C.Config) -> bool:
     return all(row["env_steps_per_seed"] >= epochs * config.train.steps_per_epoch for row in kept["rows"])
 
 
-def _previous_runs(path: pathlib.Path) -> dict:
-    """Run folder name -> {history, device, commit, rows} of the complete rows in an existing result file."""
+def _previous(path: pathlib.Path) -> tuple[dict, dict]:
+    """From an existing result file, read once: run folder name -> {history, device, commit,
+    rows} of its complete rows, and run folder name -> the ``progress`` its incomplete rows carry."""
     try:
         result = json.loads(path.read_text())
     except (OSError, ValueError):
-        return {}
-    runs = {}
+        return {}, {}
+    runs, progress = {}, {}
     for row in result.get("rows", []):
         if row.get("complete") and row.get("run"):
             row = {"device": result.get("device"), "commit": result.get("commit"), **row}
             kept = runs.setdefault(row["run"], {"history": row.get("history", []), "device": row["device"],
                                                 "commit": row["commit"], "rows": []})
             kept["rows"].append(row)
-    return runs
-
-
-def _previous_progress(path: pathlib.Path) -> dict:
-    """Run folder name -> the ``progress`` an existing result file's incomplete row carries."""
-    try:
-        result = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return {}
-    return {row["run"]: row["progress"] for row in result.get("rows", [])
-            if not row.get("complete") and row.get("run") and row.get("progress")}
+        elif row.get("run") and row.get("progress"):
+            progress[row["run"]] = row["progress"]
+    return runs, progress
 
 
 def argument_parser(description: str, default_env: str, results: pathlib.Path, runs: pathlib.Path):

@@ -19,6 +19,7 @@ import pathlib
 import statistics
 import sys
 
+from composer import time_limit
 from experiments import table1
 
 # Start (python, scene and skills, compile beyond the first epoch's own) and the result files'
@@ -45,7 +46,7 @@ def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str) -> tuple[f
     row = rows[scene][slug]
     progress = row.get("progress")
     if progress:
-        per_seed = [sum(r.get("seconds", 0.0) for r in records) for records in progress["logs"].values()]
+        per_seed = [sum(time_limit.logged_seconds(records)) for records in progress["logs"].values()]
         left = progress["of"] - progress["done"]
         return left * min(per_seed), f"{left} seeds left at {min(per_seed):.0f} s each, one at a time"
     flat_here = rows[scene].get("flat", {})
