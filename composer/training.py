@@ -105,7 +105,9 @@ def make_evaluation(eval_env, learner: Learner, episode_length: int, eval_episod
         if "distance" in final.metrics and "initial_distance" in final.info:
             per_episode["normalized_distance"] = final.metrics["distance"] / final.info["initial_distance"]
             out["eval_normalized_distance"] = jnp.mean(per_episode["normalized_distance"])
-        for name in ("success", "fallen"):  # (fallen: the ant goal tasks' episodes that end fallen)
+        # the figures the scene names (the ant goal tasks' "fallen" besides "success"), kept per
+        # episode so that a scene with a fixed set of goals reports each goal's own
+        for name in getattr(eval_env, "episode_metrics", ("success",)):
             if name in final.metrics:
                 per_episode[name] = final.metrics[name]
         goals = getattr(eval_env, "goals", None)  # a fixed set (Cross Maze, the point mass): figures per goal

@@ -235,6 +235,9 @@ class _GoalTask(_Ant):
     success_radius = 1.0
     goal_dims = 2  # xy, or xyz for Fall
     ends_at_goal = False
+    # figures evaluation keeps per episode (per goal too, where the scene has a fixed set): an
+    # episode that ends fallen is one the ant could not finish (a goal task goes on after a fall)
+    episode_metrics = ("success", "fallen")
 
     def __init__(self, layout: Layout, torque: float, **kwargs):
         task_size = 2 * self.goal_dims + 3 * len(layout.blocks)

@@ -89,3 +89,25 @@ def test_the_table_shows_each_goal_of_the_rows_that_carry_them():
     assert fallen_line(rows) == ["Evaluation episodes that ended with the ant fallen (it cannot reach the goal "
                                  "then): composite SAC (ours) 0.08 ± 0.02."]
     assert fallen_line(rows[1:]) == []
+
+
+def test_an_ant_goal_task_names_fallen_for_its_episodes_and_evaluation_reports_it_per_goal():
+    """The scene lists the figures kept per episode (``episode_metrics``): Cross Maze's
+    evaluation gives each goal's share of falls; a scene that lists none keeps success only."""
+    from composer.training import make_evaluation
+    from composer.types import Learner
+    from envs_mjx import registry
+
+    scene = registry.make_evaluation("ant_cross_maze")
+    assert scene.episode_metrics == ("success", "fallen")
+    # a learner that only stands still: evaluation reads act_deterministic alone
+    still = Learner(init=None, act=None, update=None,
+                    act_deterministic=lambda state, obs: (jnp.zeros((obs.shape[0], scene.action_size)), {}))
+    _, evaluate = make_evaluation(scene, still, episode_length=2, eval_episodes=6)
+    figures = jax.jit(evaluate)((), jax.random.key(0))
+    shares = [float(figures[f"eval_goal{i}_fraction"]) for i in range(3)]
+    np.testing.assert_allclose(sum(shares), 1.0, rtol=1e-6)
+    for i in range(3):  # standing still, no ant falls in two steps, at any goal
+        assert float(figures[f"eval_goal{i}_fallen"]) == 0.0
+    assert float(figures["eval_fallen"]) == 0.0
+    assert not hasattr(registry.make_evaluation("pusher"), "episode_metrics")
