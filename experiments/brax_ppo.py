@@ -38,32 +38,42 @@ from envs_mjx.wrappers import brax_training_wrap
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
     """brax's PPO settings. Defaults: the paper's Table 4 where it says (discount 0.99, a batch
-    of 1000 samples per policy iteration: here 32 x 4 minibatches x unroll 8 = 1,024 env
-    steps, 128 envs), else brax's published ant settings (its training notebook:
-    entropy 1e-2, 4 passes, normalized observations, reward scaling 10), except the activation
-    and the learning rate (below, each with its tuning).
+    of 1000 samples per policy iteration: here 8 x 4 minibatches x unroll 32 = 1,024 env
+    steps, 32 envs), else brax's published ant settings (its training notebook: 4 passes,
+    normalized observations), except what was tuned (below, each with its record).
     brax's batch counts unrolls; its ant notebook's 4,096 envs, batch 2,048 x 32 minibatches
-    x unroll 5 spend 0.33M env steps on one iteration, 3 in Table 1's budget of 1M."""
+    x unroll 5 spend 0.33M env steps on one iteration, 3 in Table 1's budget of 1M.
 
-    # The paper gives no number of actors. At 128 each env contributes one unroll of 8 steps to
-    # an iteration's 1,024 samples; at 32 (the default until 2026-12-23) four unrolls one after
-    # another, so a seed is 4x the sequential env steps: on a GPU, where brax trains one seed
-    # per program, its time is mostly those steps' launches (results/bench_ppo_seeds.json).
-    # What PPO learns did not change: Pusher, 3 seeds x 258k env steps (CPU), 0.927 +- 0.116
-    # against 0.916 +- 0.069 at 32 (results/cpu/pusher_ppo_envs_tuning.md); brax requires
-    # batch_size * num_minibatches to be a multiple of it.
-    num_envs: int = 128
-    batch_size: int = 32
+    Tuned on Pusher (CPU, 3 seeds each, Table 1's evaluation; 2026-12-23): the unroll was the
+    setting that mattered. Over reward scaling 1/10 x entropy 1e-3/1e-2 x unroll 8/32 (128 envs),
+    unroll 8 stayed at 0.82-0.98 normalized distance and unroll 32 with reward scaling 1 and
+    entropy 1e-3 reached 0.480 +- 0.082 (results/cpu/pusher_ppo_unroll_tuning.md); learning
+    rate 3e-4 there 0.748 +- 0.230 (pusher_ppo_unroll32_lr.md). But 128 envs x unroll 32 is
+    4,096 samples per iteration, 4x the paper's batch, and brax rounds a budget up to whole
+    iterations (294,912 env steps against unroll 8's 258,048). At one budget both divide
+    (229,376): 128 envs (4,096 samples) 0.795 +- 0.052, 32 envs with batch 8 (1,024 samples,
+    the paper's) 0.433 +- 0.245 (pusher_ppo_matched_budget_{128,32}envs.md): the defaults
+    (at 258,048 env steps they reached 0.576 +- 0.275: pusher_ppo_unroll32_32envs.md)."""
+
+    # At 32 envs each env contributes one unroll of 32 steps to an iteration's 1,024 samples
+    # (unroll 8 at 128 envs, the default until the tuning above, gave GAE 8-step returns and
+    # learnt nearly nothing). brax requires batch_size * num_minibatches to be a multiple of
+    # num_envs. On a GPU brax trains one seed per program: a Pusher seed took about 20 s fixed
+    # (its compile and tracing) and 0.8 s per 51k-step epoch at 128 envs x unroll 32 (H100,
+    # results/bench_ppo_seeds_unroll32*.json); at 32 envs its env steps are 4x as sequential.
+    num_envs: int = 32
+    batch_size: int = 8
     num_minibatches: int = 4
-    unroll_length: int = 8
+    unroll_length: int = 32
     num_updates_per_batch: int = 4
-    # brax's ant notebook uses 3e-4; 1e-3 was best in both tunings so far (with tanh, CPU):
+    # brax's ant notebook uses 3e-4; 1e-3 was best in every tuning so far (with tanh, CPU):
     # point mass 0.177 +- 0.002 against 0.256 +- 0.057 (3 seeds x 32k env steps), Pusher
-    # 0.849 +- 0.331 against 0.958 +- 0.240 (2 seeds x 77k) (results/*_ppo_tuning.md)
+    # 0.849 +- 0.331 against 0.958 +- 0.240 (2 seeds x 77k) (results/*_ppo_tuning.md), and
+    # with unroll 32 (above)
     learning_rate: float = 1e-3
-    entropy_cost: float = 1e-2
+    entropy_cost: float = 1e-3  # brax's notebook 1e-2 (the tuning above)
     discounting: float = 0.99
-    reward_scaling: float = 10.0
+    reward_scaling: float = 1.0  # brax's notebook 10 (the tuning above)
     gae_lambda: float = 0.95
     clipping_epsilon: float = 0.3
     normalize_observations: bool = True
@@ -76,7 +86,7 @@ class PPOConfig:
     # (TRPOConfig.activation); results/*_ppo_tuning.* hold the seeded comparisons.
     activation: str = "tanh"
     # How many seeds train at once, each brax's own program in a thread of its own: brax's
-    # train runs one seed, and at Table 1's 128 envs a seed leaves an accelerator mostly idle.
+    # train runs one seed, and at Table 1's 32 envs a seed leaves an accelerator mostly idle.
     # How the run is executed, not what it learns: left out of the run's name (run_settings).
     seeds_at_once: int = 1
 

@@ -40,8 +40,8 @@ def test_the_baselines_defaults_make_enough_policy_iterations_in_each_scenes_bud
 
 
 def test_settings_parse_and_bad_ones_are_named():
-    ppo = table1._settings(brax_ppo.PPOConfig(), "--ppo", ["num_envs=64", "hidden=32,32", "normalize_observations=false"])
-    assert (ppo.num_envs, ppo.hidden, ppo.normalize_observations) == (64, (32, 32), False)
+    ppo = table1._settings(brax_ppo.PPOConfig(), "--ppo", ["num_envs=16", "hidden=32,32", "normalize_observations=false"])
+    assert (ppo.num_envs, ppo.hidden, ppo.normalize_observations) == (16, (32, 32), False)
     with pytest.raises(ValueError, match="FIELD one of: num_envs"):
         table1._settings(brax_ppo.PPOConfig(), "--ppo", ["num_env=3"])
     with pytest.raises(ValueError, match="expected a value of type float"):
@@ -84,7 +84,7 @@ def test_tuning_flat_sac_shares_table1s_run_for_its_default_setting(tmp_path):
     (["--env", "pusher", "--methods", "flat,nope"], "unknown method(s) nope for pusher; known: composite"),
     (["--env", "pusher", "--trpo", "max_kl=big"], "--trpo 'max_kl=big': expected a value of type float"),
     (["--env", "pusher", "--trpo", "max_kl=-1"], "trpo.max_kl must be positive, got -1.0"),
-    (["--env", "pusher", "--ppo", "num_envs=3"], "ppo.num_envs (3) must divide batch_size x num_minibatches (128)"),
+    (["--env", "pusher", "--ppo", "num_envs=3"], "ppo.num_envs (3) must divide batch_size x num_minibatches (32)"),
     (["--env", "pusher", "--ppo", "seeds_at_once=0"], "ppo.seeds_at_once must be a positive integer, got 0"),
     (["--env", "pusher", "--ppo", "activation=softplus"], "ppo.activation must be one of tanh, relu"),
     (["--env", "pusher", "sac.batch_size=0"], "sac.batch_size"),
