@@ -53,7 +53,9 @@ class PPOConfig:
     iterations (294,912 env steps against unroll 8's 258,048). At one budget both divide
     (229,376): 128 envs (4,096 samples) 0.795 +- 0.052, 32 envs with batch 8 (1,024 samples,
     the paper's) 0.433 +- 0.245 (pusher_ppo_matched_budget_{128,32}envs.md): the defaults
-    (at 258,048 env steps they reached 0.576 +- 0.275: pusher_ppo_unroll32_32envs.md)."""
+    (at 258,048 env steps they reached 0.576 +- 0.275: pusher_ppo_unroll32_32envs.md). On the CPU-sized
+    Hurdle (3 seeds x 81,920 env steps) they did 0.793 +- 0.009 against the old defaults' (unroll 8,
+    reward scaling 10, entropy 1e-2) 0.825 +- 0.019 (halfcheetah_hurdle_ppo_unroll{32,8}.md)."""
 
     # At 32 envs each env contributes one unroll of 32 steps to an iteration's 1,024 samples
     # (unroll 8 at 128 envs, the default until the tuning above, gave GAE 8-step returns and
