@@ -2,10 +2,11 @@
 ``seeds_at_once`` seeds side by side (``experiments/brax_ppo.py``), measured in one process.
 
 brax's train runs one seed; at Table 1's batch of 1,024 env steps a seed is 1,024 / num_envs
-vectorised steps per policy iteration (8 at the default 128 envs, 32 at the 32 it had before),
-so an accelerator waits on each step's launch more than it computes. ``--ppo num_envs=32``
-times the old setting. A first one-epoch seed fills jax's persistent compile cache, so the two timed
-sittings both read their programs from it.
+vectorised steps per policy iteration (32 at the default 32 envs), so an accelerator waits on
+each step's launch more than it computes, and each seed traces its program again (host work).
+``--ppo side_by_side=processes`` times seeds in processes of their own against one at a time.
+A first one-epoch seed fills jax's persistent compile cache, so the two timed sittings both
+read their programs from it.
 
     python -m experiments.bench_ppo_seeds --env pusher --seeds 4 --epochs 2 --out results/bench_ppo_seeds.json
 """
@@ -62,7 +63,7 @@ def main(argv=None) -> int:
     result = {"device": runner.device_name(), "versions": runner._versions(), "commit": commit(), "env": args.env,
               "seeds": args.seeds, "epochs": args.epochs,
               "env_steps_per_seed": args.epochs * config.train.steps_per_epoch,
-              "ppo": brax_ppo.run_settings(ppo), "overrides": list(args.overrides), **timings,
+              "ppo": brax_ppo.run_settings(ppo), "side_by_side": ppo.side_by_side, "overrides": list(args.overrides), **timings,
               "speedup": timings["one_at_a_time_s"] / timings["side_by_side_s"]}
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -13,16 +13,23 @@ limit goes on from the next seed; once every seed is done they are joined into t
 ``log.jsonl`` that ``experiments/comparison.py`` reads (one record per evaluation, each
 figure a per-seed list). A result file's incomplete PPO row carries the finished seeds' logs
 (``progress``), so a sitting on a fresh GPU host goes on from them too. ``seeds_at_once``
-seeds train side by side, each brax's own program in a thread: on an H100 four of Pusher's at
-once took 50 s where one after another took 96 s (32 envs then; ``results/bench_ppo_seeds.json``).
+seeds train side by side, each brax's own program in a thread (or, with
+``side_by_side="processes"``, a process of its own): on an H100 four of Pusher's in threads
+took 35.5 s where one after another took 86.4 s (``results/bench_ppo_seeds_unroll32.json``).
 """
 
 from __future__ import annotations
 
+import argparse
+import ctypes
 import dataclasses
 import functools
 import json
+import os
 import pathlib
+import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -55,7 +62,9 @@ class PPOConfig:
     the paper's) 0.433 +- 0.245 (pusher_ppo_matched_budget_{128,32}envs.md): the defaults
     (at 258,048 env steps they reached 0.576 +- 0.275: pusher_ppo_unroll32_32envs.md). On the CPU-sized
     Hurdle (3 seeds x 81,920 env steps) they did 0.793 +- 0.009 against the old defaults' (unroll 8,
-    reward scaling 10, entropy 1e-2) 0.825 +- 0.019 (halfcheetah_hurdle_ppo_unroll{32,8}.md)."""
+    reward scaling 10, entropy 1e-2) 0.825 +- 0.019 (halfcheetah_hurdle_ppo_unroll{32,8}.md); on
+    the CPU-sized Random Goal neither learnt anything at that budget: 1.121 +- 0.066 against
+    1.063 +- 0.074, within the spreads (ant_random_goal_ppo_unroll{32,8}.md)."""
 
     # At 32 envs each env contributes one unroll of 32 steps to an iteration's 1,024 samples
     # (unroll 8 at 128 envs, the default until the tuning above, gave GAE 8-step returns and
@@ -91,9 +100,16 @@ class PPOConfig:
     # train runs one seed, and at Table 1's 32 envs a seed leaves an accelerator mostly idle.
     # How the run is executed, not what it learns: left out of the run's name (run_settings).
     seeds_at_once: int = 1
+    # What runs seeds side by side: "threads" of this process, or "processes", one per seed
+    # (``python -m experiments.brax_ppo --run-dir D --seed K``). Most of a seed's fixed cost is
+    # host work that holds Python's lock (brax traces its program again for every seed: about
+    # 20 s of the 1M-step seed's 36 s on an H100, and as long on the CPU), which threads take
+    # in turn and processes each on a core of their own. Also left out of the run's name.
+    side_by_side: str = "threads"
 
 
 ACTIVATIONS = ("tanh", "relu", "swish", "elu", "gelu", "sigmoid")  # of jax.nn, between hidden layers
+SIDE_BY_SIDE = ("threads", "processes")  # what trains PPOConfig.seeds_at_once seeds at once
 
 
 def check(ppo: PPOConfig) -> None:
@@ -113,6 +129,8 @@ def check(ppo: PPOConfig) -> None:
     for name in ("discounting", "gae_lambda"):
         if not 0.0 <= getattr(ppo, name) <= 1.0:
             raise ValueError(f"ppo.{name} must lie in [0, 1], got {getattr(ppo, name)!r}")
+    if ppo.side_by_side not in SIDE_BY_SIDE:
+        raise ValueError(f"ppo.side_by_side must be one of {', '.join(SIDE_BY_SIDE)}, got {ppo.side_by_side!r}")
     if ppo.activation not in ACTIVATIONS:
         raise ValueError(f"ppo.activation must be one of {', '.join(ACTIVATIONS)}, got {ppo.activation!r}")
     samples = ppo.batch_size * ppo.num_minibatches
@@ -124,7 +142,7 @@ def check(ppo: PPOConfig) -> None:
 def run_settings(ppo: PPOConfig) -> dict:
     """The settings that decide what a PPO run learns (its folder's name hashes them)."""
     settings = dataclasses.asdict(ppo)
-    del settings["seeds_at_once"]
+    del settings["seeds_at_once"], settings["side_by_side"]
     return settings
 
 
@@ -137,7 +155,8 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     """Trains ``config.train.seeds`` seeds of brax's PPO on ``config.env`` for
     ``epochs * config.train.steps_per_epoch`` env steps each, evaluating after each epoch's
     worth; True when every seed is done (a ``comparison.Method.train``). ``ppo.seeds_at_once``
-    seeds train side by side, each in its own thread (brax's train is one seed's program). A
+    seeds train side by side, each in its own thread or process (``ppo.side_by_side``; brax's
+    train is one seed's program). A
     sitting starts one seed, then another (beside it or after it) only if one as long as the
     quickest finished so far, earlier sittings' included, still ends within ``time_limit_s``
     (``composer.time_limit``): with nothing finished yet, the first seeds side by side start
@@ -161,6 +180,7 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     evaluation = _shared_evaluation(config, eval_env)
     side_by_side = min(ppo.seeds_at_once, to_train)
     one_at_a_time = side_by_side <= 1
+    in_processes = not one_at_a_time and ppo.side_by_side == "processes"
 
     def next_seed() -> int | None:
         with lock:
@@ -179,8 +199,11 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
                 seed_started = time.time()
                 log(f"{run_dir}: brax PPO, seed {seed + 1} of {config.train.seeds}, "
                     f"{epochs * config.train.steps_per_epoch:,} env steps")
-                records = _train_seed(config, ppo, env, epochs, seed, evaluation)
-                runlog.rewrite(_seed_log(run_dir, seed), records)  # in one rename: a seed's log is whole or absent
+                if in_processes:
+                    _train_seed_in_process(run_dir, seed)  # (which writes the seed's log)
+                else:
+                    records = _train_seed(config, ppo, env, epochs, seed, evaluation)
+                    runlog.rewrite(_seed_log(run_dir, seed), records)  # in one rename: a seed's log is whole or absent
                 if one_at_a_time:
                     # (side by side, another seed may be compiling: the caches are dropped after all)
                     runner.release_compiled_programs()
@@ -301,3 +324,65 @@ def _join(run_dir: pathlib.Path, seeds: int) -> None:
         record.update({k: [r[k] for r in rows] for k in rows[0] if k.startswith("eval_")})
         joined.append(record)
     runlog.rewrite(run_dir / "log.jsonl", joined)
+
+
+def _train_seed_in_process(run_dir: pathlib.Path, seed: int) -> None:
+    """One seed in a process of its own (``ppo.side_by_side == "processes"``): the run
+    folder's config.json says what to train and the process writes the seed's log, so a
+    seed learns what it learns in a thread. Its output goes to ``seed_<k>.out`` there; a
+    failure is raised here with its last line."""
+    env = dict(os.environ)
+    # one process per seed must leave the accelerator's memory to the others (jax would take
+    # 75% of it in each) and read the compile cache this sitting writes
+    env.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+    if jax.config.jax_compilation_cache_dir:
+        env.setdefault("JAX_COMPILATION_CACHE_DIR", str(jax.config.jax_compilation_cache_dir))
+    root = str(pathlib.Path(__file__).resolve().parents[1])  # (where `experiments` imports from)
+    env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    out = run_dir / f"seed_{seed}.out"
+    with out.open("w") as stream:
+        code = subprocess.run([sys.executable, "-m", "experiments.brax_ppo", "--run-dir", str(run_dir),
+                               "--seed", str(seed), "--parent", str(os.getpid())],
+                              stdout=stream, stderr=subprocess.STDOUT, env=env, check=False).returncode
+    if code:
+        lines = out.read_text().strip().splitlines()
+        raise RuntimeError(f"brax PPO seed {seed} in its own process exited with status {code}: "
+                           f"{lines[-1] if lines else 'no output'} (its output: {out})")
+
+
+def _die_with(parent: int) -> None:
+    """Asks Linux to kill this process when the one that started it ends (a sitting stopped by
+    its call's timeout must not leave seeds training on the accelerator); elsewhere a no-op."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # it ended before the request was made
+        os._exit(1)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """A seed's process (``_train_seed_in_process``): trains seed ``--seed`` of the run in
+    ``--run-dir`` as its config.json describes and writes ``seed_<k>.jsonl`` there."""
+    parser = argparse.ArgumentParser(description="one seed of a brax PPO run, in a process of its own")
+    parser.add_argument("--run-dir", type=pathlib.Path, required=True)
+    parser.add_argument("--seed", type=int, required=True)
+    parser.add_argument("--parent", type=int, default=None, help="the pid whose end ends this process too")
+    args = parser.parse_args(argv)
+    if args.parent is not None:
+        _die_with(args.parent)
+    from experiments.bench import _ensure_device_put_replicated
+
+    described = json.loads((args.run_dir / "config.json").read_text())
+    config, ppo = C.from_dict(described["config"]), C.from_dict(described["ppo"], PPOConfig)
+    if not 0 <= args.seed < config.train.seeds:
+        parser.exit(2, f"error: --seed must lie in [0, {config.train.seeds}), got {args.seed}\n")
+    _ensure_device_put_replicated()
+    env, eval_env = runner.make_scenes(config)
+    records = _train_seed(config, ppo, env, described["epochs"], args.seed, _shared_evaluation(config, eval_env))
+    runlog.rewrite(_seed_log(args.run_dir, args.seed), records)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

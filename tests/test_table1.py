@@ -411,3 +411,25 @@ def test_other_overrides_go_to_a_tagged_file_and_never_replace_the_rows_measured
         with pytest.raises(SystemExit):
             table1.main([f"--tag={bad}"] + argv)
         assert "must be lower-case letters, digits and '-'" in capsys.readouterr().err
+
+
+def test_brax_ppo_seeds_in_processes_of_their_own_learn_what_they_learn_in_threads(tmp_path):
+    """side_by_side="processes" moves each seed into a process that reads the run folder's
+    config.json: its records equal the thread's. A seed's process that fails is named, with its
+    last line; a mode not known is refused in one line."""
+    config = C.apply_overrides(EXPERIMENTS["pointmass"], TINY + ["train.seeds=2", "policy=flat"])
+    ppo = brax_ppo.PPOConfig(num_envs=4, batch_size=4, num_minibatches=2, unroll_length=2, hidden=(8, 8),
+                             seeds_at_once=2)
+    threads, processes = tmp_path / "threads", tmp_path / "processes"
+    assert brax_ppo.train_ppo(config, ppo, threads, 2, None, log=lambda *_: None)
+    in_processes = dataclasses.replace(ppo, side_by_side="processes")
+    assert brax_ppo.train_ppo(config, in_processes, processes, 2, None, log=lambda *_: None)
+    learnt = lambda path: [{k: v for k, v in json.loads(line).items() if k != "seconds"}  # noqa: E731
+                           for line in path.read_text().splitlines()]
+    for seed in range(2):
+        assert learnt(processes / f"seed_{seed}.jsonl") == learnt(threads / f"seed_{seed}.jsonl")
+    assert brax_ppo.run_settings(in_processes) == brax_ppo.run_settings(ppo)  # the same run folder
+    with pytest.raises(RuntimeError, match=r"seed 7 in its own process exited with status 2: error: --seed must lie"):
+        brax_ppo._train_seed_in_process(processes, 7)
+    with pytest.raises(ValueError, match="ppo.side_by_side must be one of threads, processes, got 'fork'"):
+        brax_ppo.check(dataclasses.replace(ppo, side_by_side="fork"))
