@@ -103,7 +103,7 @@ class PPOConfig:
     # What runs seeds side by side: "threads" of this process, or "processes", one per seed
     # (``python -m experiments.brax_ppo --run-dir D --seed K``). Most of a seed's fixed cost is
     # host work that holds Python's lock (brax traces its program again for every seed: about
-    # 20 s of the 1M-step seed's 36 s on an H100, and as long on the CPU), which threads take
+    # 20 s of a 1M-step seed's 36 s at 128 envs on an H100, as long on the CPU), which threads take
     # in turn and processes each on a core of their own. Also left out of the run's name.
     side_by_side: str = "threads"
 
