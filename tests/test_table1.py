@@ -173,9 +173,9 @@ def test_brax_ppo_trains_our_scene_reports_our_evaluation_and_goes_on_from_its_s
 
 
 def test_brax_ppo_seeds_side_by_side_learn_what_they_learn_one_at_a_time(tmp_path):
-    """Threads change when seeds train, not what: each seed's records equal its records trained
-    alone (a seed's training does not depend on how many there are). A sitting with no time
-    left still trains its first seeds at once, then no more."""
+    """Threads or processes change when seeds train, not what: each seed's records equal its
+    records trained alone (a seed's training does not depend on how many there are). A sitting
+    with no time left still trains its first seeds at once, then no more."""
     config = C.apply_overrides(EXPERIMENTS["pointmass"], TINY + ["train.seeds=3", "policy=flat"])
     ppo = brax_ppo.PPOConfig(num_envs=4, batch_size=4, num_minibatches=2, unroll_length=2, hidden=(8, 8))
     alone, together = tmp_path / "alone", tmp_path / "together"
@@ -198,6 +198,18 @@ def test_brax_ppo_seeds_side_by_side_learn_what_they_learn_one_at_a_time(tmp_pat
     # the run's folder is named by what it learns: seeds_at_once is not part of it
     assert brax_ppo.run_settings(side_by_side) == brax_ppo.run_settings(ppo)
     assert "seeds_at_once" not in brax_ppo.run_settings(ppo)
+    # side_by_side="processes": each seed in a process that reads the run folder's config.json
+    # learns what it learns alone too, in the same run folder
+    in_processes = dataclasses.replace(side_by_side, side_by_side="processes")
+    assert brax_ppo.train_ppo(two, in_processes, tmp_path / "processes", 2, None, log=lambda *_: None)
+    for seed in range(2):
+        assert learnt(tmp_path / "processes" / f"seed_{seed}.jsonl") == learnt(alone / f"seed_{seed}.jsonl")
+    assert brax_ppo.run_settings(in_processes) == brax_ppo.run_settings(ppo)
+    # a seed's process that fails is named with its last line; a mode not known is refused
+    with pytest.raises(RuntimeError, match=r"seed 7 in its own process exited with status 2: error: --seed must lie"):
+        brax_ppo._train_seed_in_process(tmp_path / "processes", 7)
+    with pytest.raises(ValueError, match="ppo.side_by_side must be one of threads, processes, got 'fork'"):
+        brax_ppo.check(dataclasses.replace(ppo, side_by_side="fork"))
 
 
 def test_the_gathered_table_puts_ours_beside_the_papers(tmp_path):
@@ -412,24 +424,3 @@ def test_other_overrides_go_to_a_tagged_file_and_never_replace_the_rows_measured
             table1.main([f"--tag={bad}"] + argv)
         assert "must be lower-case letters, digits and '-'" in capsys.readouterr().err
 
-
-def test_brax_ppo_seeds_in_processes_of_their_own_learn_what_they_learn_in_threads(tmp_path):
-    """side_by_side="processes" moves each seed into a process that reads the run folder's
-    config.json: its records equal the thread's. A seed's process that fails is named, with its
-    last line; a mode not known is refused in one line."""
-    config = C.apply_overrides(EXPERIMENTS["pointmass"], TINY + ["train.seeds=2", "policy=flat"])
-    ppo = brax_ppo.PPOConfig(num_envs=4, batch_size=4, num_minibatches=2, unroll_length=2, hidden=(8, 8),
-                             seeds_at_once=2)
-    threads, processes = tmp_path / "threads", tmp_path / "processes"
-    assert brax_ppo.train_ppo(config, ppo, threads, 2, None, log=lambda *_: None)
-    in_processes = dataclasses.replace(ppo, side_by_side="processes")
-    assert brax_ppo.train_ppo(config, in_processes, processes, 2, None, log=lambda *_: None)
-    learnt = lambda path: [{k: v for k, v in json.loads(line).items() if k != "seconds"}  # noqa: E731
-                           for line in path.read_text().splitlines()]
-    for seed in range(2):
-        assert learnt(processes / f"seed_{seed}.jsonl") == learnt(threads / f"seed_{seed}.jsonl")
-    assert brax_ppo.run_settings(in_processes) == brax_ppo.run_settings(ppo)  # the same run folder
-    with pytest.raises(RuntimeError, match=r"seed 7 in its own process exited with status 2: error: --seed must lie"):
-        brax_ppo._train_seed_in_process(processes, 7)
-    with pytest.raises(ValueError, match="ppo.side_by_side must be one of threads, processes, got 'fork'"):
-        brax_ppo.check(dataclasses.replace(ppo, side_by_side="fork"))
