@@ -156,11 +156,10 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     ``epochs * config.train.steps_per_epoch`` env steps each, evaluating after each epoch's
     worth; True when every seed is done (a ``comparison.Method.train``). ``ppo.seeds_at_once``
     seeds train side by side, each in its own thread or process (``ppo.side_by_side``; brax's
-    train is one seed's program). A
-    sitting starts one seed, then another (beside it or after it) only if one as long as the
-    quickest finished so far, earlier sittings' included, still ends within ``time_limit_s``
-    (``composer.time_limit``): with nothing finished yet, the first seeds side by side start
-    together."""
+    train is one seed's program). A sitting starts one seed, then another (beside it or after
+    it) only if one as long as the quickest finished so far, earlier sittings' included, still
+    ends within ``time_limit_s`` (``composer.time_limit``): with nothing finished yet, the
+    first seeds side by side start together."""
     from experiments.bench import _ensure_device_put_replicated
 
     _ensure_device_put_replicated()  # (brax calls what jax 0.10 removed)
