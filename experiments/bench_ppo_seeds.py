@@ -1,5 +1,5 @@
 """How long brax's PPO takes per seed at Table 1's settings, one seed at a time against
-``seeds_at_once`` seeds side by side (``experiments/brax_ppo.py``), measured in one process.
+``seeds_at_once`` seeds side by side (``experiments/brax_ppo.py``), measured in one call.
 
 brax's train runs one seed; at Table 1's batch of 1,024 env steps a seed is 1,024 / num_envs
 vectorised steps per policy iteration (32 at the default 32 envs), so an accelerator waits on

@@ -423,4 +423,3 @@ def test_other_overrides_go_to_a_tagged_file_and_never_replace_the_rows_measured
         with pytest.raises(SystemExit):
             table1.main([f"--tag={bad}"] + argv)
         assert "must be lower-case letters, digits and '-'" in capsys.readouterr().err
-
