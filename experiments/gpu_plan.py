@@ -5,8 +5,11 @@ without leaving a row half trained on a host that is then given back.
 A SAC-trained row's estimate is the same method's training seconds on the other scenes, each
 scaled by how long flat SAC took here against there (flat SAC is measured on every scene), the
 median of those, plus a sitting's own start and writing (``SITTING_OVERHEAD_S``). A PPO row
-with finished seeds (carried in its result file) is estimated from them. Rows nothing predicts
-say so. Estimates are of the card the measured rows name, usually an H100.
+with finished seeds (carried in its result file) is estimated from them; one with none from
+``results/bench_ppo_seeds*.json`` at PPO's current settings (``bench_ppo_seeds``, any scene):
+a seed's fixed cost and its cost per epoch, fitted to benches of different lengths (one bench
+alone: scaled by epochs), seeds one at a time. Rows nothing predicts say so. Estimates are of
+the card the measured rows name, usually an H100.
 
     python -m experiments.gpu_plan [--results results] [--paper-budget]
 """
@@ -20,7 +23,7 @@ import statistics
 import sys
 
 from composer import time_limit
-from experiments import table1
+from experiments import brax_ppo, table1
 
 # Start (python, scene and skills, compile beyond the first epoch's own) and the result files'
 # writing: the 2026-12-23 H200 queue's Cross Maze sitting ended 57 s after its 18 epochs' 200 s.
@@ -37,11 +40,36 @@ def _rows(results: pathlib.Path, paper_budget: bool) -> dict[str, dict[str, dict
     for scene in table1.TABLE1_SCENES:
         path = results / f"{table1.prefix(scene, paper_budget)}.json"
         if path.exists():
-            out[scene] = {r["slug"]: r for r in json.loads(path.read_text())["rows"]}
+            result = json.loads(path.read_text())
+            # (a row's seeds are the file's: an unrun row says none of its own)
+            out[scene] = {r["slug"]: {"seeds": result.get("seeds"), **r} for r in result["rows"]}
     return out
 
 
-def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str) -> tuple[float | None, str]:
+def ppo_seed_seconds(results: pathlib.Path, ppo: brax_ppo.PPOConfig, epochs: int) -> tuple[float | None, str]:
+    """One PPO seed's seconds for ``epochs`` epochs, from the benches at ``ppo``'s settings:
+    ``fixed + per_epoch * epochs`` fitted to the per-seed times (one at a time) of benches of
+    different lengths, or one bench's time scaled by epochs (which counts its fixed part again
+    per epoch: an overestimate)."""
+    settings = json.loads(json.dumps(brax_ppo.run_settings(ppo)))  # (tuples as the files' lists)
+    points = {}
+    for path in sorted(results.glob("bench_ppo_seeds*.json")):
+        bench = json.loads(path.read_text())
+        if bench.get("ppo") == settings and bench.get("epochs"):
+            points[bench["epochs"]] = bench["one_at_a_time_s"] / bench["seeds"]
+    if not points:
+        return None, "no bench_ppo_seeds at PPO's settings"
+    if len(points) == 1:
+        ((length, seconds),) = points.items()
+        return seconds * epochs / length, f"a {length}-epoch bench scaled to {epochs} epochs, a seed at a time"
+    (short, fast), (long, slow) = min(points.items()), max(points.items())
+    per_epoch = max((slow - fast) / (long - short), 0.0)
+    fixed = max(fast - per_epoch * short, 0.0)
+    return fixed + per_epoch * epochs, f"benches: {fixed:.0f} s + {per_epoch:.1f} s per epoch a seed, one at a time"
+
+
+def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str,
+             results: pathlib.Path | None = None) -> tuple[float | None, str]:
     """Seconds of training the row is expected to take, and what the figure rests on."""
     row = rows[scene][slug]
     progress = row.get("progress")
@@ -49,6 +77,12 @@ def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str) -> tuple[f
         per_seed = [sum(time_limit.logged_seconds(records)) for records in progress["logs"].values()]
         left = progress["of"] - progress["done"]
         return left * min(per_seed), f"{left} seeds left at {min(per_seed):.0f} s each, one at a time"
+    bench = ""
+    if slug == "ppo" and results is not None and row.get("seeds"):
+        seconds, basis = ppo_seed_seconds(results, brax_ppo.PPOConfig(), row["epochs"])
+        if seconds is not None:
+            return row["seeds"] * seconds, f"{row['seeds']} seeds; {basis}"
+        bench = f"; {basis}"
     flat_here = rows[scene].get("flat", {})
     if not flat_here.get("complete"):
         return None, "flat SAC not measured here"
@@ -60,7 +94,7 @@ def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str) -> tuple[f
     if not scaled and slug in STAND_IN and rows[scene].get(STAND_IN[slug], {}).get("complete"):
         return rows[scene][STAND_IN[slug]]["training_s"], f"{STAND_IN[slug]}'s here (not measured on any scene)"
     if not scaled:
-        return None, "not measured on any scene"
+        return None, "not measured on any scene" + bench
     return statistics.median(scaled), f"median of {len(scaled)} scene(s), scaled by flat SAC's seconds"
 
 
@@ -78,7 +112,7 @@ def plan(results: pathlib.Path, paper_budget: bool = False) -> str:
             state = (f"{p['done']} of {p['of']} {p['unit']} (carried)" if p
                      else f"{row['epochs_done']} of {row['epochs']} epochs, on the host that trained them only"
                      if row["epochs_done"] else "not run")
-            seconds, basis = estimate(rows, scene, slug)
+            seconds, basis = estimate(rows, scene, slug, results)
             cell = "—" if seconds is None else f"{seconds + SITTING_OVERHEAD_S:.0f}"
             total += 0.0 if seconds is None else seconds + SITTING_OVERHEAD_S
             lines.append(f"| {scene} | {row['method']} | {state} | {cell} | {basis} |")

@@ -42,3 +42,31 @@ def test_no_result_file_is_refused_in_one_line(tmp_path, capsys):
         gpu_plan.main(["--results", str(tmp_path)])
     assert exit_.value.code == 2
     assert capsys.readouterr().err == f"error: no Table 1 result file in {tmp_path}\n"
+
+
+def test_an_unrun_ppo_row_is_estimated_from_the_benches_at_ppos_settings(tmp_path):
+    from experiments import brax_ppo
+
+    settings = brax_ppo.run_settings(brax_ppo.PPOConfig())
+
+    def bench(name, epochs, seeds, one_at_a_time_s, ppo=settings):
+        (tmp_path / f"bench_ppo_seeds{name}.json").write_text(json.dumps(
+            {"ppo": ppo, "epochs": epochs, "seeds": seeds, "one_at_a_time_s": one_at_a_time_s}))
+
+    def cell():
+        # (the file says its rows' seeds)
+        (tmp_path / "pusher.json").write_text(json.dumps(
+            {"seeds": 10, "rows": [_row("flat", "flat SAC", 100.0), _row("ppo", "PPO")]}))
+        line = next(x for x in gpu_plan.plan(tmp_path).splitlines() if x.startswith("| pusher | PPO"))
+        return line.split(" | ")[3:5]
+
+    overhead = gpu_plan.SITTING_OVERHEAD_S
+    # a bench at other settings says nothing of these
+    bench("_old", 2, 4, 80.0, ppo={**settings, "unroll_length": 8})
+    assert cell() == ["—", "not measured on any scene; no bench_ppo_seeds at PPO's settings |"]
+    # one bench: 2 epochs at 22 s a seed, scaled to the row's 20
+    bench("", 2, 4, 88.0)
+    assert cell()[0] == f"{10 * 220 + overhead:.0f}"
+    # two lengths: 22 s at 2 epochs, 26 s at 6 -> 20 s + 1 s per epoch, 40 s a seed of 20
+    bench("_6epochs", 6, 2, 52.0)
+    assert cell() == [f"{10 * 40 + overhead:.0f}", "10 seeds; benches: 20 s + 1.0 s per epoch a seed, one at a time |"]
