@@ -201,8 +201,7 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
                 if in_processes:
                     _train_seed_in_process(run_dir, seed)  # (which writes the seed's log)
                 else:
-                    records = _train_seed(config, ppo, env, epochs, seed, evaluation)
-                    runlog.rewrite(_seed_log(run_dir, seed), records)  # in one rename: a seed's log is whole or absent
+                    _train_seed(config, ppo, env, epochs, seed, evaluation, run_dir)
                 if one_at_a_time:
                     # (side by side, another seed may be compiling: the caches are dropped after all)
                     runner.release_compiled_programs()
@@ -249,8 +248,10 @@ def _shared_evaluation(config: C.Config, eval_env):
     return evaluate
 
 
-def _train_seed(config: C.Config, ppo: PPOConfig, env, epochs: int, seed: int, evaluate) -> list[dict]:
-    """One seed of brax's PPO: its evaluation records, one per epoch's worth of env steps."""
+def _train_seed(config: C.Config, ppo: PPOConfig, env, epochs: int, seed: int, evaluate,
+                run_dir: pathlib.Path) -> None:
+    """One seed of brax's PPO, its evaluation records (one per epoch's worth of env steps)
+    written to ``seed_<k>.jsonl`` in ``run_dir`` once it is done."""
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as brax_ppo
 
@@ -278,7 +279,7 @@ def _train_seed(config: C.Config, ppo: PPOConfig, env, epochs: int, seed: int, e
                                           activation=getattr(jax.nn, ppo.activation)),
         seed=config.train.seed + seed, policy_params_fn=evaluated,
     )
-    return records
+    runlog.rewrite(_seed_log(run_dir, seed), records)  # in one rename: a seed's log is whole or absent
 
 
 def progress(run_dir: pathlib.Path) -> dict | None:
@@ -378,8 +379,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.exit(2, f"error: --seed must lie in [0, {config.train.seeds}), got {args.seed}\n")
     _ensure_device_put_replicated()
     env, eval_env = runner.make_scenes(config)
-    records = _train_seed(config, ppo, env, described["epochs"], args.seed, _shared_evaluation(config, eval_env))
-    runlog.rewrite(_seed_log(args.run_dir, args.seed), records)
+    _train_seed(config, ppo, env, described["epochs"], args.seed, _shared_evaluation(config, eval_env), args.run_dir)
     return 0
 
 

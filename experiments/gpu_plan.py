@@ -46,17 +46,22 @@ def _rows(results: pathlib.Path, paper_budget: bool) -> dict[str, dict[str, dict
     return out
 
 
-def ppo_seed_seconds(results: pathlib.Path, ppo: brax_ppo.PPOConfig, epochs: int) -> tuple[float | None, str]:
-    """One PPO seed's seconds for ``epochs`` epochs, from the benches at ``ppo``'s settings:
-    ``fixed + per_epoch * epochs`` fitted to the per-seed times (one at a time) of benches of
-    different lengths, or one bench's time scaled by epochs (which counts its fixed part again
-    per epoch: an overestimate)."""
+def ppo_benches(results: pathlib.Path, ppo: brax_ppo.PPOConfig) -> dict[int, float]:
+    """Bench length in epochs -> one PPO seed's seconds (one at a time), from the
+    ``bench_ppo_seeds*.json`` at ``ppo``'s settings."""
     settings = json.loads(json.dumps(brax_ppo.run_settings(ppo)))  # (tuples as the files' lists)
     points = {}
     for path in sorted(results.glob("bench_ppo_seeds*.json")):
         bench = json.loads(path.read_text())
         if bench.get("ppo") == settings and bench.get("epochs"):
             points[bench["epochs"]] = bench["one_at_a_time_s"] / bench["seeds"]
+    return points
+
+
+def ppo_seed_seconds(points: dict[int, float], epochs: int) -> tuple[float | None, str]:
+    """One PPO seed's seconds for ``epochs`` epochs from ``ppo_benches``' points:
+    ``fixed + per_epoch * epochs`` fitted to benches of different lengths, or one bench's time
+    scaled by epochs (which counts its fixed part again per epoch: an overestimate)."""
     if not points:
         return None, "no bench_ppo_seeds at PPO's settings"
     if len(points) == 1:
@@ -69,8 +74,9 @@ def ppo_seed_seconds(results: pathlib.Path, ppo: brax_ppo.PPOConfig, epochs: int
 
 
 def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str,
-             results: pathlib.Path | None = None) -> tuple[float | None, str]:
-    """Seconds of training the row is expected to take, and what the figure rests on."""
+             ppo_points: dict[int, float] | None = None) -> tuple[float | None, str]:
+    """Seconds of training the row is expected to take, and what the figure rests on
+    (``ppo_points``: ``ppo_benches``', for a PPO row with no finished seed)."""
     row = rows[scene][slug]
     progress = row.get("progress")
     if progress:
@@ -78,8 +84,8 @@ def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str,
         left = progress["of"] - progress["done"]
         return left * min(per_seed), f"{left} seeds left at {min(per_seed):.0f} s each, one at a time"
     bench = ""
-    if slug == "ppo" and results is not None and row.get("seeds"):
-        seconds, basis = ppo_seed_seconds(results, brax_ppo.PPOConfig(), row["epochs"])
+    if slug == "ppo" and ppo_points is not None and row.get("seeds"):
+        seconds, basis = ppo_seed_seconds(ppo_points, row["epochs"])
         if seconds is not None:
             return row["seeds"] * seconds, f"{row['seeds']} seeds; {basis}"
         bench = f"; {basis}"
@@ -104,6 +110,7 @@ def plan(results: pathlib.Path, paper_budget: bool = False) -> str:
         raise FileNotFoundError(f"no Table 1 result file in {results}")
     lines = ["| scene | method | state | sitting s (estimate) | from |", "|---|---|---|---|---|"]
     total = 0.0
+    ppo_points = ppo_benches(results, brax_ppo.PPOConfig())  # (read once, for every scene's PPO row)
     for scene, by_slug in rows.items():
         for slug, row in by_slug.items():
             if row["complete"]:
@@ -112,7 +119,7 @@ def plan(results: pathlib.Path, paper_budget: bool = False) -> str:
             state = (f"{p['done']} of {p['of']} {p['unit']} (carried)" if p
                      else f"{row['epochs_done']} of {row['epochs']} epochs, on the host that trained them only"
                      if row["epochs_done"] else "not run")
-            seconds, basis = estimate(rows, scene, slug, results)
+            seconds, basis = estimate(rows, scene, slug, ppo_points)
             cell = "—" if seconds is None else f"{seconds + SITTING_OVERHEAD_S:.0f}"
             total += 0.0 if seconds is None else seconds + SITTING_OVERHEAD_S
             lines.append(f"| {scene} | {row['method']} | {state} | {cell} | {basis} |")
