@@ -1,7 +1,10 @@
-"""Tanh-squashed Gaussians and the gumbel-softmax: small pure functions, batched by broadcasting.
+"""Tanh-squashed and diagonal Gaussians and the gumbel-softmax: small pure functions, batched
+by broadcasting.
 
-Every density here is of the squashed action ``a = tanh(u)``, ``u ~ N(mean, std)``, summed
-over the last (action) axis.
+The ``tanh_*`` densities are of the squashed action ``a = tanh(u)``, ``u ~ N(mean, std)``
+(SAC's policies and the skills); the ``diag_gaussian_*`` figures are of the unsquashed
+Gaussian (the on-policy learners' policies). Both are summed over the last (action) axis;
+``gaussian_log_prob`` is per dimension.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import jax.numpy as jnp
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+_HALF_LOG_2PI_E = 0.5 * math.log(2.0 * math.pi * math.e)
 # atanh of actions at exactly +-1 is infinite; executed actions are clipped this far inside.
 _ACTION_EDGE = 1.0 - 1e-6
 
@@ -25,6 +29,25 @@ def gaussian_log_prob(u: jax.Array, mean: jax.Array, log_std: jax.Array) -> jax.
     """Per-dimension log-density of ``u`` under N(mean, exp(log_std)^2)."""
     z = (u - mean) * jnp.exp(-log_std)
     return -0.5 * z**2 - log_std - _HALF_LOG_2PI
+
+
+def diag_gaussian_log_prob(u: jax.Array, mean: jax.Array, log_std: jax.Array) -> jax.Array:
+    """log N(u; mean, exp(log_std)^2), summed over the last (action) axis."""
+    return jnp.sum(gaussian_log_prob(u, mean, log_std), axis=-1)
+
+
+def diag_gaussian_kl(mean_p, log_std_p, mean_q, log_std_q) -> jax.Array:
+    """KL(p || q) of diagonal Gaussians, summed over the last axis:
+    sum_i log(s_q / s_p) + (s_p^2 + (m_p - m_q)^2) / (2 s_q^2) - 1/2."""
+    var_p = jnp.exp(2.0 * log_std_p)
+    var_q = jnp.exp(2.0 * log_std_q)
+    per_dim = log_std_q - log_std_p + (var_p + (mean_p - mean_q) ** 2) / (2.0 * var_q) - 0.5
+    return jnp.sum(per_dim, axis=-1)
+
+
+def diag_gaussian_entropy(log_std) -> jax.Array:
+    """Differential entropy of a diagonal Gaussian, summed over the last axis."""
+    return jnp.sum(log_std + _HALF_LOG_2PI_E, axis=-1)
 
 
 def tanh_log_det_jacobian(u: jax.Array) -> jax.Array:

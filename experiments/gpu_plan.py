@@ -30,8 +30,11 @@ from experiments import brax_ppo, table1
 SITTING_OVERHEAD_S = 60.0
 
 
-# a method measured nowhere yet, estimated by one of the same networks on the same scene
-STAND_IN = {"released": "composite"}
+# a method measured nowhere yet, estimated by a like one on the same scene: the released
+# variant by the composite (the same networks); our PPO by TRPO (the same batch of 32 envs x
+# 32 steps per iteration, every seed in one vmapped program, both bound by the rollout's
+# sequential env steps)
+STAND_IN = {"released": "composite", "composer-ppo": "trpo"}
 
 
 def _rows(results: pathlib.Path, paper_budget: bool) -> dict[str, dict[str, dict]]:
@@ -43,6 +46,11 @@ def _rows(results: pathlib.Path, paper_budget: bool) -> dict[str, dict[str, dict
             result = json.loads(path.read_text())
             # (a row's seeds are the file's: an unrun row says none of its own)
             out[scene] = {r["slug"]: {"seeds": result.get("seeds"), **r} for r in result["rows"]}
+            # a method the file predates (added to Table 1 since it was written) is not run
+            for method in table1.methods(scene):
+                out[scene].setdefault(method.slug, {"method": method.label, "slug": method.slug, "complete": False,
+                                                    "epochs_done": 0, "epochs": result.get("config", {}).get("train", {}).get("epochs"),
+                                                    "seeds": result.get("seeds")})
     return out
 
 
@@ -92,11 +100,20 @@ def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str,
     flat_here = rows[scene].get("flat", {})
     if not flat_here.get("complete"):
         return None, "flat SAC not measured here"
-    scaled = []
+    scaled, seed_scaled = [], []
     for other, theirs in rows.items():
         mine, flat_there = theirs.get(slug, {}), theirs.get("flat", {})
-        if other != scene and mine.get("complete") and flat_there.get("complete"):
-            scaled.append(mine["training_s"] * flat_here["training_s"] / flat_there["training_s"])
+        if other == scene or not flat_there.get("complete"):
+            continue
+        ratio = flat_here["training_s"] / flat_there["training_s"]
+        if mine.get("complete"):
+            scaled.append(mine["training_s"] * ratio)
+        elif mine.get("progress") and row.get("seeds"):  # finished seeds elsewhere: the seconds of one
+            per_seed = min(sum(time_limit.logged_seconds(r)) for r in mine["progress"]["logs"].values())
+            seed_scaled.append(row["seeds"] * per_seed * ratio)
+    if not scaled and seed_scaled:
+        return (statistics.median(seed_scaled), f"{row['seeds']} seeds one at a time, each as long as a finished "
+                f"seed on {len(seed_scaled)} other scene(s), scaled by flat SAC's seconds")
     if not scaled and slug in STAND_IN and rows[scene].get(STAND_IN[slug], {}).get("complete"):
         return rows[scene][STAND_IN[slug]]["training_s"], f"{STAND_IN[slug]}'s here (not measured on any scene)"
     if not scaled:

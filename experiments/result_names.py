@@ -29,7 +29,7 @@ def names(what: str, scene: str, method: str | None = None, paper_budget: bool =
         return scene, table1.prefix(scene, paper_budget, tag), table1.run_prefix(scene)
     if what == "tune":
         if not method:
-            raise ValueError("tune needs the tuned method (flat, ppo or trpo)")
+            raise ValueError(f"tune needs the tuned method ({', '.join(tune_baselines.BASELINES)})")
         return scene, tune_baselines.prefix(scene, method), table1.run_prefix(scene)
     if what == "hiro":
         return scene, hiro_comparison.prefix(scene), hiro_comparison.run_prefix(scene)

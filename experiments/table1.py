@@ -8,8 +8,10 @@ composite's; the others change only what the method changes):
 * composite SAC, the paper's variant, over the scene family's shipped skills;
 * its ablations: no attention, no BRNN, neither, and the authors' released variant;
 * flat SAC (the paper's SAC baseline): the same learner and settings, a 256x256 policy;
-* PPO: brax's own trainer on our scene (``experiments/brax_ppo.py``), evaluated by ours;
-* TRPO: ``composer.trpo``, written here (``experiments/trpo_method.py``).
+* PPO twice: brax's own trainer on our scene (``experiments/brax_ppo.py``), evaluated by ours,
+  one seed per program; and ``composer.ppo``, written here at brax's tuned settings, every
+  seed in one vmapped program (``experiments/onpolicy_method.py``);
+* TRPO: ``composer.trpo``, written here (``experiments/onpolicy_method.py``).
 
 Every method has the composite's env-step budget per seed and is evaluated the same way
 after each epoch's worth of steps: the final distance over the initial one at the end of
@@ -39,10 +41,11 @@ from typing import Sequence
 import jax
 
 from composer import config as C
+from composer import ppo as composer_ppo
 from envs_mjx import registry
 from composer.trpo import TRPOConfig
 from composer.trpo import check as trpo_check
-from experiments import brax_ppo, trpo_method
+from experiments import brax_ppo, onpolicy_method
 from experiments.comparison import (Comparison, Method, argument_parser, choose_methods, fallen_line, goal_rows,
                                     markdown_rows, refuse_other_overrides)
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
@@ -63,9 +66,11 @@ PAPER = {
     "ppo": {"ant_random_goal": (1.06, 0.11), "ant_cross_maze": (0.95, 0.07), "pusher": (0.71, 0.06),
             "halfcheetah_hurdle": (0.88, 0.04)},
 }
+PAPER["composer-ppo"] = PAPER["ppo"]  # both of our PPO rows stand beside the paper's PPO
 
 
-def methods(scene: str, ppo: brax_ppo.PPOConfig = brax_ppo.PPOConfig(), trpo: TRPOConfig = TRPOConfig()) -> list[Method]:
+def methods(scene: str, ppo: brax_ppo.PPOConfig = brax_ppo.PPOConfig(), trpo: TRPOConfig = TRPOConfig(),
+            own_ppo: composer_ppo.PPOConfig = composer_ppo.PPOConfig()) -> list[Method]:
     # The experiment's sac.target_entropy is set for the paper variant's blend of the skills
     # (experiments/configs.py, TABLE1_TARGET_ENTROPY); policies with their own Gaussian or the
     # released mixture keep SAC's usual -|A|.
@@ -80,6 +85,8 @@ def methods(scene: str, ppo: brax_ppo.PPOConfig = brax_ppo.PPOConfig(), trpo: TR
     out += [Method("flat SAC", "flat", ("policy=flat", own)),
             Method("PPO (brax)", "ppo", ("policy=flat", own), train=functools.partial(_train_ppo, ppo=ppo),
                    settings=brax_ppo.run_settings(ppo), progress=brax_ppo.progress, restore=brax_ppo.restore),
+            Method("PPO (composer.ppo)", "composer-ppo", ("policy=flat", own),
+                   train=functools.partial(_train_composer_ppo, ppo=own_ppo), settings=dataclasses.asdict(own_ppo)),
             Method("TRPO", "trpo", ("policy=flat", own), train=functools.partial(_train_trpo, trpo=trpo),
                    settings=dataclasses.asdict(trpo))]
     return out
@@ -89,8 +96,12 @@ def _train_ppo(config, run_dir, epochs, time_limit_s, ppo):
     return brax_ppo.train_ppo(config, ppo, run_dir, epochs, time_limit_s)
 
 
+def _train_composer_ppo(config, run_dir, epochs, time_limit_s, ppo):
+    return onpolicy_method.train_ppo(config, ppo, run_dir, epochs, time_limit_s)
+
+
 def _train_trpo(config, run_dir, epochs, time_limit_s, trpo):
-    return trpo_method.train_trpo(config, trpo, run_dir, epochs, time_limit_s)
+    return onpolicy_method.train_trpo(config, trpo, run_dir, epochs, time_limit_s)
 
 
 # The paper's budget: 3M env steps per trial (its Table 1). Table 1's configs train a third of
@@ -257,6 +268,9 @@ def main(argv=None) -> int:
                         help="a brax PPO setting (experiments/brax_ppo.PPOConfig), e.g. --ppo seeds_at_once=4; repeatable")
     parser.add_argument("--trpo", action="append", default=[], metavar="FIELD=VALUE",
                         help="a TRPO setting (composer.trpo.TRPOConfig), e.g. --trpo max_kl=0.02; repeatable")
+    parser.add_argument("--composer-ppo", action="append", default=[], metavar="FIELD=VALUE",
+                        help="a setting of our PPO (composer.ppo.PPOConfig), e.g. --composer-ppo clip_epsilon=0.2; "
+                             "repeatable")
     parser.add_argument("--paper-budget", action="store_true",
                         help=f"train every method for the whole epochs that fit in the paper's {PAPER_ENV_STEPS:,} "
                              "env steps per trial, into <scene>_3M.*")
@@ -276,9 +290,10 @@ def main(argv=None) -> int:
     try:
         ppo = _settings(brax_ppo.PPOConfig(), "--ppo", args.ppo)
         trpo = _settings(TRPOConfig(), "--trpo", args.trpo)
+        own_ppo = _settings(composer_ppo.PPOConfig(), "--composer-ppo", args.composer_ppo)
     except ValueError as err:
         parser.exit(2, f"error: {err}\n")
-    every = methods(scene, ppo, trpo)
+    every = methods(scene, ppo, trpo, own_ppo)
     chosen = choose_methods(parser, every, args.methods, scene)
     if args.paper_budget and any(o.startswith("train.epochs=") for o in args.overrides):
         parser.exit(2, "error: --paper-budget sets train.epochs; give one or the other\n")
@@ -291,7 +306,8 @@ def main(argv=None) -> int:
         parser.exit(2, f"error: {err}\n")
     fields = {"env": scene, "seeds": base.train.seeds, "eval_episodes_per_seed": base.train.eval_episodes,
               "budget_env_steps": base.train.epochs * base.train.steps_per_epoch, "overrides": args.overrides,
-              "ppo": brax_ppo.run_settings(ppo), "trpo": dataclasses.asdict(trpo), "config": C.to_dict(base),
+              "ppo": brax_ppo.run_settings(ppo), "trpo": dataclasses.asdict(trpo),
+              "composer_ppo": dataclasses.asdict(own_ppo), "config": C.to_dict(base),
               "goals": [list(g) for g in registry.fixed_goals(scene) or ()]}
     out = pathlib.Path(args.out)
     stem = prefix(scene, args.paper_budget, args.tag)
@@ -328,6 +344,8 @@ def _settings(defaults, flag: str, pairs: list[str]):
     """``FIELD=VALUE`` pairs over the dataclass ``defaults``; a ValueError names a bad one and
     the fields, or (PPO's and TRPO's settings) a value out of its range."""
     fields = [f.name for f in dataclasses.fields(defaults)]
+    # an optional setting (default None) is read as the type its annotation names
+    optional = {f.name: float if "float" in str(f.type) else int for f in dataclasses.fields(defaults)}
     changes = {}
     for pair in pairs:
         name, _, value = pair.partition("=")
@@ -342,14 +360,19 @@ def _settings(defaults, flag: str, pairs: list[str]):
             elif isinstance(default, tuple):
                 changes[name] = tuple(int(v) for v in value.split(","))
             elif default is None:
-                changes[name] = None if value.lower() == "none" else int(value)
+                changes[name] = None if value.lower() == "none" else optional[name](value)
             else:
                 changes[name] = type(default)(value)
         except ValueError:
             raise ValueError(f"{flag} {pair!r}: expected a value of type {type(default).__name__}") from None
     chosen = dataclasses.replace(defaults, **changes)
     # out-of-range settings are refused here, before any folder is written, not deep in training
-    {brax_ppo.PPOConfig: brax_ppo.check, TRPOConfig: trpo_check}.get(type(chosen), lambda _: None)(chosen)
+    check = {brax_ppo.PPOConfig: brax_ppo.check, TRPOConfig: trpo_check,
+             composer_ppo.PPOConfig: composer_ppo.check}.get(type(chosen), lambda _: None)
+    try:
+        check(chosen)
+    except ValueError as err:  # named by the flag: two of them set a PPO
+        raise ValueError(f"{flag}: {err}") from None
     return chosen
 
 

@@ -1,4 +1,4 @@
-"""Tuning a Table 1 baseline (flat SAC, PPO or TRPO) on one scene: every combination of a grid
+"""Tuning a Table 1 baseline (flat SAC, brax's PPO, our PPO or TRPO) on one scene: every combination of a grid
 of its settings, each trained like its Table 1 row (the scene's seeds, budget and evaluation), in
 a table that says what was tried and how each did, so that a baseline's row in
 ``results/<scene>.md`` comes with its tuning record.
@@ -8,7 +8,8 @@ a table that says what was tried and how each did, so that a baseline's row in
     python -m experiments.tune_baselines --env ant_random_goal --method flat \\
         --grid sac.reward_scale=1,5,20 --grid train.updates_per_step=32,128 train.seeds=3
 
-PPO's and TRPO's grid fields are their settings' (``PPOConfig``, ``TRPOConfig``); flat SAC's are
+The on-policy baselines' grid fields are their settings' (brax's PPO ``experiments.brax_ppo.PPOConfig``,
+``composer.ppo.PPOConfig``, ``TRPOConfig``); flat SAC's are
 the run config's own ``section.field`` (SAC is our learner, so its settings are the config's),
 applied after Table 1's overrides for flat SAC, so a grid may change those too.
 
@@ -16,8 +17,8 @@ Each combination trains in Table 1's run folder for those settings
 (``runs/table1-<scene>-<method>-<hash>``): the default combination is Table 1's own run,
 and a stopped sitting resumes. Results: ``results/<scene>_<method>_tuning.{json,md}`` and
 ``_curves.png`` (the point mass: ``pointmass_comparison_<method>_tuning.*``), rewritten after
-each combination; the best by normalized final distance is named. ``--ppo``/``--trpo`` set
-the fields the grid does not vary.
+each combination; the best by normalized final distance is named. ``--ppo``/``--composer-ppo``/
+``--trpo`` set the fields the grid does not vary.
 """
 
 from __future__ import annotations
@@ -28,13 +29,18 @@ import pathlib
 import sys
 
 from composer import config as C
+from composer import ppo as composer_ppo
 from composer.trpo import TRPOConfig
 from envs_mjx import registry
 from experiments import brax_ppo, table1
 from experiments.comparison import Comparison, argument_parser, markdown_rows
 from experiments.configs import EXPERIMENTS
 
-BASELINES = ("flat", "ppo", "trpo")
+BASELINES = ("flat", "ppo", "composer-ppo", "trpo")
+# per on-policy baseline: its settings' flag, their defaults, and the keyword table1.methods takes them by
+ON_POLICY = {"ppo": ("--ppo", brax_ppo.PPOConfig(), "ppo"),
+             "composer-ppo": ("--composer-ppo", composer_ppo.PPOConfig(), "own_ppo"),
+             "trpo": ("--trpo", TRPOConfig(), "trpo")}
 # A grid compares settings at one budget, seeds and evaluation, with flat SAC's own policy: these
 # fields are set for every setting (as overrides) or not at all.
 FLAT_FIXED = ("env", "policy", "learner", "train.epochs", "train.steps_per_epoch", "train.seeds",
@@ -68,19 +74,18 @@ def table(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _brax_or_trpo(scene, base, combinations, args):
-    """PPO's or TRPO's combinations: each a settings object handed to the method's trainer."""
-    flag, defaults = ("--ppo", brax_ppo.PPOConfig()) if args.method == "ppo" else ("--trpo", TRPOConfig())
-    fixed = args.ppo if args.method == "ppo" else args.trpo
+def _on_policy(scene, base, combinations, args):
+    """An on-policy baseline's combinations: each a settings object handed to its trainer."""
+    flag, defaults, keyword = ON_POLICY[args.method]
+    fixed = getattr(args, flag[2:].replace("-", "_"))
     methods, configs, settings = [], [], []
     for combination in combinations:
         chosen = table1._settings(defaults, flag, fixed + combination)
-        kwargs = {"ppo": chosen} if args.method == "ppo" else {"trpo": chosen}
-        (method,) = [m for m in table1.methods(scene, **kwargs) if m.slug == args.method]
+        (method,) = [m for m in table1.methods(scene, **{keyword: chosen}) if m.slug == args.method]
         methods.append(dataclasses.replace(method, label=f"{method.label}: {', '.join(combination)}"))
         configs.append(C.validate(C.apply_overrides(base, list(method.overrides))))
         settings.append(dataclasses.asdict(chosen))
-    return methods, configs, settings, fixed, type(defaults).__name__
+    return methods, configs, settings, fixed, f"{type(defaults).__module__}.{type(defaults).__name__}"
 
 
 def _flat_sac(scene, base, combinations, overrides):
@@ -119,6 +124,7 @@ def main(argv=None) -> int:
     parser.add_argument("--grid", action="append", default=[], metavar="FIELD=V1,V2",
                         help="values to try for one of the baseline's settings; repeatable (every combination)")
     parser.add_argument("--ppo", action="append", default=[], metavar="FIELD=VALUE")
+    parser.add_argument("--composer-ppo", action="append", default=[], metavar="FIELD=VALUE")
     parser.add_argument("--trpo", action="append", default=[], metavar="FIELD=VALUE")
     parser.add_argument("overrides", nargs="*", help="section.field=value, for every setting")
     args = parser.parse_args(argv)
@@ -135,12 +141,12 @@ def main(argv=None) -> int:
         combinations = grid(args.grid)
         base = C.validate(C.apply_overrides(EXPERIMENTS[scene], args.overrides))
         if args.method == "flat":
-            if args.ppo or args.trpo:
-                raise ValueError("--ppo and --trpo do not apply to flat SAC; its grid and overrides are "
-                                 "section.field=value")
+            if args.ppo or args.composer_ppo or args.trpo:
+                raise ValueError("--ppo, --composer-ppo and --trpo do not apply to flat SAC; its grid and "
+                                 "overrides are section.field=value")
             methods, configs, settings, fixed, settings_class = _flat_sac(scene, base, combinations, args.overrides)
         else:
-            methods, configs, settings, fixed, settings_class = _brax_or_trpo(scene, base, combinations, args)
+            methods, configs, settings, fixed, settings_class = _on_policy(scene, base, combinations, args)
     except (ValueError, C.ConfigError) as err:
         parser.exit(2, f"error: {err}\n")
     fields = {"env": scene, "method": args.method, "grid": args.grid, "fixed": fixed,

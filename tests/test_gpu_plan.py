@@ -34,7 +34,29 @@ def test_missing_rows_are_estimated_from_the_same_method_elsewhere_scaled_by_fla
     assert cells["released"] == ["not run", f"{180 + overhead:.0f}"]  # the composite's here stands in
     assert cells["PPO"] == ["1 of 3 seeds (carried)", f"{2 * 30 + overhead:.0f}"]  # two seeds of 30 s left
     assert cells["TRPO"] == ["not run", "—"]  # measured nowhere: no figure
-    assert lines[-1] == f"Estimated in all: {25 + 180 + 60 + 3 * overhead:.0f} s, rows without an estimate aside."
+    # Random Goal's file predates methods Table 1 has now: they are listed, not run, and the
+    # released variant is estimated by the composite's 300 s there
+    arg = {line.split(" | ")[1]: line.split(" | ")[2:4] for line in lines[2:] if line.startswith("| ant_random_goal")}
+    assert set(arg) == {m.label for m in gpu_plan.table1.methods("ant_random_goal")
+                        if m.slug not in ("composite", "no-brnn", "flat")}
+    assert arg["composite, the authors' released variant"] == ["not run", f"{300 + overhead:.0f}"]
+    assert lines[-1] == (f"Estimated in all: {25 + 180 + 60 + 300 + 4 * overhead:.0f} s, rows without an estimate "
+                         "aside.")
+
+
+def test_our_ppo_is_estimated_by_trpo_and_brax_ppo_by_its_finished_seeds_elsewhere(tmp_path):
+    carried = {"done": 2, "of": 10, "unit": "seeds", "logs": {"0": [{"seconds": 40.0}], "1": [{"seconds": 50.0}]}}
+    (tmp_path / "pusher.json").write_text(json.dumps({"seeds": 10, "rows": [
+        _row("flat", "flat SAC", 100.0), _row("ppo", "PPO (brax)", progress=carried), _row("trpo", "TRPO", 90.0)]}))
+    (tmp_path / "ant_random_goal.json").write_text(json.dumps({"seeds": 10, "rows": [
+        _row("flat", "flat SAC", 300.0), _row("trpo", "TRPO", 120.0)]}))
+    lines = gpu_plan.plan(tmp_path).splitlines()
+    cells = {tuple(line.split(" | ")[0:2]): line.split(" | ")[3] for line in lines[2:] if line.startswith("| ")}
+    overhead = gpu_plan.SITTING_OVERHEAD_S
+    assert cells[("| pusher", "PPO (composer.ppo)")] == f"{90 + overhead:.0f}"  # TRPO's 90 s there
+    assert cells[("| ant_random_goal", "PPO (composer.ppo)")] == f"{120 + overhead:.0f}"
+    # 10 seeds of the faster finished seed's 40 s on Pusher, where flat SAC took a third as long
+    assert cells[("| ant_random_goal", "PPO (brax)")] == f"{10 * 40 * 3 + overhead:.0f}"
 
 
 def test_no_result_file_is_refused_in_one_line(tmp_path, capsys):

@@ -11,6 +11,7 @@ import pytest
 
 from composer import config as C
 from composer import runlog
+from composer import ppo as composer_ppo
 from composer.trpo import TRPOConfig
 from experiments import brax_ppo, result_names, table1, tune_baselines
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
@@ -20,7 +21,7 @@ from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 def test_every_scene_has_the_papers_methods_and_valid_configs(scene):
     slugs = [m.slug for m in table1.methods(scene)]
     ablations = ["no-attention", "no-brnn", "no-attention-no-brnn", "released"]
-    assert slugs == ["composite"] + (ablations if scene != "halfcheetah_hurdle" else []) + ["flat", "ppo", "trpo"]
+    assert slugs == ["composite"] + (ablations if scene != "halfcheetah_hurdle" else []) + ["flat", "ppo", "composer-ppo", "trpo"]
     for method in table1.methods(scene):
         config = C.validate(C.apply_overrides(EXPERIMENTS[scene], list(method.overrides)))
         assert config.env == scene and config.train.seeds == 10
@@ -32,9 +33,13 @@ def test_every_scene_has_the_papers_methods_and_valid_configs(scene):
 def test_the_baselines_defaults_make_enough_policy_iterations_in_each_scenes_budget(scene):
     # on-policy learners spend their budget in batches: too large a batch for a scene's budget
     # leaves them a handful of updates, an unfair baseline
-    ppo, trpo = brax_ppo.PPOConfig(), TRPOConfig()
+    ppo, trpo, own_ppo = brax_ppo.PPOConfig(), TRPOConfig(), composer_ppo.PPOConfig()
     budget = EXPERIMENTS[scene].train.epochs * EXPERIMENTS[scene].train.steps_per_epoch
     assert budget // (ppo.batch_size * ppo.num_minibatches * ppo.unroll_length) >= 30
+    assert budget // (own_ppo.num_envs * own_ppo.rollout_length) >= 30
+    # our PPO's defaults are the batch brax's PPO was tuned to (experiments/brax_ppo.PPOConfig)
+    assert (own_ppo.num_envs * own_ppo.rollout_length, own_ppo.num_minibatches, own_ppo.update_epochs) == (
+        ppo.batch_size * ppo.num_minibatches * ppo.unroll_length, ppo.num_minibatches, ppo.num_updates_per_batch)
     assert budget // (trpo.num_envs * trpo.rollout_length) >= 30
     assert (ppo.batch_size * ppo.num_minibatches) % ppo.num_envs == 0  # brax's requirement
 
@@ -103,26 +108,29 @@ def test_bad_input_is_refused_in_one_line_and_writes_nothing(argv, message, tmp_
 TINY = ["train.num_envs=4", "train.steps_per_epoch=64", "train.epochs=2", "train.warmup_steps=64",
         "train.seeds=2", "train.eval_episodes=4", "train.episode_length=20"]
 TINY_TRPO = ["--trpo", "num_envs=4", "--trpo", "rollout_length=8", "--trpo", "hidden=8,8", "--trpo", "value_epochs=2"]
+TINY_COMPOSER_PPO = ["--composer-ppo", "num_envs=4", "--composer-ppo", "rollout_length=8", "--composer-ppo",
+                     "hidden=8,8", "--composer-ppo", "value_hidden=8,8", "--composer-ppo", "update_epochs=2"]
 
 
-def test_trpo_spans_two_sittings_and_a_third_trains_nothing(tmp_path):
+@pytest.mark.parametrize("slug, settings", [("trpo", TINY_TRPO), ("composer-ppo", TINY_COMPOSER_PPO)])
+def test_an_on_policy_method_spans_two_sittings_and_a_third_trains_nothing(tmp_path, slug, settings):
     out, runs = tmp_path / "results", tmp_path / "runs"
-    argv = ["--env", "pointmass", "--methods", "trpo", "--out", str(out), "--runs", str(runs), *TINY_TRPO, *TINY]
+    argv = ["--env", "pointmass", "--methods", slug, "--out", str(out), "--runs", str(runs), *settings, *TINY]
     assert table1.main(argv + ["--time-limit", "0"]) == 0  # stops after its first epoch
     (run_dir,) = runs.iterdir()
     first = json.loads((out / "pointmass_comparison.json").read_text())
-    assert [(r["complete"], r.get("epochs_done")) for r in first["rows"] if r["slug"] == "trpo"] == [(False, 1)]
+    assert [(r["complete"], r.get("epochs_done")) for r in first["rows"] if r["slug"] == slug] == [(False, 1)]
     # the methods this sitting does not train are listed, as not started
-    assert {r["slug"]: r.get("epochs_done") for r in first["rows"] if r["slug"] != "trpo"} == {
-        m.slug: 0 for m in table1.methods("pointmass") if m.slug != "trpo"}
+    assert {r["slug"]: r.get("epochs_done") for r in first["rows"] if r["slug"] != slug} == {
+        m.slug: 0 for m in table1.methods("pointmass") if m.slug != slug}
     with open(run_dir / "log.jsonl", "a") as f:
         f.write('{"epoch": 2, "env_st')  # a line cut short by a kill: read past, then replaced
     assert table1.main(argv) == 0  # goes on from its checkpoint
     logged = (run_dir / "log.jsonl").read_text().splitlines()
     assert [json.loads(x)["epoch"] for x in logged] == [1, 2]
-    # 64 steps an epoch at 32 a TRPO iteration: 2 iterations an epoch
+    # 64 steps an epoch at 32 an iteration (4 envs x 8 steps): 2 iterations an epoch
     assert [json.loads(x)["env_steps"] for x in logged] == [64, 128]
-    (row,) = [r for r in json.loads((out / "pointmass_comparison.json").read_text())["rows"] if r["slug"] == "trpo"]
+    (row,) = [r for r in json.loads((out / "pointmass_comparison.json").read_text())["rows"] if r["slug"] == slug]
     assert row["complete"] and row["env_steps_per_seed"] == 128
     assert len(row["final"]["eval_normalized_distance"]["per_seed"]) == 2
     assert sorted(p.name for p in out.iterdir()) == ["pointmass_comparison.json", "pointmass_comparison.md",
@@ -130,8 +138,8 @@ def test_trpo_spans_two_sittings_and_a_third_trains_nothing(tmp_path):
     assert table1.main(argv) == 0
     assert (run_dir / "log.jsonl").read_text().splitlines() == logged
     # the names experiments/gpu_comparison.sh looks for are those the comparison wrote
-    scene, stem, run_prefix = result_names.names("table1", "pointmass", "trpo")
-    assert scene == "pointmass" and (out / f"{stem}.json").exists() and run_dir.name.startswith(f"{run_prefix}-trpo-")
+    scene, stem, run_prefix = result_names.names("table1", "pointmass", slug)
+    assert scene == "pointmass" and (out / f"{stem}.json").exists() and run_dir.name.startswith(f"{run_prefix}-{slug}-")
 
 
 TINY_PPO = ["--ppo", "num_envs=4", "--ppo", "batch_size=4", "--ppo", "num_minibatches=2", "--ppo", "unroll_length=2",
@@ -308,12 +316,12 @@ def test_a_grid_is_every_combination_with_the_first_field_slowest():
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--method", "sac", "--grid", "max_kl=1"], "--method 'sac': expected one of flat, ppo, trpo"),
+    (["--method", "sac", "--grid", "max_kl=1"], "--method 'sac': expected one of flat, ppo, composer-ppo, trpo"),
     (["--method", "flat", "--grid", "train.seeds=2,3"], "--grid train.seeds: a tuning grid keeps env, policy"),
     (["--method", "flat", "--grid", "sac.nope=1,2"], "unknown config field 'sac.nope'"),
     (["--method", "flat", "--grid", "sac.reward_scale=1,big"], "expected a value of type float"),
     (["--method", "flat", "--ppo", "learning_rate=1e-3", "--grid", "sac.reward_scale=1"],
-     "--ppo and --trpo do not apply to flat SAC"),
+     "--ppo, --composer-ppo and --trpo do not apply to flat SAC"),
     (["--method", "trpo"], "give at least one --grid"),
     (["--method", "trpo", "--grid", "max_kl"], "--grid 'max_kl': expected FIELD=V1,V2"),
     (["--method", "trpo", "--grid", "max_kl=0.1,big"], "expected a value of type float"),
@@ -384,7 +392,7 @@ def test_result_names_for_the_gpu_script(capsys):
     assert capsys.readouterr().err == "error: --paper-budget is Table 1's option, not tune's\n"
     assert result_names.main(["tune", "pusher"]) == 2
     assert result_names.main(["bench", "pusher"]) == 2
-    assert capsys.readouterr().err.splitlines() == ["error: tune needs the tuned method (flat, ppo or trpo)",
+    assert capsys.readouterr().err.splitlines() == ["error: tune needs the tuned method (flat, ppo, composer-ppo, trpo)",
                                                     "error: the comparison must be table1, tune or hiro, got 'bench'"]
     assert result_names.main(["hiro", "antfall"]) == 0
     assert capsys.readouterr().out == "ant_fall hiro_ant_fall hiro-ant_fall\n"

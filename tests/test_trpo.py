@@ -21,9 +21,9 @@ import pytest
 from brax.envs.base import Env, State
 from jax.flatten_util import ravel_pytree
 
+from composer.distributions import diag_gaussian_entropy, diag_gaussian_kl, diag_gaussian_log_prob
+from composer.onpolicy import GaussianPolicy, gae, init_stats, normalize_advantages, update_stats
 from composer.trpo import TRPOConfig, losses, make_train
-from composer.trpo.learner import init_stats, update_stats
-from composer.trpo.networks import GaussianPolicy
 
 # The point mass (episodes of 50 steps, goal 5 away, success within 1 ends the episode):
 # 16 envs x 50 steps = 800 env steps per iteration, 40 iterations = 32k steps, small
@@ -54,7 +54,7 @@ def test_gae_matches_hand_computation():
     next_values = np.array([[1.0, 0], [9.0, 0], [2.0, 0], [7.0, 0], [3.0, 0]], np.float32)
     terminals = np.array([[0, 0], [1, 0], [0, 0], [0, 0], [0, 0]], np.float32)
     dones = np.array([[0, 0], [1, 0], [0, 0], [1, 0], [0, 0]], np.float32)
-    adv, ret = losses.gae(rewards, values, next_values, terminals, dones, 0.9, 0.8)
+    adv, ret = gae(rewards, values, next_values, terminals, dones, 0.9, 0.8)
     # env 0: deltas 1 + .9*1 - .5 = 1.4 | 2 - 1 = 1 | 3 + .9*2 - 1.5 = 3.3 | 4 + .9*7 - 2 = 8.3 | 5 + .9*3 - 2.5 = 5.2
     # A: 1.4 + .72*1 = 2.12 | 1 | 3.3 + .72*8.3 = 9.276 | 8.3 | 5.2
     # env 1: every delta is 1; A_4 = 1, A_3 = 1.72, A_2 = 2.2384, A_1 = 2.611648, A_0 = 2.88038656
@@ -63,15 +63,15 @@ def test_gae_matches_hand_computation():
     np.testing.assert_allclose(ret, expected + values, rtol=1e-5)
     # lambda = 0: one-step TD errors; lambda = 1 without episode ends: the discounted return
     # plus the discounted bootstrap, minus V
-    adv0, _ = losses.gae(rewards, values, next_values, terminals, dones, 0.9, 0.0)
+    adv0, _ = gae(rewards, values, next_values, terminals, dones, 0.9, 0.0)
     np.testing.assert_allclose(adv0[:, 0], [1.4, 1.0, 3.3, 8.3, 5.2], rtol=1e-5)
-    _, ret1 = losses.gae(rewards[:, 1:], values[:, 1:], next_values[:, 1:], terminals[:, 1:], dones[:, 1:], 0.9,
+    _, ret1 = gae(rewards[:, 1:], values[:, 1:], next_values[:, 1:], terminals[:, 1:], dones[:, 1:], 0.9,
                          1.0)
     np.testing.assert_allclose(ret1[0, 0], sum(0.9**k for k in range(5)), rtol=1e-5)
 
 
 def test_normalize_advantages():
-    adv = losses.normalize_advantages(jnp.array([1.0, 2.0, 3.0, 10.0]))
+    adv = normalize_advantages(jnp.array([1.0, 2.0, 3.0, 10.0]))
     np.testing.assert_allclose([float(jnp.mean(adv)), float(jnp.std(adv))], [0.0, 1.0], atol=1e-6)
     assert np.all(np.diff(np.asarray(adv)) > 0)  # an affine map with positive slope
 
@@ -83,7 +83,7 @@ def test_gaussian_kl_entropy_and_log_prob_against_numerical_integration():
     mean_p, log_std_p = jnp.array([0.0, 0.3]), jnp.log(jnp.array([1.0, 0.5]))
     mean_q, log_std_q = jnp.array([1.0, -0.2]), jnp.log(jnp.array([2.0, 0.7]))
     # dim 0 by hand: log 2 + (1 + 1) / 8 - 1/2
-    kl0 = losses.gaussian_kl(mean_p[:1], log_std_p[:1], mean_q[:1], log_std_q[:1])
+    kl0 = diag_gaussian_kl(mean_p[:1], log_std_p[:1], mean_q[:1], log_std_q[:1])
     np.testing.assert_allclose(kl0, math.log(2.0) + 0.25 - 0.5, rtol=1e-6)
     grid = np.linspace(-12, 12, 200001)
     dx = grid[1] - grid[0]
@@ -97,12 +97,12 @@ def test_gaussian_kl_entropy_and_log_prob_against_numerical_integration():
         q = density(grid, float(mean_q[i]), float(np.exp(log_std_q[i])))
         kl_num += np.sum(p * (np.log(p + 1e-300) - np.log(q + 1e-300))) * dx
         ent_num += -np.sum(p * np.log(p + 1e-300)) * dx
-    np.testing.assert_allclose(losses.gaussian_kl(mean_p, log_std_p, mean_q, log_std_q), kl_num, rtol=1e-4)
-    np.testing.assert_allclose(losses.gaussian_kl(mean_p, log_std_p, mean_p, log_std_p), 0.0, atol=1e-7)
-    np.testing.assert_allclose(losses.gaussian_entropy(log_std_p), ent_num, rtol=1e-4)
+    np.testing.assert_allclose(diag_gaussian_kl(mean_p, log_std_p, mean_q, log_std_q), kl_num, rtol=1e-4)
+    np.testing.assert_allclose(diag_gaussian_kl(mean_p, log_std_p, mean_p, log_std_p), 0.0, atol=1e-7)
+    np.testing.assert_allclose(diag_gaussian_entropy(log_std_p), ent_num, rtol=1e-4)
     u = jnp.array([0.4, -0.1])
     by_hand = sum(math.log(density(float(u[i]), float(mean_p[i]), float(np.exp(log_std_p[i])))) for i in range(2))
-    np.testing.assert_allclose(losses.gaussian_log_prob(u, mean_p, log_std_p), by_hand, rtol=1e-6)
+    np.testing.assert_allclose(diag_gaussian_log_prob(u, mean_p, log_std_p), by_hand, rtol=1e-6)
 
 
 def test_surrogate_is_the_importance_weighted_advantage():
@@ -145,7 +145,7 @@ def fisher_problem(v):
 
     def mean_kl(theta):
         mean, log_std = policy.apply(unravel(theta), obs)
-        return jnp.mean(losses.gaussian_kl(old_mean, old_log_std, mean, log_std))
+        return jnp.mean(diag_gaussian_kl(old_mean, old_log_std, mean, log_std))
 
     v = v[: flat.size]
     hessian = jax.hessian(mean_kl)(theta0)
@@ -305,11 +305,11 @@ def test_one_iteration_on_the_point_mass(trainer, learning):
         assert 0 < metrics["kl"] <= LEARN.max_kl
         mean0, log_std0 = trainer.policy.apply(before.policy_params, batch["obs"])
         mean1, log_std1 = trainer.policy.apply(after.policy_params, batch["obs"])
-        kl = float(jnp.mean(losses.gaussian_kl(mean0, log_std0, mean1, log_std1)))
+        kl = float(jnp.mean(diag_gaussian_kl(mean0, log_std0, mean1, log_std1)))
         assert kl <= LEARN.max_kl * (1 + KL_TOLERANCE)
         np.testing.assert_allclose(kl, metrics["kl"], rtol=1e-3)
-        ratio = jnp.exp(losses.gaussian_log_prob(batch["u"], mean1, log_std1)
-                        - losses.gaussian_log_prob(batch["u"], mean0, log_std0))
+        ratio = jnp.exp(diag_gaussian_log_prob(batch["u"], mean1, log_std1)
+                        - diag_gaussian_log_prob(batch["u"], mean0, log_std0))
         improvement = float(jnp.mean(ratio * batch["advantages"]) - jnp.mean(batch["advantages"]))
         assert improvement > 0
         np.testing.assert_allclose(improvement, metrics["surrogate_improvement"], rtol=1e-2, atol=1e-6)

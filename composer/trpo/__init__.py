@@ -27,6 +27,6 @@ Where this differs from the paper's single-path TRPO:
   not whole episodes, and evaluation runs deterministic episodes.
 """
 
-from composer.trpo.learner import RunningStats, TRPOConfig, TRPOState, TRPOTrainer, check, make_train
+from composer.trpo.learner import TRPOConfig, TRPOState, TRPOTrainer, check, make_train
 
-__all__ = ["TRPOConfig", "make_train", "check", "TRPOState", "TRPOTrainer", "RunningStats"]
+__all__ = ["TRPOConfig", "make_train", "check", "TRPOState", "TRPOTrainer"]

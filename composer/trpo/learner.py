@@ -33,11 +33,12 @@ import jax.numpy as jnp
 import optax
 from jax.flatten_util import ravel_pytree
 
+from composer import onpolicy
+from composer.distributions import diag_gaussian_entropy, diag_gaussian_kl, diag_gaussian_log_prob
+from composer.onpolicy import ACTIVATIONS, GaussianPolicy, RunningStats, ValueFunction, init_stats, update_stats
 from composer.training import make_evaluation
 from composer.trpo import losses
-from composer.trpo.networks import ACTIVATIONS, GaussianPolicy, ValueFunction
 from composer.types import Learner
-from envs_mjx.wrappers import EpisodeAutoReset
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,31 +83,6 @@ class TRPOConfig:
     # run meant to be compared with the replay learners should pass train.eval_episodes)
     eval_episodes: int = 16
     episode_length: Optional[int] = None  # None: the scene's own
-
-
-class RunningStats(NamedTuple):
-    """Running mean and (population) variance of observations, merged batch by batch."""
-
-    mean: jax.Array
-    var: jax.Array
-    count: jax.Array
-
-
-def init_stats(size: int) -> RunningStats:
-    # count 0: the first batch's own statistics replace these (identity) ones
-    return RunningStats(jnp.zeros(size), jnp.ones(size), jnp.zeros(()))
-
-
-def update_stats(stats: RunningStats, batch: jax.Array) -> RunningStats:
-    """Merges a (K, D) batch into the statistics (Chan et al.'s parallel update)."""
-    n = jnp.asarray(batch.shape[0], jnp.float32)
-    mean_b = jnp.mean(batch, axis=0)
-    var_b = jnp.var(batch, axis=0)
-    total = stats.count + n
-    delta = mean_b - stats.mean
-    mean = stats.mean + delta * n / total
-    m2 = stats.var * stats.count + var_b * n + delta**2 * stats.count * n / total
-    return RunningStats(mean, m2 / total, total)
 
 
 class TRPOState(NamedTuple):
@@ -162,27 +138,22 @@ def make_train(env, config: TRPOConfig, eval_env=None) -> TRPOTrainer:
     ``eval_env`` (by default ``env``) is the scene that ``evaluate`` runs."""
     check(config)
     episode_length = config.episode_length or getattr(env, "episode_length", 1000)
-    n, t = config.num_envs, config.rollout_length
-    batch = n * t
+    obs_size, action_size = env.observation_size, env.action_size
+    policy = GaussianPolicy(action_size, tuple(config.hidden), config.init_log_std, config.activation)
+    value = ValueFunction(tuple(config.hidden), config.activation)
+    collector = onpolicy.make_collect(
+        env, policy, value, num_envs=config.num_envs, rollout_length=config.rollout_length,
+        episode_length=episode_length, discount=config.discount, gae_lambda=config.gae_lambda,
+        normalize_observations=config.normalize_observations, observation_clip=config.observation_clip)
+    n, batch, normalize = config.num_envs, collector.batch, collector.normalize
     # each value epoch shuffles the batch into value_minibatches equal parts (a remainder of
     # fewer than value_minibatches samples is left out of that epoch)
     minibatch = batch // config.value_minibatches
     if minibatch < 1:
         raise ValueError(f"num_envs * rollout_length = {batch} is smaller than value_minibatches "
                          f"= {config.value_minibatches}")
-    wrapped = EpisodeAutoReset(env, episode_length)
-    reset_all, step_all = jax.vmap(wrapped.reset), jax.vmap(wrapped.step)
-    obs_size, action_size = env.observation_size, env.action_size
-    policy = GaussianPolicy(action_size, tuple(config.hidden), config.init_log_std, config.activation)
-    value = ValueFunction(tuple(config.hidden), config.activation)
     value_optimizer = optax.adam(config.value_learning_rate)
     eval_env = env if eval_env is None else eval_env
-
-    def normalize(stats: RunningStats, obs):
-        if not config.normalize_observations:
-            return obs
-        z = (obs - stats.mean) / jnp.sqrt(stats.var + 1e-8)
-        return jnp.clip(z, -config.observation_clip, config.observation_clip)
 
     def init(key) -> TRPOState:
         k_policy, k_value, k_env, key = jax.random.split(key, 4)
@@ -191,7 +162,7 @@ def make_train(env, config: TRPOConfig, eval_env=None) -> TRPOTrainer:
         value_params = value.init(k_value, dummy)
         return TRPOState(
             policy_params=policy_params, value_params=value_params, value_opt=value_optimizer.init(value_params),
-            obs_stats=init_stats(obs_size), env_state=reset_all(jax.random.split(k_env, n)), key=key,
+            obs_stats=init_stats(obs_size), env_state=collector.reset(jax.random.split(k_env, n)), key=key,
             env_steps=jnp.zeros((), jnp.int32), iteration=jnp.zeros((), jnp.int32),
         )
 
@@ -199,34 +170,19 @@ def make_train(env, config: TRPOConfig, eval_env=None) -> TRPOTrainer:
         mean, _ = policy.apply(state.policy_params, normalize(state.obs_stats, obs))
         return jnp.clip(mean, -1.0, 1.0), {}
 
-    # ---- 1. the rollout ------------------------------------------------------------------
-    def run_envs(state: TRPOState, key):
-        def step(env_state, k):
-            mean, log_std = policy.apply(state.policy_params, normalize(state.obs_stats, env_state.obs))
-            u = mean + jnp.exp(log_std) * jax.random.normal(k, mean.shape)
-            nxt = step_all(env_state, jnp.clip(u, -1.0, 1.0))  # the env sees the clipped action
-            record = {
-                "obs": env_state.obs, "u": u, "reward": nxt.reward, "done": nxt.done,
-                "truncation": nxt.info["truncation"], "next_obs": nxt.info["next_obs"],
-                "episode_return": nxt.info["episode_return"],
-            }
-            return nxt, record
-
-        return jax.lax.scan(step, state.env_state, jax.random.split(key, t))
-
     # ---- 3. the policy step -------------------------------------------------------------
     def policy_step(params, obs, u, advantages):
         flat, unravel = ravel_pytree(params)
         old_mean, old_log_std = jax.lax.stop_gradient(policy.apply(params, obs))
-        old_log_prob = losses.gaussian_log_prob(u, old_mean, old_log_std)
+        old_log_prob = diag_gaussian_log_prob(u, old_mean, old_log_std)
 
         def surrogate(theta):
             mean, log_std = policy.apply(unravel(theta), obs)
-            return losses.surrogate(losses.gaussian_log_prob(u, mean, log_std), old_log_prob, advantages)
+            return losses.surrogate(diag_gaussian_log_prob(u, mean, log_std), old_log_prob, advantages)
 
         def mean_kl(theta):
             mean, log_std = policy.apply(unravel(theta), obs)
-            return jnp.mean(losses.gaussian_kl(old_mean, old_log_std, mean, log_std))
+            return jnp.mean(diag_gaussian_kl(old_mean, old_log_std, mean, log_std))
 
         base, gradient = jax.value_and_grad(surrogate)(flat)
         fvp = losses.fisher_vector_product(mean_kl, flat, config.cg_damping)
@@ -269,22 +225,8 @@ def make_train(env, config: TRPOConfig, eval_env=None) -> TRPOTrainer:
         ``raw_obs`` (for the normaliser); and the rollout's ``reward`` (mean per step),
         ``episodes`` (that ended) and ``train_return`` (their mean return, 0 if none)."""
         key, k_rollout = jax.random.split(state.key)
-        env_state, traj = run_envs(state, k_rollout)  # (T, N, ...)
-        obs = normalize(state.obs_stats, traj["obs"])
-        values = value.apply(state.value_params, obs)
-        next_values = value.apply(state.value_params, normalize(state.obs_stats, traj["next_obs"]))
-        terminals = traj["done"] * (1.0 - traj["truncation"])  # ended, and not by the time limit
-        advantages, targets = losses.gae(traj["reward"], values, next_values, terminals, traj["done"],
-                                         config.discount, config.gae_lambda)
-        flat = lambda x: x.reshape((batch,) + x.shape[2:])  # noqa: E731
-        episodes = jnp.sum(traj["done"])
-        out = {
-            "obs": flat(obs), "raw_obs": flat(traj["obs"]), "u": flat(traj["u"]),
-            "advantages": losses.normalize_advantages(flat(advantages)), "targets": flat(targets),
-            "values": flat(values),
-            "reward": jnp.mean(traj["reward"]), "episodes": episodes,
-            "train_return": jnp.sum(traj["done"] * traj["episode_return"]) / jnp.maximum(episodes, 1.0),
-        }
+        env_state, out = collector.collect(state.policy_params, state.value_params, state.obs_stats, state.env_state,
+                                           k_rollout)
         return state._replace(env_state=env_state, key=key, env_steps=state.env_steps + batch), out
 
     def update(state: TRPOState, data):
@@ -303,7 +245,7 @@ def make_train(env, config: TRPOConfig, eval_env=None) -> TRPOTrainer:
             iteration=state.iteration + 1,
             value_loss=jnp.mean(minibatch_losses[-1]),  # over the last epoch's minibatches
             value_loss_before=value_before,  # on the whole batch, before this iteration's fit
-            entropy=losses.gaussian_entropy(log_std[0]),  # of the updated policy (the unclipped Gaussian)
+            entropy=diag_gaussian_entropy(log_std[0]),  # of the updated policy (the unclipped Gaussian)
             policy_std=jnp.mean(jnp.exp(log_std)),
             value_mean=jnp.mean(data["values"]),
             reward=data["reward"], episodes=data["episodes"], train_return=data["train_return"],

@@ -1,8 +1,6 @@
 """TRPO's pieces as small pure functions (Schulman et al. 2015, "Trust Region Policy
 Optimization"; advantages by GAE, Schulman et al. 2016).
 
-- ``gae``: generalized advantage estimates and the value targets, time-major
-- ``gaussian_log_prob``, ``gaussian_kl``, ``gaussian_entropy``: diagonal Gaussians
 - ``surrogate``: the importance-sampled surrogate objective L(theta) of the paper's section 5
 - ``fisher_vector_product``: v -> (H + damping I) v, H the Hessian of the mean KL at the
   old parameters (the Fisher information matrix there, paper Appendix C)
@@ -11,85 +9,19 @@ Optimization"; advantages by GAE, Schulman et al. 2016).
 - ``line_search``: backtracking along that step until the surrogate improves and the mean
   KL stays within the bound, else the old parameters
 
-Everything here takes and returns arrays (flat parameter vectors where it matters), so
-each piece can be tested alone and jitted or vmapped by the caller.
+Advantages (``gae``) are ``composer.onpolicy``'s and the diagonal Gaussians' densities, KL
+and entropy ``composer.distributions``', shared with PPO. Everything here takes and returns
+arrays (flat parameter vectors where it matters), so each piece can be tested alone and
+jitted or vmapped by the caller.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from composer.distributions import gaussian_log_prob as _per_dim_log_prob
-
-_HALF_LOG_2PI_E = 0.5 * math.log(2.0 * math.pi * math.e)
-
-
-# ---- advantages ------------------------------------------------------------------------------
-
-
-def gae(rewards, values, next_values, terminals, dones, discount: float, lam: float):
-    """Generalized advantage estimates and value targets over a time-major rollout.
-
-    All arrays have shape (T, ...): ``rewards[t]`` the reward of step t, ``values[t]`` =
-    V(s_t), ``next_values[t]`` = V(s'_t) of the observation that step t *reached* (before
-    any auto-reset), ``terminals[t]`` = 1 where step t ended its episode in a true terminal
-    state, ``dones[t]`` = 1 where step t ended its episode for any reason (terminal or time
-    limit). So
-
-        delta_t = r_t + discount * (1 - terminal_t) * V(s'_t) - V(s_t)
-        A_t     = delta_t + discount * lam * (1 - done_t) * A_{t+1},   A_T = 0
-
-    A time-limit truncation (done, not terminal) still bootstraps from V(s'_t), since the
-    state it reached has a future the limit only cut off; a terminal does not. Either way
-    the recursion stops at the episode's end: A_{t+1} belongs to the next episode. The last
-    step of the rollout bootstraps through delta_{T-1} from V(s'_{T-1}).
-
-    Returns ``(advantages, returns)`` with ``returns = advantages + values`` (the
-    TD(lambda) targets the value function regresses to).
-    """
-    not_terminal = 1.0 - terminals
-    not_done = 1.0 - dones
-    deltas = rewards + discount * not_terminal * next_values - values
-
-    def back(next_advantage, step):
-        delta, go_on = step
-        advantage = delta + discount * lam * go_on * next_advantage
-        return advantage, advantage
-
-    _, advantages = jax.lax.scan(back, jnp.zeros_like(deltas[0]), (deltas, not_done), reverse=True)
-    return advantages, advantages + values
-
-
-def normalize_advantages(advantages, eps: float = 1e-8):
-    """Zero mean and unit standard deviation over the whole batch (common practice: it makes
-    the surrogate's scale, and so the natural gradient's, independent of the reward's)."""
-    return (advantages - jnp.mean(advantages)) / (jnp.std(advantages) + eps)
-
-
-# ---- diagonal Gaussians ------------------------------------------------------------------------
-
-
-def gaussian_log_prob(u, mean, log_std):
-    """log N(u; mean, exp(log_std)^2), summed over the last (action) axis."""
-    return jnp.sum(_per_dim_log_prob(u, mean, log_std), axis=-1)
-
-
-def gaussian_kl(mean_p, log_std_p, mean_q, log_std_q):
-    """KL(p || q) of diagonal Gaussians, summed over the last axis:
-    sum_i log(s_q / s_p) + (s_p^2 + (m_p - m_q)^2) / (2 s_q^2) - 1/2."""
-    var_p = jnp.exp(2.0 * log_std_p)
-    var_q = jnp.exp(2.0 * log_std_q)
-    per_dim = log_std_q - log_std_p + (var_p + (mean_p - mean_q) ** 2) / (2.0 * var_q) - 0.5
-    return jnp.sum(per_dim, axis=-1)
-
-
-def gaussian_entropy(log_std):
-    """Differential entropy of a diagonal Gaussian, summed over the last axis."""
-    return jnp.sum(log_std + _HALF_LOG_2PI_E, axis=-1)
 
 
 # ---- the surrogate ----------------------------------------------------------------------------
