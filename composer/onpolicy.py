@@ -10,7 +10,9 @@ auto-resetting envs and the GAE batch it becomes.
 - ``gae`` and ``normalize_advantages``: generalized advantage estimates (Schulman et al. 2016);
 - ``make_collect``: ``rollout_length`` vectorised steps of ``num_envs`` auto-resetting envs
   with the current stochastic policy (the env sees the sample clipped to [-1, 1]; densities
-  are of the unclipped sample), flattened into the batch a policy update learns from.
+  are of the unclipped sample), flattened into the batch a policy update learns from;
+- ``assemble``: a learner's ``init``, ``collect`` and ``update`` made a ``Trainer``, with the
+  evaluation every learner shares (``composer.training.make_evaluation``) and ``train``.
 
 Everything is a pure function of arrays and parameters, so it jits and vmaps over seeds.
 Weights start from flax's lecun-normal (not orthogonal: a batched QR under vmap over seeds
@@ -22,12 +24,14 @@ matters in on-policy RL"), who also found tanh the better activation for on-poli
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple, Sequence
+from typing import Any, Callable, NamedTuple, Sequence
 
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from composer.training import make_evaluation
+from composer.types import Learner
 from envs_mjx.wrappers import EpisodeAutoReset
 
 ACTIVATIONS = {"relu": nn.relu, "tanh": jnp.tanh}
@@ -224,3 +228,52 @@ def make_collect(env, policy: GaussianPolicy, value: ValueFunction, *, num_envs:
 
     return Collector(reset=reset_all, collect=collect, normalize=normalized, batch=batch,
                      episode_length=episode_length)
+
+
+# ---- the trainer ---------------------------------------------------------------------------------
+
+
+class Trainer(NamedTuple):
+    init: Callable  # (key) -> the learner's state (with an ``iteration`` count)
+    iteration: Callable  # (state) -> (state, metrics)
+    evaluate: Callable  # (state, key) -> dict of eval_* figures
+    train: Callable  # (key) -> (final state, metrics stacked over iterations)
+    # iteration = update(*collect(state)), the two halves apart for tests and diagnostics:
+    collect: Callable  # (state) -> (state with the envs advanced, batch dict)
+    update: Callable  # (state, batch) -> (state, metrics)
+    act_deterministic: Callable  # (state, obs) -> (clip(mean), {})
+    rollout: Callable  # (state, reset_keys) -> (final, traj): make_evaluation's rollout_from
+    policy: GaussianPolicy  # flax modules, applied to normalised observations
+    value: ValueFunction
+    steps_per_iteration: int  # env steps per iteration, summed over the envs
+    episode_length: int
+    eval_env: Any
+
+
+def assemble(*, init: Callable, collect: Callable, update: Callable, act_deterministic: Callable,
+             policy: GaussianPolicy, value: ValueFunction, collector: Collector, eval_env, iterations: int,
+             eval_episodes: int) -> Trainer:
+    """The trainer of a learner's pieces: ``iteration = update(*collect(state))``; ``evaluate``
+    runs ``eval_episodes`` deterministic episodes of ``act_deterministic`` on ``eval_env``
+    (``composer.training.make_evaluation``, as for every learner); ``train(key)`` is
+    ``init(key)`` then ``iterations`` iterations, each followed by ``evaluate`` with the key
+    ``fold_in(key, i)`` (i = 1, 2, ...: ``fold_in(key, 0)`` is left for an evaluation of the
+    initial policy, ``evaluate(init(key), fold_in(key, 0))``)."""
+
+    def iteration(state):
+        return update(*collect(state))
+
+    evaluation_learner = Learner(init=None, act=None, act_deterministic=act_deterministic, update=None)
+    rollout_from, evaluate = make_evaluation(eval_env, evaluation_learner, collector.episode_length, eval_episodes)
+
+    def train(key):
+        def one(state, _):
+            state, metrics = iteration(state)
+            metrics.update(evaluate(state, jax.random.fold_in(key, state.iteration)))
+            return state, metrics
+
+        return jax.lax.scan(one, init(key), None, length=iterations)
+
+    return Trainer(init=init, iteration=iteration, evaluate=evaluate, train=train, collect=collect, update=update,
+                   act_deterministic=act_deterministic, rollout=rollout_from, policy=policy, value=value,
+                   steps_per_iteration=collector.batch, episode_length=collector.episode_length, eval_env=eval_env)

@@ -98,6 +98,8 @@ class PPOConfig:
     activation: str = "tanh"
     # How many seeds train at once, each brax's own program in a thread of its own: brax's
     # train runs one seed, and at Table 1's 32 envs a seed leaves an accelerator mostly idle.
+    # But at 32 envs threads did not help on an H100 (2026-12-23, Pusher, 1M env steps a seed):
+    # one at a time a seed took about 85 s; five at once had not finished after 400 s.
     # How the run is executed, not what it learns: left out of the run's name (run_settings).
     seeds_at_once: int = 1
     # What runs seeds side by side: "threads" of this process, or "processes", one per seed

@@ -30,7 +30,7 @@ clipped by their global norm (``max_grad_norm``; off by default, as brax's).
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable, NamedTuple, Optional
+from typing import Any, NamedTuple, Optional
 
 import jax
 import jax.numpy as jnp
@@ -40,8 +40,6 @@ from composer import onpolicy
 from composer.distributions import diag_gaussian_entropy, diag_gaussian_log_prob
 from composer.onpolicy import ACTIVATIONS, GaussianPolicy, RunningStats, ValueFunction, init_stats, update_stats
 from composer.ppo import losses
-from composer.training import make_evaluation
-from composer.types import Learner
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,20 +85,7 @@ class PPOState(NamedTuple):
     iteration: jax.Array
 
 
-class PPOTrainer(NamedTuple):
-    init: Callable  # (key) -> PPOState
-    iteration: Callable  # (state) -> (state, metrics)
-    evaluate: Callable  # (state, key) -> dict of eval_* figures
-    train: Callable  # (key) -> (final state, metrics stacked over iterations)
-    collect: Callable  # (state) -> (state with the envs advanced, batch dict)
-    update: Callable  # (state, batch) -> (state, metrics)
-    act_deterministic: Callable  # (state, obs) -> (clip(mean), {})
-    rollout: Callable  # (state, reset_keys) -> (final, traj): make_evaluation's rollout_from
-    policy: GaussianPolicy  # flax modules: policy.apply(state.params["policy"], normalised obs)
-    value: ValueFunction
-    steps_per_iteration: int  # env steps per iteration, summed over the envs
-    episode_length: int
-    eval_env: Any
+PPOTrainer = onpolicy.Trainer  # (its state a PPOState)
 
 
 def check(config: PPOConfig) -> None:
@@ -216,23 +201,6 @@ def make_train(env, config: PPOConfig, eval_env=None) -> PPOTrainer:
                                    iteration=state.iteration + 1)
         return new_state, metrics
 
-    def iteration(state: PPOState):
-        return update(*collect(state))
-
-    evaluation_learner = Learner(init=None, act=None, act_deterministic=act_deterministic, update=None)
-    rollout_from, evaluate = make_evaluation(eval_env, evaluation_learner, episode_length, config.eval_episodes)
-
-    def train(key):
-        """``init(key)``, then ``iterations`` iterations, each followed by ``evaluate`` with the
-        key ``fold_in(key, i)`` (i = 1, 2, ...)."""
-
-        def one(state, _):
-            state, metrics = iteration(state)
-            metrics.update(evaluate(state, jax.random.fold_in(key, state.iteration)))
-            return state, metrics
-
-        return jax.lax.scan(one, init(key), None, length=config.iterations)
-
-    return PPOTrainer(init=init, iteration=iteration, evaluate=evaluate, train=train, collect=collect, update=update,
-                      act_deterministic=act_deterministic, rollout=rollout_from, policy=policy, value=value,
-                      steps_per_iteration=batch, episode_length=episode_length, eval_env=eval_env)
+    return onpolicy.assemble(init=init, collect=collect, update=update, act_deterministic=act_deterministic,
+                             policy=policy, value=value, collector=collector, eval_env=eval_env,
+                             iterations=config.iterations, eval_episodes=config.eval_episodes)

@@ -26,7 +26,7 @@ over seeds: ``jax.jit(jax.vmap(trainer.train))(keys)``.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable, NamedTuple, Optional
+from typing import Any, NamedTuple, Optional
 
 import jax
 import jax.numpy as jnp
@@ -36,9 +36,7 @@ from jax.flatten_util import ravel_pytree
 from composer import onpolicy
 from composer.distributions import diag_gaussian_entropy, diag_gaussian_kl, diag_gaussian_log_prob
 from composer.onpolicy import ACTIVATIONS, GaussianPolicy, RunningStats, ValueFunction, init_stats, update_stats
-from composer.training import make_evaluation
 from composer.trpo import losses
-from composer.types import Learner
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,21 +94,7 @@ class TRPOState(NamedTuple):
     iteration: jax.Array
 
 
-class TRPOTrainer(NamedTuple):
-    init: Callable  # (key) -> TRPOState
-    iteration: Callable  # (state) -> (state, metrics)
-    evaluate: Callable  # (state, key) -> dict of eval_* figures
-    train: Callable  # (key) -> (final state, metrics stacked over iterations)
-    # iteration = update(*collect(state)), the two halves apart for tests and diagnostics:
-    collect: Callable  # (state) -> (state with the envs advanced, batch dict)
-    update: Callable  # (state, batch) -> (state, metrics)
-    act_deterministic: Callable  # (state, obs) -> (clip(mean), {})
-    rollout: Callable  # (state, reset_keys) -> (final, traj): make_evaluation's rollout_from
-    policy: GaussianPolicy  # flax modules: policy.apply(state.policy_params, normalised obs)
-    value: ValueFunction
-    steps_per_iteration: int  # env steps per iteration, summed over the envs
-    episode_length: int
-    eval_env: Any
+TRPOTrainer = onpolicy.Trainer  # (its state a TRPOState)
 
 
 def check(config: TRPOConfig) -> None:
@@ -254,24 +238,6 @@ def make_train(env, config: TRPOConfig, eval_env=None) -> TRPOTrainer:
                                    obs_stats=stats, key=key, iteration=state.iteration + 1)
         return new_state, metrics
 
-    def iteration(state: TRPOState):
-        return update(*collect(state))
-
-    evaluation_learner = Learner(init=None, act=None, act_deterministic=act_deterministic, update=None)
-    rollout_from, evaluate = make_evaluation(eval_env, evaluation_learner, episode_length, config.eval_episodes)
-
-    def train(key):
-        """``init(key)``, then ``iterations`` iterations, each followed by ``evaluate`` with the
-        key ``fold_in(key, i)`` (i = 1, 2, ...: ``fold_in(key, 0)`` is left for an evaluation
-        of the initial policy, ``evaluate(init(key), fold_in(key, 0))``)."""
-
-        def one(state, _):
-            state, metrics = iteration(state)
-            metrics.update(evaluate(state, jax.random.fold_in(key, state.iteration)))
-            return state, metrics
-
-        return jax.lax.scan(one, init(key), None, length=config.iterations)
-
-    return TRPOTrainer(init=init, iteration=iteration, evaluate=evaluate, train=train, collect=collect,
-                       update=update, act_deterministic=act_deterministic, rollout=rollout_from, policy=policy,
-                       value=value, steps_per_iteration=batch, episode_length=episode_length, eval_env=eval_env)
+    return onpolicy.assemble(init=init, collect=collect, update=update, act_deterministic=act_deterministic,
+                             policy=policy, value=value, collector=collector, eval_env=eval_env,
+                             iterations=config.iterations, eval_episodes=config.eval_episodes)
