@@ -25,6 +25,7 @@ import hashlib
 import json
 import pathlib
 import subprocess
+import sys
 import time
 from typing import Callable, Sequence
 
@@ -306,9 +307,10 @@ class Comparison:
         carried them is kept as it stands, without its curve)."""
         previous, partial = _previous(self.out / f"{self.prefix}.json")
         device, code = runner.device_name(), commit()
-        done, rows = [], []
+        done, rows, named = [], [], set()
         for m, c in zip(self.methods, self.configs):
             name = self.kept_name(m, c, previous)
+            named.add(name)
             records, origin = history(self.run_dir(m, c)), None
             if (name in previous and not previous[name]["history"] and len(records) < self.epochs_of(m)
                     and _covers(previous[name], self.epochs_of(m), c)):
@@ -334,6 +336,7 @@ class Comparison:
                 rows.append(row)
         result = {"device": device, "versions": runner._versions(), "commit": code,
                   **self.result_fields, "rows": rows}
+        _say_dropped(self.out / f"{self.prefix}.json", named)
         (self.out / f"{self.prefix}.json").write_text(json.dumps(result, indent=2) + "\n")
         (self.out / f"{self.prefix}.md").write_text(self.describe(result))
         curves(done, self.extra_epochs * self.configs[0].train.steps_per_epoch,
@@ -360,6 +363,23 @@ class Comparison:
         if not finished:
             print("stopped by the time limit: run the same command again to go on")
         return result
+
+
+def _say_dropped(path: pathlib.Path, named: set[str]) -> None:
+    """Says on stderr, one line each, which complete rows of the result file at ``path`` the
+    rewrite is about to leave out: those of a run no method here names (its config, or the
+    method's settings, differ from the code's now: a field added to the config changes every
+    run's name) and those written before rows named their run. A measured row must not vanish
+    unnoticed; tests/test_table1.py holds the committed Table 1 files' rows to the current names."""
+    try:
+        rows = json.loads(path.read_text()).get("rows", [])
+    except (OSError, ValueError):
+        return
+    for row in rows:
+        if row.get("complete") and row.get("run") not in named:
+            why = (f"no method here has its run's config ({row['run']})" if row.get("run")
+                   else "it predates rows naming their run")
+            print(f"warning: {path}: the measured row {row['method']!r} is not kept: {why}", file=sys.stderr)
 
 
 def _figures_of(record: dict, shown: Sequence[str]) -> dict:

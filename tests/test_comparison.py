@@ -112,6 +112,29 @@ def test_a_row_measured_on_another_machine_is_kept_from_the_result_file(tmp_path
     assert [name.split("-")[2] for name in trained].count("second") == 1
 
 
+def test_a_measured_row_the_code_no_longer_names_is_not_dropped_unnoticed(tmp_path, capsys):
+    import shutil
+
+    trained = []
+    comparison(tmp_path, trained, frozenset({"second"})).run(None)
+    shutil.rmtree(tmp_path / "runs")  # a fresh machine
+    capsys.readouterr()
+    # the config changed since (here: more envs), so the second method's run has another name
+    changed = comparison(tmp_path, trained, frozenset())
+    changed.configs = [dataclasses.replace(CONFIG, train=dataclasses.replace(CONFIG.train, num_envs=7))] * 2
+    changed.run(None)
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(f"warning: {tmp_path / 'results' / 'scene.json'}: the measured row "
+                                                "'second' is not kept: no method here has its run's config "
+                                                "(test-scene-second-")
+    assert rows(tmp_path) == {"first": (False, None), "second": (False, None)}
+    # a sitting that keeps it says nothing
+    comparison(tmp_path, trained, frozenset({"second"})).run(None)
+    capsys.readouterr()
+    comparison(tmp_path, trained, frozenset()).run(None)
+    assert capsys.readouterr().err == ""
+
+
 def test_the_table_says_where_a_kept_row_was_measured():
     from experiments.comparison import markdown_rows
 

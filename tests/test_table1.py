@@ -431,3 +431,39 @@ def test_other_overrides_go_to_a_tagged_file_and_never_replace_the_rows_measured
         with pytest.raises(SystemExit):
             table1.main([f"--tag={bad}"] + argv)
         assert "must be lower-case letters, digits and '-'" in capsys.readouterr().err
+
+
+def _committed_results():
+    for scene in table1.SCENES:
+        for paper_budget in (False, True):
+            path = table1.RESULTS / f"{table1.prefix(scene, paper_budget)}.json"
+            if path.exists():
+                yield scene, paper_budget, path
+
+
+@pytest.mark.parametrize("scene, paper_budget, path", list(_committed_results()),
+                         ids=lambda x: x.name if hasattr(x, "name") else str(x))
+def test_every_measured_row_of_a_committed_table1_file_is_still_named_by_the_code(scene, paper_budget, path):
+    # A comparison keeps a row measured on a GPU host long gone by its run's name, a hash of the
+    # method's config and settings: a change to the config (a new field) or to a baseline's
+    # settings renames every run, and the next sitting would leave those rows out of the file
+    # (experiments/comparison.py says so on stderr). This makes such a change fail here first.
+    from experiments.comparison import Comparison, _previous
+
+    result = json.loads(path.read_text())
+    base = C.apply_overrides(EXPERIMENTS[scene], result.get("overrides", []))
+    if paper_budget:
+        base = dataclasses.replace(base, train=dataclasses.replace(base.train,
+                                                                   epochs=table1.paper_budget_epochs(base)))
+    methods = table1.methods(scene)
+    configs = [C.validate(C.apply_overrides(base, list(m.overrides))) for m in methods]
+    comparison = Comparison(prefix=path.stem, run_prefix=table1.run_prefix(scene), title="", methods=methods,
+                            configs=configs, budget_epochs=base.train.epochs, extra_epochs=0, shown=table1.SHOWN,
+                            describe=table1.table, runs_dir=path.parent / "no-runs-here", out=path.parent,
+                            result_fields={})
+    kept, _ = _previous(path)
+    names = {m.slug: comparison.kept_name(m, c, kept) for m, c in zip(methods, configs)}
+    measured = [r for r in result["rows"] if r.get("complete")]
+    assert measured
+    for row in measured:
+        assert row.get("run") == names.get(row["slug"]), (row["method"], row.get("run"), names.get(row["slug"]))
