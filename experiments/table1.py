@@ -138,8 +138,9 @@ def table(result: dict) -> str:
              f"episodes each); budget {result['budget_env_steps']:,} env steps per seed after the warm-up. "
              f"Commit {result['commit']}. Normalized final distance: the distance to the target at an evaluation "
              f"episode's end over its initial distance (lower is better; about 1 or more is failure). Training s: "
-             f"the epochs' own seconds (the first epoch's include its compile; SAC's seeds train side by side in "
-             f"one program; PPO's figure is the sum of its seeds' own, trained one after another or a few at once)."
+             f"the epochs' own seconds (the first epoch's include its compile; SAC's, TRPO's and composer.ppo's seeds "
+             f"train side by side in one program; brax PPO's figure is the sum of its seeds' own, trained one after "
+             f"another or a few at once)."
              + (" Rows measured in an earlier sitting, on another machine, name its card and commit; the card "
                 "and commit above are this sitting's." if any(r.get("carried") for r in result["rows"]) else "")
              + (f" Config overrides, for every method: `{' '.join(result['overrides'])}`."
