@@ -213,8 +213,8 @@ def make_collect(env, policy: GaussianPolicy, value: ValueFunction, *, num_envs:
         values = value.apply(value_params, obs)
         next_values = value.apply(value_params, normalized(stats, traj["next_obs"]))
         terminals = traj["done"] * (1.0 - traj["truncation"])  # ended, and not by the time limit
-        rewards = traj["reward"] * reward_scale if reward_scale != 1.0 else traj["reward"]
-        advantages, targets = gae(rewards, values, next_values, terminals, traj["done"], discount, gae_lambda)
+        advantages, targets = gae(traj["reward"] * reward_scale, values, next_values, terminals, traj["done"],
+                                  discount, gae_lambda)
         flat = lambda x: x.reshape((batch,) + x.shape[2:])  # noqa: E731
         episodes = jnp.sum(traj["done"])
         out = {

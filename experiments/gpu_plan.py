@@ -47,10 +47,10 @@ def _rows(results: pathlib.Path, paper_budget: bool) -> dict[str, dict[str, dict
             # (a row's seeds are the file's: an unrun row says none of its own)
             out[scene] = {r["slug"]: {"seeds": result.get("seeds"), **r} for r in result["rows"]}
             # a method the file predates (added to Table 1 since it was written) is not run
+            epochs = result.get("config", {}).get("train", {}).get("epochs")
             for method in table1.methods(scene):
                 out[scene].setdefault(method.slug, {"method": method.label, "slug": method.slug, "complete": False,
-                                                    "epochs_done": 0, "epochs": result.get("config", {}).get("train", {}).get("epochs"),
-                                                    "seeds": result.get("seeds")})
+                                                    "epochs_done": 0, "epochs": epochs, "seeds": result.get("seeds")})
     return out
 
 
@@ -81,6 +81,11 @@ def ppo_seed_seconds(points: dict[int, float], epochs: int) -> tuple[float | Non
     return fixed + per_epoch * epochs, f"benches: {fixed:.0f} s + {per_epoch:.1f} s per epoch a seed, one at a time"
 
 
+def _fastest_seed_s(progress: dict) -> float:
+    """The training seconds of the quickest of a row's finished seeds (``progress``'s logs)."""
+    return min(sum(time_limit.logged_seconds(records)) for records in progress["logs"].values())
+
+
 def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str,
              ppo_points: dict[int, float] | None = None) -> tuple[float | None, str]:
     """Seconds of training the row is expected to take, and what the figure rests on
@@ -88,9 +93,8 @@ def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str,
     row = rows[scene][slug]
     progress = row.get("progress")
     if progress:
-        per_seed = [sum(time_limit.logged_seconds(records)) for records in progress["logs"].values()]
-        left = progress["of"] - progress["done"]
-        return left * min(per_seed), f"{left} seeds left at {min(per_seed):.0f} s each, one at a time"
+        per_seed, left = _fastest_seed_s(progress), progress["of"] - progress["done"]
+        return left * per_seed, f"{left} seeds left at {per_seed:.0f} s each, one at a time"
     bench = ""
     if slug == "ppo" and ppo_points is not None and row.get("seeds"):
         seconds, basis = ppo_seed_seconds(ppo_points, row["epochs"])
@@ -109,8 +113,7 @@ def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str,
         if mine.get("complete"):
             scaled.append(mine["training_s"] * ratio)
         elif mine.get("progress") and row.get("seeds"):  # finished seeds elsewhere: the seconds of one
-            per_seed = min(sum(time_limit.logged_seconds(r)) for r in mine["progress"]["logs"].values())
-            seed_scaled.append(row["seeds"] * per_seed * ratio)
+            seed_scaled.append(row["seeds"] * _fastest_seed_s(mine["progress"]) * ratio)
     if not scaled and seed_scaled:
         return (statistics.median(seed_scaled), f"{row['seeds']} seeds one at a time, each as long as a finished "
                 f"seed on {len(seed_scaled)} other scene(s), scaled by flat SAC's seconds")

@@ -109,10 +109,10 @@ def train_onpolicy(learner: str, config: C.Config, settings, run_dir: pathlib.Pa
         # are the dispatch's (about 0 on the CPU) and the work is billed to the checkpoint's save
         jax.block_until_ready((state, figures))
         seconds = time.time() - t0
-        last = jax.device_get({k: v[:, -1] for k, v in metrics.items() if not k.startswith("eval_")})
+        last = jax.device_get({k: v[:, -1] for k, v in metrics.items() if k in diagnostics})
         record = {"epoch": epoch + 1, "env_steps": int(np.asarray(state.env_steps)[0]), "seconds": seconds,
                   **{k: np.asarray(v).tolist() for k, v in jax.device_get(figures).items()},
-                  **{f"{learner}_{k}": np.asarray(v).tolist() for k, v in last.items() if k in diagnostics}}
+                  **{f"{learner}_{k}": np.asarray(v).tolist() for k, v in last.items()}}
         checkpoints.save(epoch + 1, state, {"epoch": epoch + 1, "record": record})
         runlog.append(run_dir / "log.jsonl", record)
         epoch_seconds.append(time.time() - t0)
