@@ -184,7 +184,13 @@ def _gathered(out: pathlib.Path, paper_budget: bool) -> list[str]:
     if paper_budget and not results:
         return []
     lines = ["| method | " + " | ".join(TABLE1_SCENES) + " |", "|---|" + "---|" * len(TABLE1_SCENES)]
-    slugs = []
+    # every method Table 1 runs today, in its order (a result file that predates a method still
+    # gets its row, marked not run), then any a file holds that the code no longer runs
+    slugs, labels = [], {}
+    for scene in TABLE1_SCENES:
+        for method in methods(scene):
+            labels.setdefault(method.slug, method.label)
+            slugs += [method.slug] if method.slug not in slugs else []
     for result in results.values():
         slugs += [r["slug"] for r in result["rows"] if r["slug"] not in slugs]
     for slug in slugs or ["composite"]:
@@ -198,7 +204,8 @@ def _gathered(out: pathlib.Path, paper_budget: bool) -> list[str]:
                 ours = f"{f['mean']:.2f} ± {f['std']:.2f} ({len(f['per_seed'])} seeds, {where})"
             paper = PAPER.get(slug, {}).get(scene)
             cells.append(ours + (f"; paper {paper[0]:.2f} ± {paper[1]:.2f}" if paper else ""))
-        label = next((r["method"] for res in results.values() for r in res["rows"] if r["slug"] == slug), slug)
+        label = labels.get(slug) or next((r["method"] for res in results.values() for r in res["rows"]
+                                          if r["slug"] == slug), slug)
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     verdicts = [v for v in (_against_targets(scene, results[scene], (out / f"{scene}_flat_tuning.json").exists(),
                                              _tried(out, scene, paper_budget))
@@ -221,8 +228,10 @@ def _tried(out: pathlib.Path, scene: str, paper_budget: bool) -> list[str]:
     """The scene's other records of the composite (the other budget's Table 1 file, probes,
     longer and CPU-sized runs; not the baselines' tunings nor videos), for a composite that
     falls short: the issue asks what was tried."""
+    baselines = {m.slug for m in methods(scene) if "policy=flat" in m.overrides}  # flat SAC and the on-policy ones
+
     def composite_record(name: str) -> bool:
-        return not any(part in name for part in ("_flat", "_ppo", "_trpo", "_video"))
+        return not any(f"_{part}" in name for part in (*baselines, "video"))
 
     found = [p.name for p in sorted(out.glob(f"{scene}*.md"))
              if p.name != f"{prefix(scene, paper_budget)}.md" and composite_record(p.name)]

@@ -265,7 +265,8 @@ def test_the_gathered_targets_need_the_papers_figure_and_a_lead_over_flat_beyond
     # file, probes and CPU-sized runs, not the baselines' tunings nor videos
     (tmp_path / "cpu").mkdir()
     for name in ("pusher_3M.md", "pusher_video.md", "pusher_ppo_tuning.md", "cpu/pusher.md",
-                 "cpu/pusher_target_entropy.md", "cpu/pusher_flat_tuning.md", "cpu/halfcheetah_hurdle.md"):
+                 "cpu/pusher_target_entropy.md", "cpu/pusher_flat_tuning.md", "cpu/halfcheetah_hurdle.md",
+                 "cpu/pusher_composer-ppo_tuning.md", "cpu/pusher_trpo_tuning.md"):
         (tmp_path / name).write_text("x")
     (pusher,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- pusher")]
     assert ("short by 0.010 (tried besides: `results/pusher_3M.md`, `results/cpu/pusher.md`, "
@@ -374,6 +375,11 @@ def test_the_gathered_table_adds_the_papers_budget_where_measured(tmp_path):
             in longer)
     assert ("- ant_cross_maze (3,000 env steps per seed, H100): composite 0.100 against the paper's 0.11: met; "
             "flat SAC not yet run.") in longer.splitlines()
+    # a file that predates a method still shows the method's row, by its label, as not run
+    labels = [line.split(" | ")[0][2:] for line in longer.splitlines() if line.startswith("| ")][1:]  # (the header)
+    assert labels == [m.label for m in table1.methods("ant_cross_maze")]
+    assert ("| PPO (composer.ppo) | —; paper 1.06 ± 0.11 | —; paper 0.95 ± 0.07 | —; paper 0.71 ± 0.06 | "
+            "—; paper 0.88 ± 0.04 |") in longer.splitlines()
 
 
 def test_result_names_for_the_gpu_script(capsys):
