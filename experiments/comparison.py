@@ -428,6 +428,9 @@ def argument_parser(description: str, default_env: str, results: pathlib.Path, r
                         help="stop before an epoch that would end past this many seconds; run again to go on")
     parser.add_argument("--methods", default=None,
                         help="comma-separated slugs of the methods to run (default: all of the scene's)")
+    parser.add_argument("--check", action="store_true",
+                        help="check the arguments (scene, methods, settings, overrides, against the result file's) "
+                             "and exit: train and write nothing")
     return parser
 
 

@@ -109,6 +109,8 @@ def main(argv=None) -> int:
         parser.exit(2, f"error: {err}\n")
     refuse_other_overrides(parser, pathlib.Path(args.out) / f"{prefix(scene)}.json", args.overrides,
                            "give another --out")
+    if args.check:
+        return 0
     steps_per_epoch = base.train.steps_per_epoch
     pretrain_steps = skill_training_steps(scene) if args.pretrain_steps is None else args.pretrain_steps
     extra_epochs = math.ceil(pretrain_steps / steps_per_epoch)

@@ -324,6 +324,8 @@ def main(argv=None) -> int:
     if not args.render:
         refuse_other_overrides(parser, out / f"{stem}.json", args.overrides,
                                "give --tag NAME (results to <scene>_<NAME>.*) or another --out")
+    if args.check:
+        return 0
     comparison = Comparison(prefix=stem, run_prefix=run_prefix(scene),
                             title=scene + (" (the paper's budget)" if args.paper_budget else "")
                             + (f", {args.tag}: {' '.join(args.overrides) or 'no overrides'}" if args.tag else ""),

@@ -149,6 +149,8 @@ def main(argv=None) -> int:
             methods, configs, settings, fixed, settings_class = _on_policy(scene, base, combinations, args)
     except (ValueError, C.ConfigError) as err:
         parser.exit(2, f"error: {err}\n")
+    if args.check:
+        return 0
     fields = {"env": scene, "method": args.method, "grid": args.grid, "fixed": fixed,
               "settings_class": settings_class, "seeds": base.train.seeds,
               "budget_env_steps": base.train.epochs * base.train.steps_per_epoch, "overrides": args.overrides,

@@ -156,7 +156,41 @@ def test_a_queue_refuses_a_bad_sitting_before_running_any(tmp_path):
     assert done.stderr.strip() == "error: sitting 'table1 pusher flat' must give WHAT SCENE METHODS SECONDS first"
     done = _queue(["soon", "table1 pusher flat 60"], tmp_path)
     assert done.stderr.strip() == "error: first argument must be the queue's seconds, got 'soon'"
+    # a setting the comparison would refuse, in the last sitting: refused before the first runs
+    done = _queue(["300", "table1 pointmass trpo 60", "table1 pointmass trpo 60 --trpo max_kll=0.1"], tmp_path)
+    assert done.returncode == 2
+    assert done.stderr.strip().startswith("error: sitting 'table1 pointmass trpo 60 --trpo max_kll=0.1': "
+                                          "--trpo 'max_kll=0.1': expected FIELD=VALUE with FIELD one of: ")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_checking_sittings_trains_and_writes_nothing(tmp_path, monkeypatch):
+    """Every comparison's --check takes what its sitting would and stops there; check_sittings
+    names each refused sitting with the comparison's own reason."""
+    from experiments import check_sittings
+
+    monkeypatch.chdir(tmp_path)
+    runs = tmp_path / "runs"
+    good = [f"table1 pusher composer-ppo 200 --runs {runs} --composer-ppo clip_epsilon=0.2",
+            f"table1 ant_cross_maze composite 500 --paper-budget --runs {runs}",
+            f"tune halfcheetah_hurdle flat 300 --grid sac.reward_scale=1,20 --runs {runs}",
+            f"hiro ant_maze composite,flat 200 --runs {runs}"]
+    assert check_sittings.main(good) == 0
+    assert list(tmp_path.iterdir()) == []  # no run folder, no results
+    assert check_sittings.check("table1 pusher composer-ppo 200 --composer-ppo clip=0.2").startswith(
+        "--composer-ppo 'clip=0.2': expected FIELD=VALUE with FIELD one of: ")
+    assert check_sittings.check("table1 pusher nope 200") == (
+        "unknown method(s) nope for pusher; known: composite, no-attention, no-brnn, no-attention-no-brnn, "
+        "released, flat, ppo, composer-ppo, trpo")
+    assert check_sittings.check("tune pusher flat 200 --grid sac.rewardscale=1,20").startswith(
+        "unknown config field 'sac.rewardscale'")
+    assert check_sittings.check("tabel1 pusher flat 200") == (
+        "must give WHAT SCENE METHODS SECONDS first, WHAT one of table1, tune, hiro")
+    # the checkout's result file holds rows of other overrides: the sitting would replace them
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "pusher.json").write_text(json.dumps({"overrides": [], "rows": []}))
+    assert check_sittings.check("table1 pusher composite 200 train.seeds=3").startswith(
+        "results/pusher.json holds rows measured with the overrides none, not these (train.seeds=3)")
 
 
 def test_collect_takes_one_calls_files_and_leaves_its_records(tmp_path):
