@@ -8,8 +8,10 @@ median of those, plus a sitting's own start and writing (``SITTING_OVERHEAD_S``)
 with finished seeds (carried in its result file) is estimated from them; one with none from
 ``results/bench_ppo_seeds*.json`` at PPO's current settings (``bench_ppo_seeds``, any scene):
 a seed's fixed cost and its cost per epoch, fitted to benches of different lengths (one bench
-alone: scaled by epochs), seeds one at a time. Rows nothing predicts say so. Estimates are of
-the card the measured rows name, usually an H100.
+alone: scaled by epochs), seeds one at a time. With ``--paper-budget`` (the ``<scene>_3M``
+files, every method of a scene that has none yet listed as not run), a row whose method is
+measured at Table 1's budget on the same scene is that row's seconds scaled by epochs. Rows
+nothing predicts say so. Estimates are of the card the measured rows name, usually an H100.
 
     python -m experiments.gpu_plan [--results results] [--paper-budget]
 """
@@ -24,6 +26,7 @@ import sys
 
 from composer import time_limit
 from experiments import brax_ppo, table1
+from experiments.configs import EXPERIMENTS
 
 # Start (python, scene and skills, compile beyond the first epoch's own) and the result files'
 # writing: the 2026-12-23 H200 queue's Cross Maze sitting ended 57 s after its 18 epochs' 200 s.
@@ -45,13 +48,33 @@ def _rows(results: pathlib.Path, paper_budget: bool) -> dict[str, dict[str, dict
         if path.exists():
             result = json.loads(path.read_text())
             # (a row's seeds are the file's: an unrun row says none of its own)
-            out[scene] = {r["slug"]: {"seeds": result.get("seeds"), **r} for r in result["rows"]}
-            # a method the file predates (added to Table 1 since it was written) is not run
             epochs = result.get("config", {}).get("train", {}).get("epochs")
+            out[scene] = {r["slug"]: {"seeds": result.get("seeds"), "file_epochs": epochs, **r}
+                          for r in result["rows"]}
+            # a method the file predates (added to Table 1 since it was written) is not run
             for method in table1.methods(scene):
                 out[scene].setdefault(method.slug, {"method": method.label, "slug": method.slug, "complete": False,
                                                     "epochs_done": 0, "epochs": epochs, "seeds": result.get("seeds")})
+        elif paper_budget and (results / f"{table1.prefix(scene)}.json").exists():
+            # no sitting at the paper's budget yet: every method is to run, for as many epochs
+            # and seeds as Table 1's config gives it there
+            config = EXPERIMENTS[scene]
+            out[scene] = {m.slug: {"method": m.label, "slug": m.slug, "complete": False, "epochs_done": 0,
+                                   "epochs": table1.paper_budget_epochs(config), "seeds": config.train.seeds}
+                          for m in table1.methods(scene)}
     return out
+
+
+def _from_shorter(row: dict, shorter: dict | None) -> tuple[float | None, str]:
+    """A row at the paper's budget from the same method's complete row at Table 1's (the
+    ``shorter`` budget) on the same scene, its seconds scaled by epochs (which counts its first
+    epoch's compile again per epoch: a slight overestimate)."""
+    if not shorter or not shorter.get("complete") or not shorter.get("file_epochs") or not row.get("epochs"):
+        return None, ""
+    scale = row["epochs"] / shorter["file_epochs"]
+    return (shorter["training_s"] * scale,
+            f"its {shorter['file_epochs']}-epoch row's {shorter['training_s']:.0f} s x {row['epochs']}/"
+            f"{shorter['file_epochs']} epochs")
 
 
 def ppo_benches(results: pathlib.Path, ppo: brax_ppo.PPOConfig) -> dict[int, float]:
@@ -87,14 +110,19 @@ def _fastest_seed_s(progress: dict) -> float:
 
 
 def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str,
-             ppo_points: dict[int, float] | None = None) -> tuple[float | None, str]:
+             ppo_points: dict[int, float] | None = None,
+             shorter: dict[str, dict[str, dict]] | None = None) -> tuple[float | None, str]:
     """Seconds of training the row is expected to take, and what the figure rests on
-    (``ppo_points``: ``ppo_benches``', for a PPO row with no finished seed)."""
+    (``ppo_points``: ``ppo_benches``', for a PPO row with no finished seed; ``shorter``:
+    Table 1's rows, for a row at the paper's budget whose method is measured there)."""
     row = rows[scene][slug]
     progress = row.get("progress")
     if progress:
         per_seed, left = _fastest_seed_s(progress), progress["of"] - progress["done"]
         return left * per_seed, f"{left} seeds left at {per_seed:.0f} s each, one at a time"
+    seconds, basis = _from_shorter(row, (shorter or {}).get(scene, {}).get(slug))
+    if seconds is not None:
+        return seconds, basis
     bench = ""
     if slug == "ppo" and ppo_points is not None and row.get("seeds"):
         seconds, basis = ppo_seed_seconds(ppo_points, row["epochs"])
@@ -131,6 +159,7 @@ def plan(results: pathlib.Path, paper_budget: bool = False) -> str:
     lines = ["| scene | method | state | sitting s (estimate) | from |", "|---|---|---|---|---|"]
     total = 0.0
     ppo_points = ppo_benches(results, brax_ppo.PPOConfig())  # (read once, for every scene's PPO row)
+    shorter = _rows(results, False) if paper_budget else None
     for scene, by_slug in rows.items():
         for slug, row in by_slug.items():
             if row["complete"]:
@@ -139,7 +168,7 @@ def plan(results: pathlib.Path, paper_budget: bool = False) -> str:
             state = (f"{p['done']} of {p['of']} {p['unit']} (carried)" if p
                      else f"{row['epochs_done']} of {row['epochs']} epochs, on the host that trained them only"
                      if row["epochs_done"] else "not run")
-            seconds, basis = estimate(rows, scene, slug, ppo_points)
+            seconds, basis = estimate(rows, scene, slug, ppo_points, shorter)
             cell = "—" if seconds is None else f"{seconds + SITTING_OVERHEAD_S:.0f}"
             total += 0.0 if seconds is None else seconds + SITTING_OVERHEAD_S
             lines.append(f"| {scene} | {row['method']} | {state} | {cell} | {basis} |")

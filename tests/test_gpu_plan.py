@@ -92,3 +92,28 @@ def test_an_unrun_ppo_row_is_estimated_from_the_benches_at_ppos_settings(tmp_pat
     # two lengths: 22 s at 2 epochs, 26 s at 6 -> 20 s + 1 s per epoch, 40 s a seed of 20
     bench("_6epochs", 6, 2, 52.0)
     assert cell() == [f"{10 * 40 + overhead:.0f}", "10 seeds; benches: 20 s + 1.0 s per epoch a seed, one at a time |"]
+
+
+def test_the_papers_budget_is_planned_from_table1s_rows_scaled_by_epochs(tmp_path):
+    """At the paper's budget a row whose method Table 1 measured on the scene is its seconds
+    times the epochs' ratio; a scene without a 3M file yet has every method not run."""
+    config = gpu_plan.EXPERIMENTS["pusher"]
+    epochs = gpu_plan.table1.paper_budget_epochs(config)
+    (tmp_path / "pusher.json").write_text(json.dumps({"seeds": 10, "config": {"train": {"epochs": 20}}, "rows": [
+        _row("composite", "composite SAC (ours)", 200.0), _row("flat", "flat SAC", 100.0)]}))
+    (tmp_path / "ant_cross_maze.json").write_text(json.dumps({"seeds": 10, "config": {"train": {"epochs": 20}},
+                                                              "rows": [_row("trpo", "TRPO", 60.0)]}))
+    (tmp_path / "ant_cross_maze_3M.json").write_text(json.dumps({"seeds": 10, "config": {"train": {"epochs": epochs}},
+        "rows": [_row("composite", "composite SAC (ours)", 700.0), _row("trpo", "TRPO", epochs_done=20, epochs=epochs)]}))
+    lines = gpu_plan.plan(tmp_path, paper_budget=True).splitlines()
+    cells = {tuple(line.split(" | ")[0:2]): line.split(" | ")[2:5] for line in lines[2:] if line.startswith("| ")}
+    overhead = gpu_plan.SITTING_OVERHEAD_S
+    assert cells[("| pusher", "composite SAC (ours)")] == [
+        "not run", f"{200 * epochs / 20 + overhead:.0f}", f"its 20-epoch row's 200 s x {epochs}/20 epochs |"]
+    assert cells[("| pusher", "flat SAC")][1] == f"{100 * epochs / 20 + overhead:.0f}"
+    assert {label for scene, label in cells if scene == "| pusher"} == {
+        m.label for m in gpu_plan.table1.methods("pusher")}  # every method: Pusher has no 3M file
+    assert cells[("| ant_cross_maze", "TRPO")][:2] == [
+        "20 of 58 epochs, on the host that trained them only", f"{60 * epochs / 20 + overhead:.0f}"]
+    assert ("| ant_cross_maze", "composite SAC (ours)") not in cells  # measured at 3M
+    assert not any(scene in ("| ant_random_goal", "| halfcheetah_hurdle") for scene, _ in cells)  # no file at all
