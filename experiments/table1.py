@@ -361,9 +361,14 @@ def _settings(defaults, flag: str, pairs: list[str]):
     changes = {}
     for pair in pairs:
         name, _, value = pair.partition("=")
-        if name not in fields or not value:
+        if name not in fields:
             raise ValueError(f"{flag} {pair!r}: expected FIELD=VALUE with FIELD one of: {', '.join(fields)}")
         default = getattr(defaults, name)
+        kind = ("comma-separated integers" if isinstance(default, tuple) else
+                f"a value of type {optional[name].__name__} or none" if default is None else
+                f"a value of type {type(default).__name__}")
+        if not value:
+            raise ValueError(f"{flag} {pair!r}: expected {kind} after '='")
         try:
             if isinstance(default, bool):
                 if value.lower() not in ("true", "false"):
@@ -376,7 +381,7 @@ def _settings(defaults, flag: str, pairs: list[str]):
             else:
                 changes[name] = type(default)(value)
         except ValueError:
-            raise ValueError(f"{flag} {pair!r}: expected a value of type {type(default).__name__}") from None
+            raise ValueError(f"{flag} {pair!r}: expected {kind}") from None
     chosen = dataclasses.replace(defaults, **changes)
     # out-of-range settings are refused here, before any folder is written, not deep in training
     check = {brax_ppo.PPOConfig: brax_ppo.check, TRPOConfig: trpo_check,

@@ -51,6 +51,14 @@ def test_settings_parse_and_bad_ones_are_named():
         table1._settings(brax_ppo.PPOConfig(), "--ppo", ["num_env=3"])
     with pytest.raises(ValueError, match="expected a value of type float"):
         table1._settings(brax_ppo.PPOConfig(), "--ppo", ["learning_rate=fast"])
+    # a known field with no value, or the wrong kind, is told what it takes
+    with pytest.raises(ValueError, match=r"^--ppo 'hidden=': expected comma-separated integers after '='$"):
+        table1._settings(brax_ppo.PPOConfig(), "--ppo", ["hidden="])
+    with pytest.raises(ValueError, match=r"^--ppo 'hidden=64,x': expected comma-separated integers$"):
+        table1._settings(brax_ppo.PPOConfig(), "--ppo", ["hidden=64,x"])
+    with pytest.raises(ValueError, match=r"'max_grad_norm=big': expected a value of type float or none$"):
+        table1._settings(composer_ppo.PPOConfig(), "--composer-ppo", ["max_grad_norm=big"])
+    assert table1._settings(composer_ppo.PPOConfig(), "--composer-ppo", ["max_grad_norm=0.5"]).max_grad_norm == 0.5
 
 
 def test_flat_sac_tuning_applies_its_grid_after_table1s_flat_overrides():
