@@ -339,6 +339,8 @@ def _train_seed_in_process(run_dir: pathlib.Path, seed: int) -> None:
     env.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
     if jax.config.jax_compilation_cache_dir:
         env.setdefault("JAX_COMPILATION_CACHE_DIR", str(jax.config.jax_compilation_cache_dir))
+        env.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS",
+                       str(jax.config.jax_persistent_cache_min_compile_time_secs))
     root = str(pathlib.Path(__file__).resolve().parents[1])  # (where `experiments` imports from)
     env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
     out = run_dir / f"seed_{seed}.out"

@@ -347,9 +347,13 @@ def main(argv=None) -> int:
 
 def use_persistent_compile_cache() -> None:
     """brax builds PPO's programs afresh for each seed: jax's persistent cache (unless one is
-    set already) compiles them once."""
+    set already) compiles them once. Every program, however quick to compile: of the 110 a
+    brax PPO seed compiled (Pusher, CPU probe), all but 5 compiled under jax's default
+    threshold of 1 s and were compiled again for every seed (at threshold 0 a second seed
+    found all 109 it missed in the cache). What that saves a GPU seed is not yet timed."""
     if jax.config.jax_compilation_cache_dir is None:
         jax.config.update("jax_compilation_cache_dir", str(pathlib.Path.home() / ".cache" / "composer" / "jax"))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
 def _settings(defaults, flag: str, pairs: list[str]):
