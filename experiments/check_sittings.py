@@ -13,6 +13,7 @@ it. Exit 0 when every sitting passes, else 2 with one line per refused sitting o
 from __future__ import annotations
 
 import contextlib
+import importlib
 import io
 import pathlib
 import sys
@@ -28,9 +29,9 @@ def check(sitting: str, results: pathlib.Path = pathlib.Path("results")) -> str 
         return "must give WHAT SCENE METHODS SECONDS first, WHAT one of " + ", ".join(MODULES)
     what, scene, methods, seconds, rest = words[0], words[1], words[2], words[3], words[4:]
     module_name, pick = MODULES[what]
-    module = __import__(module_name, fromlist=["main"])
-    # the sitting's own --out, where it gives one, else the checkout's results (the file that
-    # gpu_comparison.sh copies in first)
+    module = importlib.import_module(module_name)
+    # the checkout's results (whose file gpu_comparison.sh copies in first), unless the
+    # sitting gives its own --out (the last one given wins, as in gpu_comparison.sh)
     argv = ["--env", scene, pick, methods, "--time-limit", seconds, "--out", str(results), *rest, "--check"]
     errors = io.StringIO()
     try:
