@@ -230,6 +230,25 @@ def make_collect(env, policy: GaussianPolicy, value: ValueFunction, *, num_envs:
                      episode_length=episode_length)
 
 
+# ---- settings ------------------------------------------------------------------------------------
+
+
+def check_common(config, section: str, positive: Sequence[str]) -> None:
+    """The range checks every on-policy learner's config shares, each refusal one line naming
+    ``section.field``: ``positive`` fields above 0, discount and GAE lambda in [0, 1], a known
+    activation, and an episode length that is None or positive."""
+    for name in positive:
+        if not getattr(config, name) > 0:
+            raise ValueError(f"{section}.{name} must be positive, got {getattr(config, name)!r}")
+    for name in ("discount", "gae_lambda"):
+        if not 0.0 <= getattr(config, name) <= 1.0:
+            raise ValueError(f"{section}.{name} must lie in [0, 1], got {getattr(config, name)!r}")
+    if config.activation not in ACTIVATIONS:
+        raise ValueError(f"{section}.activation must be one of {', '.join(ACTIVATIONS)}, got {config.activation!r}")
+    if config.episode_length is not None and config.episode_length < 1:
+        raise ValueError(f"{section}.episode_length must be None or positive, got {config.episode_length!r}")
+
+
 # ---- the trainer ---------------------------------------------------------------------------------
 
 

@@ -179,6 +179,9 @@ def test_ppo_learns_to_reach():
     ("value_hidden", (), "value_hidden must be one or more"),
     ("activation", "sigmoid", "activation must be one of"),
     ("gae_lambda", 1.5, "gae_lambda must lie in"),
+    ("discount", -0.1, r"^ppo.discount must lie in \[0, 1\], got -0.1$"),
+    ("episode_length", 0, "episode_length must be None or positive"),
+    ("num_envs", 0, r"^ppo.num_envs must be positive, got 0$"),
 ])
 def test_make_train_refuses_a_config_that_cannot_work(field, value, message):
     with pytest.raises(ValueError, match=message):

@@ -411,7 +411,8 @@ def host_leaves(tree, i):
 
 
 @pytest.mark.parametrize("field, value", [("line_search_shrink", 1.0), ("max_kl", 0.0), ("gae_lambda", 1.5),
-                                          ("value_minibatches", 1000), ("activation", "sigmoid")])
+                                          ("value_minibatches", 1000), ("activation", "sigmoid"),
+                                          ("episode_length", 0), ("cg_iterations", 0)])
 def test_make_train_refuses_a_config_that_cannot_work(field, value):
     with pytest.raises(ValueError, match=field if field != "value_minibatches" else "smaller than"):
         make_train(Reach(), dataclasses.replace(TINY, **{field: value}))

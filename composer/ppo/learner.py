@@ -38,7 +38,7 @@ import optax
 
 from composer import onpolicy
 from composer.distributions import diag_gaussian_entropy, diag_gaussian_log_prob
-from composer.onpolicy import ACTIVATIONS, GaussianPolicy, RunningStats, ValueFunction, init_stats, update_stats
+from composer.onpolicy import GaussianPolicy, RunningStats, ValueFunction, init_stats, update_stats
 from composer.ppo import losses
 
 
@@ -90,14 +90,9 @@ PPOTrainer = onpolicy.Trainer  # (its state a PPOState)
 
 def check(config: PPOConfig) -> None:
     """Refuses a setting out of its range, in one line naming it (before anything is built)."""
-    positive = ("num_envs", "rollout_length", "num_minibatches", "update_epochs", "iterations", "learning_rate",
-                "eval_episodes", "observation_clip", "reward_scale")
-    for name in positive:
-        if not getattr(config, name) > 0:
-            raise ValueError(f"ppo.{name} must be positive, got {getattr(config, name)!r}")
-    for name in ("discount", "gae_lambda"):
-        if not 0.0 <= getattr(config, name) <= 1.0:
-            raise ValueError(f"ppo.{name} must lie in [0, 1], got {getattr(config, name)!r}")
+    onpolicy.check_common(config, "ppo", ("num_envs", "rollout_length", "num_minibatches", "update_epochs",
+                                          "iterations", "learning_rate", "eval_episodes", "observation_clip",
+                                          "reward_scale"))
     if not 0.0 < config.clip_epsilon < 1.0:
         raise ValueError(f"ppo.clip_epsilon must lie in (0, 1), got {config.clip_epsilon!r}")
     for name in ("value_cost", "entropy_cost"):
@@ -108,10 +103,6 @@ def check(config: PPOConfig) -> None:
     for name in ("hidden", "value_hidden"):
         if not getattr(config, name) or min(getattr(config, name)) < 1:
             raise ValueError(f"ppo.{name} must be one or more positive layer widths, got {getattr(config, name)!r}")
-    if config.activation not in ACTIVATIONS:
-        raise ValueError(f"ppo.activation must be one of {', '.join(ACTIVATIONS)}, got {config.activation!r}")
-    if config.episode_length is not None and config.episode_length < 1:
-        raise ValueError(f"ppo.episode_length must be None or positive, got {config.episode_length!r}")
     batch = config.num_envs * config.rollout_length
     if batch % config.num_minibatches:
         raise ValueError(f"ppo.num_minibatches ({config.num_minibatches}) must divide num_envs * rollout_length "

@@ -35,7 +35,7 @@ from jax.flatten_util import ravel_pytree
 
 from composer import onpolicy
 from composer.distributions import diag_gaussian_entropy, diag_gaussian_kl, diag_gaussian_log_prob
-from composer.onpolicy import ACTIVATIONS, GaussianPolicy, RunningStats, ValueFunction, init_stats, update_stats
+from composer.onpolicy import GaussianPolicy, RunningStats, ValueFunction, init_stats, update_stats
 from composer.trpo import losses
 
 
@@ -99,22 +99,13 @@ TRPOTrainer = onpolicy.Trainer  # (its state a TRPOState)
 
 def check(config: TRPOConfig) -> None:
     """Refuses a setting out of its range, in one line naming it (before anything is built)."""
-    positive = ("num_envs", "rollout_length", "iterations", "cg_iterations", "line_search_steps", "value_epochs",
-                "value_minibatches", "eval_episodes", "max_kl", "value_learning_rate", "observation_clip")
-    for name in positive:
-        if not getattr(config, name) > 0:
-            raise ValueError(f"trpo.{name} must be positive, got {getattr(config, name)!r}")
+    onpolicy.check_common(config, "trpo", ("num_envs", "rollout_length", "iterations", "cg_iterations",
+                                           "line_search_steps", "value_epochs", "value_minibatches", "eval_episodes",
+                                           "max_kl", "value_learning_rate", "observation_clip"))
     if not 0.0 < config.line_search_shrink < 1.0:
         raise ValueError(f"trpo.line_search_shrink must lie in (0, 1), got {config.line_search_shrink!r}")
-    for name in ("discount", "gae_lambda"):
-        if not 0.0 <= getattr(config, name) <= 1.0:
-            raise ValueError(f"trpo.{name} must lie in [0, 1], got {getattr(config, name)!r}")
     if config.cg_damping < 0:
         raise ValueError(f"trpo.cg_damping must be >= 0, got {config.cg_damping!r}")
-    if config.activation not in ACTIVATIONS:
-        raise ValueError(f"trpo.activation must be one of {', '.join(ACTIVATIONS)}, got {config.activation!r}")
-    if config.episode_length is not None and config.episode_length < 1:
-        raise ValueError(f"trpo.episode_length must be None or positive, got {config.episode_length!r}")
 
 
 def make_train(env, config: TRPOConfig, eval_env=None) -> TRPOTrainer:
