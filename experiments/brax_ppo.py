@@ -148,6 +148,15 @@ def run_settings(ppo: PPOConfig) -> dict:
     return settings
 
 
+def leave_memory_to_seed_processes(ppo: PPOConfig) -> None:
+    """Where seeds train in processes of their own (``side_by_side="processes"``), they share
+    the accelerator with this process: called before jax first touches it (the comparisons'
+    ``main`` does, once its settings are read), this process then takes the memory it uses
+    instead of jax's 75% up front, which would leave the seeds' processes a quarter of the card."""
+    if ppo.side_by_side == "processes" and ppo.seeds_at_once > 1:
+        os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+
+
 def _seed_log(run_dir: pathlib.Path, seed: int) -> pathlib.Path:
     return run_dir / f"seed_{seed}.jsonl"
 

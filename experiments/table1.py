@@ -303,6 +303,7 @@ def main(argv=None) -> int:
         own_ppo = _settings(composer_ppo.PPOConfig(), "--composer-ppo", args.composer_ppo)
     except ValueError as err:
         parser.exit(2, f"error: {err}\n")
+    brax_ppo.leave_memory_to_seed_processes(ppo)
     every = methods(scene, ppo, trpo, own_ppo)
     chosen = choose_methods(parser, every, args.methods, scene)
     if args.paper_budget and any(o.startswith("train.epochs=") for o in args.overrides):

@@ -81,6 +81,8 @@ def _on_policy(scene, base, combinations, args):
     methods, configs, settings = [], [], []
     for combination in combinations:
         chosen = table1._settings(defaults, flag, fixed + combination)
+        if isinstance(chosen, brax_ppo.PPOConfig):
+            brax_ppo.leave_memory_to_seed_processes(chosen)
         (method,) = [m for m in table1.methods(scene, **{keyword: chosen}) if m.slug == args.method]
         methods.append(dataclasses.replace(method, label=f"{method.label}: {', '.join(combination)}"))
         configs.append(C.validate(C.apply_overrides(base, list(method.overrides))))

@@ -503,3 +503,22 @@ def test_a_sitting_caches_every_compiled_program_unless_a_cache_is_set():
     finally:
         jax.config.update("jax_compilation_cache_dir", before[0])
         jax.config.update("jax_persistent_cache_min_compile_time_secs", before[1])
+
+
+def test_seeds_in_processes_get_the_memory_this_process_does_not_take(monkeypatch):
+    """With brax PPO's seeds in processes of their own, the sitting's process leaves jax's
+    preallocation off (read when jax first touches the accelerator, after the settings);
+    threads, one seed at a time, or a caller's own choice leave it as it is."""
+    import os
+
+    argv = ["--env", "pusher", "--methods", "ppo", "--check", "--ppo", "seeds_at_once=2"]
+    monkeypatch.delenv("XLA_PYTHON_CLIENT_PREALLOCATE", raising=False)
+    assert table1.main(argv) == 0
+    assert "XLA_PYTHON_CLIENT_PREALLOCATE" not in os.environ  # threads
+    assert table1.main(argv[:-2] + ["--ppo", "side_by_side=processes"]) == 0
+    assert "XLA_PYTHON_CLIENT_PREALLOCATE" not in os.environ  # one seed at a time
+    assert table1.main(argv + ["--ppo", "side_by_side=processes"]) == 0
+    assert os.environ["XLA_PYTHON_CLIENT_PREALLOCATE"] == "false"
+    monkeypatch.setenv("XLA_PYTHON_CLIENT_PREALLOCATE", "true")
+    assert table1.main(argv + ["--ppo", "side_by_side=processes"]) == 0
+    assert os.environ["XLA_PYTHON_CLIENT_PREALLOCATE"] == "true"
