@@ -25,6 +25,7 @@ import ctypes
 import dataclasses
 import functools
 import json
+import math
 import os
 import pathlib
 import signal
@@ -273,8 +274,11 @@ def _train_seed(config: C.Config, ppo: PPOConfig, env, epochs: int, seed: int, e
             return  # brax also evaluates the initial policy; the records start after training
         figures = evaluate(make_policy, params, jax.random.key(1000 * seed + len(records)))
         now = time.time()
+        # (ended_at: the clock time, so seeds trained side by side count their shared time once;
+        # seeds_at_once: the sitting's setting, by which a plan reads the seconds)
         records.append({"epoch": len(records) + 1, "env_steps": int(step), "seconds": now - last[0],
-                        "device": device, **{k: float(v) for k, v in figures.items()}})
+                        "ended_at": now, "seeds_at_once": ppo.seeds_at_once, "device": device,
+                        **{k: float(v) for k, v in figures.items()}})
         last[0] = now
 
     brax_ppo.train(
@@ -324,10 +328,9 @@ def _join(run_dir: pathlib.Path, seeds: int) -> None:
     per_seed = [runlog.read(_seed_log(run_dir, s))[0] for s in range(seeds)]
     length = min(len(records) for records in per_seed)
     joined = []
-    for i in range(length):
+    for i, seconds in enumerate(wall_seconds([records[:length] for records in per_seed])):
         rows = [records[i] for records in per_seed]
-        record = {"epoch": i + 1, "env_steps": rows[0]["env_steps"],
-                  "seconds": sum(r["seconds"] for r in rows)}  # each seed's own: their sum, side by side or not
+        record = {"epoch": i + 1, "env_steps": rows[0]["env_steps"], "seconds": seconds}
         # seeds carried from another machine's sitting (progress) may have trained on another card
         devices = sorted({r["device"] for r in rows if r.get("device")})
         if devices:
@@ -335,6 +338,31 @@ def _join(run_dir: pathlib.Path, seeds: int) -> None:
         record.update({k: [r[k] for r in rows] for k in rows[0] if k.startswith("eval_")})
         joined.append(record)
     runlog.rewrite(run_dir / "log.jsonl", joined)
+
+
+def wall_seconds(per_seed: list[list[dict]]) -> list[float]:
+    """Per epoch, the seconds the run's training took, from its seeds' records (as long, one
+    list a seed): seeds that trained side by side count their shared time once. A record that
+    says when it ended (``ended_at``) spans [ended_at - seconds, ended_at]; epoch i's figure is
+    how much the union of all seeds' spans up to epoch i grew over that up to epoch i - 1, so
+    the figures sum to the time some seed was training. A record without (logged before seeds
+    carried it) adds its own seconds, as if its seed had trained alone."""
+    spans, covered, out = [], 0.0, []
+    for epoch in zip(*per_seed):
+        alone = 0.0
+        for record in epoch:
+            if "ended_at" in record:
+                spans.append((record["ended_at"] - record["seconds"], record["ended_at"]))
+            else:
+                alone += record["seconds"]
+        total, reach = 0.0, -math.inf
+        for start, end in sorted(spans):
+            if end > reach:
+                total += end - max(start, reach)
+                reach = end
+        out.append(total - covered + alone)
+        covered = total
+    return out
 
 
 def _train_seed_in_process(run_dir: pathlib.Path, seed: int) -> None:

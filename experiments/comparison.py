@@ -96,6 +96,12 @@ def train_in_runner(config: C.Config, run_dir: pathlib.Path, epochs: int, time_l
 DIAGNOSTICS = ("eval_fallen",)
 
 
+def kept_in_final(figure: str, shown: Sequence[str]) -> bool:
+    """Whether a row's final figures keep ``figure``: the shown ones, the diagnostics and the
+    per-goal ones (a fixed-goal scene's table)."""
+    return figure in shown or figure in DIAGNOSTICS or figure.startswith("eval_goal")
+
+
 def rows_of(method: Method, records: list[dict], budget_epochs: int, extra_epochs: int,
             shown: Sequence[str]) -> list[dict]:
     """The method's row at the budget (and its pretrained row ``extra_epochs`` on), or what is missing."""
@@ -108,8 +114,7 @@ def rows_of(method: Method, records: list[dict], budget_epochs: int, extra_epoch
             record = records[epoch - 1]
             rows.append({"method": label, "slug": method.slug, "env_steps_per_seed": record["env_steps"],
                          "training_s": float(sum(h["seconds"] for h in records[:epoch])),
-                         "final": {k: v for k, v in runner.seed_figures(record).items()
-                                   if k in shown or k in DIAGNOSTICS or k.startswith("eval_goal")},
+                         "final": {k: v for k, v in runner.seed_figures(record).items() if kept_in_final(k, shown)},
                          "complete": True})
         else:
             rows.append({"method": label, "slug": method.slug, "complete": False, "epochs_done": len(records),
@@ -308,6 +313,7 @@ class Comparison:
         previous, partial = _previous(self.out / f"{self.prefix}.json")
         device, code = runner.device_name(), commit()
         done, rows, named = [], [], set()
+        finals = {self.budget_epochs, self.budget_epochs + self.extra_epochs}  # (the rows' final epochs)
         for m, c in zip(self.methods, self.configs):
             name = self.kept_name(m, c, previous)
             named.add(name)
@@ -327,7 +333,8 @@ class Comparison:
                     measured_on = records[-1].get("device") or device
                     row.update(run=name, device=origin["device"] if origin else measured_on,
                                commit=origin["commit"] if origin else code, carried=origin is not None,
-                               history=[_figures_of(r, self.shown) for r in records[:self.epochs_of(m)]])
+                               history=[_figures_of(r, self.shown, final=i + 1 in finals)
+                                        for i, r in enumerate(records[:self.epochs_of(m)])])
                 elif m.progress:
                     here, before = m.progress(self.run_dir(m, c)), partial.get(name)
                     best = max((p for p in (here, before) if p), key=lambda p: p["done"], default=None)
@@ -382,10 +389,12 @@ def _say_dropped(path: pathlib.Path, named: set[str]) -> None:
             print(f"warning: {path}: the measured row {row['method']!r} is not kept: {why}", file=sys.stderr)
 
 
-def _figures_of(record: dict, shown: Sequence[str]) -> dict:
-    """What a result keeps of an epoch record: enough to redraw its curves and rebuild its row."""
+def _figures_of(record: dict, shown: Sequence[str], final: bool = False) -> dict:
+    """What a result keeps of an epoch record: enough to redraw its curves and, at a row's
+    ``final`` epoch, to rebuild its row whole (its diagnostics and per-goal figures too), so a
+    row carried into a later sitting's file keeps every figure it was measured with."""
     return {"env_steps": record["env_steps"], "seconds": record["seconds"],
-            **{k: record[k] for k in shown if k in record}}
+            **{k: v for k, v in record.items() if (kept_in_final(k, shown) if final else k in shown)}}
 
 
 def _covers(kept: dict, epochs: int, config: C.Config) -> bool:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import pathlib
 import statistics
 import sys
@@ -106,7 +107,15 @@ def ppo_seed_seconds(points: dict[int, float], epochs: int) -> tuple[float | Non
 
 def _fastest_seed_s(progress: dict) -> float:
     """The training seconds of the quickest of a row's finished seeds (``progress``'s logs)."""
-    return min(sum(time_limit.logged_seconds(records)) for records in progress["logs"].values())
+    return _fastest_seed(progress)[0]
+
+
+def _fastest_seed(progress: dict) -> tuple[float, int]:
+    """The quickest finished seed's training seconds and how many seeds its sitting trained at
+    once (``seeds_at_once`` in its records; 1 where they predate it): side by side, each seed
+    takes longer but a batch of them about as long as one."""
+    return min((sum(time_limit.logged_seconds(records)), int(records[-1].get("seeds_at_once", 1)))
+               for records in progress["logs"].values())
 
 
 def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str,
@@ -118,7 +127,10 @@ def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str,
     row = rows[scene][slug]
     progress = row.get("progress")
     if progress:
-        per_seed, left = _fastest_seed_s(progress), progress["of"] - progress["done"]
+        (per_seed, at_once), left = _fastest_seed(progress), progress["of"] - progress["done"]
+        if at_once > 1:
+            return (math.ceil(left / at_once) * per_seed,
+                    f"{left} seeds left, {at_once} at a time at {per_seed:.0f} s a batch")
         return left * per_seed, f"{left} seeds left at {per_seed:.0f} s each, one at a time"
     seconds, basis = _from_shorter(row, (shorter or {}).get(scene, {}).get(slug))
     if seconds is not None:

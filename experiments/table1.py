@@ -139,8 +139,10 @@ def table(result: dict) -> str:
              f"Commit {result['commit']}. Normalized final distance: the distance to the target at an evaluation "
              f"episode's end over its initial distance (lower is better; about 1 or more is failure). Training s: "
              f"the epochs' own seconds (the first epoch's include its compile; SAC's, TRPO's and composer.ppo's seeds "
-             f"train side by side in one program; brax PPO's figure is the sum of its seeds' own, trained one after "
-             f"another or a few at once)."
+             f"train side by side in one program; brax PPO's seeds train one after another or a few at once, each in a "
+             f"program of its own: its figure is the time some seed was training, seeds side by side counted once, "
+             f"or, for seeds whose logs do not say when they trained (before 2026-12-23's sittings), the sum of "
+             f"their own)."
              + (" Rows measured in an earlier sitting, on another machine, name its card and commit; the card "
                 "and commit above are this sitting's." if any(r.get("carried") for r in result["rows"]) else "")
              + (f" Config overrides, for every method: `{' '.join(result['overrides'])}`."

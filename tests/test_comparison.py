@@ -112,6 +112,44 @@ def test_a_row_measured_on_another_machine_is_kept_from_the_result_file(tmp_path
     assert [name.split("-")[2] for name in trained].count("second") == 1
 
 
+def test_a_carried_row_keeps_its_diagnostics_and_per_goal_figures(tmp_path):
+    """A row kept from the result file (its run folder on a host given back) is rebuilt from
+    its history: the final epoch's record must hold the share fallen and the per-goal figures
+    too, or the second sitting's file drops them (it did, 2026-12-23: Cross Maze's released
+    variant and composer.ppo lost theirs), while the earlier epochs keep only the shown ones."""
+    import shutil
+
+    def train(config, run_dir, epochs, time_limit_s):
+        run_dir.mkdir(parents=True, exist_ok=True)
+        lines = [json.dumps({"epoch": e + 1, "env_steps": 100 * (e + 1), "seconds": 1.0,
+                             "eval_normalized_distance": [0.25, 0.75], "eval_fallen": [0.0, 0.5 * e],
+                             "eval_goal0_success": [1.0, 0.0], "eval_reward_survive": [0.05, 0.05]}) + "\n"
+                 for e in range(epochs)]
+        (run_dir / "log.jsonl").write_text("".join(lines))
+        return True
+
+    def sitting(only):
+        methods = [Method("measured", "measured", (), train=train),
+                   Method("other", "other", (), train=fake_trainer(0.5, []))]
+        return Comparison(prefix="scene", run_prefix="test-scene", title="scene", methods=methods,
+                          configs=[CONFIG] * 2, budget_epochs=2, extra_epochs=0, shown=SHOWN,
+                          describe=lambda result: "", runs_dir=tmp_path / "runs", out=tmp_path / "results",
+                          result_fields={}, train_only=only)
+
+    sitting(frozenset({"measured"})).run(None)
+    first = json.loads((tmp_path / "results" / "scene.json").read_text())["rows"][0]
+    assert sorted(first["final"]) == ["eval_fallen", "eval_goal0_success", "eval_normalized_distance"]
+    # only the final epoch's record holds more than the curves need
+    assert [sorted(h) for h in first["history"]] == [["env_steps", "eval_normalized_distance", "seconds"],
+                                                     ["env_steps", "eval_fallen", "eval_goal0_success",
+                                                      "eval_normalized_distance", "seconds"]]
+    shutil.rmtree(tmp_path / "runs")  # a fresh host: the row is carried from the file
+    sitting(frozenset({"other"})).run(None)
+    carried = json.loads((tmp_path / "results" / "scene.json").read_text())["rows"][0]
+    assert carried["carried"] and carried["final"] == first["final"]
+    assert carried["final"]["eval_fallen"]["mean"] == 0.25
+
+
 def test_a_measured_row_the_code_no_longer_names_is_not_dropped_unnoticed(tmp_path, capsys):
     import shutil
 

@@ -117,3 +117,18 @@ def test_the_papers_budget_is_planned_from_table1s_rows_scaled_by_epochs(tmp_pat
         "20 of 58 epochs, on the host that trained them only", f"{60 * epochs / 20 + overhead:.0f}"]
     assert ("| ant_cross_maze", "composite SAC (ours)") not in cells  # measured at 3M
     assert not any(scene in ("| ant_random_goal", "| halfcheetah_hurdle") for scene, _ in cells)  # no file at all
+
+
+def test_brax_ppo_seeds_left_are_estimated_in_batches_as_their_finished_seeds_trained():
+    """Seeds that trained five at once each took a batch's time: five left are one batch, not
+    five seeds' worth (Cross Maze, 2026-12-23: 214 s a seed five at a time). Records from before
+    seeds_at_once was logged count as one at a time."""
+    batch = [{"seconds": 200.0, "seeds_at_once": 5}, {"seconds": 14.0, "seeds_at_once": 5}]
+    rows = {"ant_cross_maze": {"ppo": {"slug": "ppo", "complete": False, "progress": {
+        "done": 5, "of": 10, "unit": "seeds", "logs": {str(s): batch for s in range(5)}}}}}
+    assert gpu_plan.estimate(rows, "ant_cross_maze", "ppo") == (214.0, "5 seeds left, 5 at a time at 214 s a batch")
+    rows["ant_cross_maze"]["ppo"]["progress"]["done"] = 4  # six left: two batches
+    assert gpu_plan.estimate(rows, "ant_cross_maze", "ppo")[0] == 428.0
+    alone = [{k: v for k, v in r.items() if k != "seeds_at_once"} for r in batch]
+    rows["ant_cross_maze"]["ppo"]["progress"]["logs"] = {"0": alone}
+    assert gpu_plan.estimate(rows, "ant_cross_maze", "ppo") == (6 * 214.0, "6 seeds left at 214 s each, one at a time")

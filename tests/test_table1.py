@@ -200,7 +200,7 @@ def test_brax_ppo_seeds_side_by_side_learn_what_they_learn_one_at_a_time(tmp_pat
     side_by_side = dataclasses.replace(ppo, seeds_at_once=2)
     assert not brax_ppo.train_ppo(config, side_by_side, together, 2, 0.0, log=lambda *_: None)
     assert sorted(p.name for p in together.glob("seed_*.jsonl")) == ["seed_0.jsonl", "seed_1.jsonl"]
-    learnt = lambda path: [{k: v for k, v in json.loads(line).items() if k != "seconds"}  # noqa: E731
+    learnt = lambda path: [{k: v for k, v in json.loads(line).items() if k not in ("seconds", "ended_at", "seeds_at_once")}  # noqa: E731
                            for line in path.read_text().splitlines()]
     for seed in range(2):
         assert learnt(together / f"seed_{seed}.jsonl") == learnt(alone / f"seed_{seed}.jsonl")
@@ -226,6 +226,23 @@ def test_brax_ppo_seeds_side_by_side_learn_what_they_learn_one_at_a_time(tmp_pat
         brax_ppo._train_seed_in_process(tmp_path / "processes", 7)
     with pytest.raises(ValueError, match="ppo.side_by_side must be one of threads, processes, got 'fork'"):
         brax_ppo.check(dataclasses.replace(ppo, side_by_side="fork"))
+
+
+def test_brax_ppo_training_seconds_count_seeds_side_by_side_once():
+    """The row's training seconds from its seeds' records: seeds one after another add up,
+    seeds side by side count their shared time once, and records without clock times (logged
+    before seeds carried them) add their own seconds. Hand-computed spans."""
+    def seed(ends, seconds):
+        return [{"seconds": s, "ended_at": e} for e, s in zip(ends, seconds)]
+
+    one_after_another = [seed([110.0, 130.0], [10.0, 20.0]), seed([150.0, 160.0], [20.0, 10.0])]
+    assert brax_ppo.wall_seconds(one_after_another) == [30.0, 30.0]  # the sum: 10 + 20, 20 + 10
+    # two seeds started together at t = 100: [100, 110], [110, 130] and [100, 112], [112, 125]
+    side_by_side = [seed([110.0, 130.0], [10.0, 20.0]), seed([112.0, 125.0], [12.0, 13.0])]
+    assert brax_ppo.wall_seconds(side_by_side) == [12.0, 18.0]  # union [100, 112], then to 130
+    assert sum(brax_ppo.wall_seconds(side_by_side)) == 30.0
+    unstamped = [seed([110.0, 130.0], [10.0, 20.0]), [{"seconds": 7.0}, {"seconds": 8.0}]]
+    assert brax_ppo.wall_seconds(unstamped) == [17.0, 28.0]
 
 
 def test_the_gathered_table_puts_ours_beside_the_papers(tmp_path):
