@@ -168,10 +168,10 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     ``epochs * config.train.steps_per_epoch`` env steps each, evaluating after each epoch's
     worth; True when every seed is done (a ``comparison.Method.train``). ``ppo.seeds_at_once``
     seeds train side by side, each in its own thread or process (``ppo.side_by_side``; brax's
-    train is one seed's program). A sitting starts one seed, then another (beside it or after
-    it) only if one as long as the quickest finished so far, earlier sittings' included, still
-    ends within ``time_limit_s`` (``composer.time_limit``): with nothing finished yet, the
-    first seeds side by side start together."""
+    train is one seed's program). A sitting starts a seed (beside others or after them) only
+    if one as long as the quickest finished so far, earlier sittings' included, still ends
+    within ``time_limit_s`` (``composer.time_limit``): with nothing finished yet, the first
+    seeds side by side start together whatever the limit."""
     from experiments.bench import _ensure_device_put_replicated
 
     _ensure_device_put_replicated()  # (brax calls what jax 0.10 removed)
@@ -197,9 +197,10 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
         with lock:
             if stopped or failures or not pending:
                 return None
-            # a sitting always starts one seed; another (side by side too) only if it fits
-            if len(pending) < to_train and not time_limit.next_fits(time_limit_s, time.time() - started,
-                                                                    seed_seconds):
+            # a seed (the sitting's first too) starts only if one as long as the quickest finished
+            # one ends within the limit; with none finished yet, the first seeds side by side do.
+            # (Without that, a call's timeout killed a sitting whose first seed could not fit.)
+            if not time_limit.next_fits(time_limit_s, time.time() - started, seed_seconds):
                 stopped.append(True)
                 return None
             return pending.pop(0)

@@ -204,13 +204,13 @@ def test_brax_ppo_seeds_side_by_side_learn_what_they_learn_one_at_a_time(tmp_pat
                            for line in path.read_text().splitlines()]
     for seed in range(2):
         assert learnt(together / f"seed_{seed}.jsonl") == learnt(alone / f"seed_{seed}.jsonl")
-    # a seed beside the sitting's first starts only if one as long as the quickest finished
-    # fits: here the finished one says it took 10^6 s
+    # a seed, the sitting's first too, starts only if one as long as the quickest finished
+    # fits: here the finished one says it took 10^6 s, so none starts within 1,000 s
     log = together / "seed_0.jsonl"
     runlog.rewrite(log, [{**r, "seconds": 5e5} for r in runlog.read(log)[0]])
     (together / "seed_1.jsonl").unlink()
     assert not brax_ppo.train_ppo(config, side_by_side, together, 2, 1000.0, log=lambda *_: None)
-    assert sorted(p.name for p in together.glob("seed_*.jsonl")) == ["seed_0.jsonl", "seed_1.jsonl"]
+    assert sorted(p.name for p in together.glob("seed_*.jsonl")) == ["seed_0.jsonl"]
     # the run's folder is named by what it learns: seeds_at_once is not part of it
     assert brax_ppo.run_settings(side_by_side) == brax_ppo.run_settings(ppo)
     assert "seeds_at_once" not in brax_ppo.run_settings(ppo)
