@@ -199,7 +199,7 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
                 return None
             # a seed (the sitting's first too) starts only if one as long as the quickest finished
             # one ends within the limit; with none finished yet, the first seeds side by side do.
-            # (Without that, a call's timeout killed a sitting whose first seed could not fit.)
+            # (else a sitting continuing a row starts a batch that its call's timeout then kills)
             if not time_limit.next_fits(time_limit_s, time.time() - started, seed_seconds):
                 stopped.append(True)
                 return None
