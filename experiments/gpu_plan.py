@@ -105,15 +105,10 @@ def ppo_seed_seconds(points: dict[int, float], epochs: int) -> tuple[float | Non
     return fixed + per_epoch * epochs, f"benches: {fixed:.0f} s + {per_epoch:.1f} s per epoch a seed, one at a time"
 
 
-def _fastest_seed_s(progress: dict) -> float:
-    """The training seconds of the quickest of a row's finished seeds (``progress``'s logs)."""
-    return _fastest_seed(progress)[0]
-
-
 def _fastest_seed(progress: dict) -> tuple[float, int]:
-    """The quickest finished seed's training seconds and how many seeds its sitting trained at
-    once (``seeds_at_once`` in its records; 1 where they predate it): side by side, each seed
-    takes longer but a batch of them about as long as one."""
+    """The quickest of a row's finished seeds (``progress``'s logs): its training seconds and
+    how many seeds its sitting trained at once (``seeds_at_once`` in its records; 1 where they
+    predate it). Side by side, each seed takes longer but a batch of them about as long as one."""
     return min((sum(time_limit.logged_seconds(records)), int(records[-1].get("seeds_at_once", 1)))
                for records in progress["logs"].values())
 
@@ -153,7 +148,7 @@ def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str,
         if mine.get("complete"):
             scaled.append(mine["training_s"] * ratio)
         elif mine.get("progress") and row.get("seeds"):  # finished seeds elsewhere: the seconds of one
-            seed_scaled.append(row["seeds"] * _fastest_seed_s(mine["progress"]) * ratio)
+            seed_scaled.append(row["seeds"] * _fastest_seed(mine["progress"])[0] * ratio)
     if not scaled and seed_scaled:
         return (statistics.median(seed_scaled), f"{row['seeds']} seeds one at a time, each as long as a finished "
                 f"seed on {len(seed_scaled)} other scene(s), scaled by flat SAC's seconds")
