@@ -176,12 +176,16 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
 
     _ensure_device_put_replicated()  # (brax calls what jax 0.10 removed)
     env, eval_env = runner.make_scenes(config)  # refuses scene parameters before the folder is written
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.json").write_text(json.dumps({"config": C.to_dict(config), "ppo": dataclasses.asdict(ppo),
-                                                     "epochs": epochs}, indent=2) + "\n")
     logged = [runlog.read(_seed_log(run_dir, s))[0] for s in range(config.train.seeds)]
     pending = [s for s, records in enumerate(logged) if len(records) < epochs]
     to_train = len(pending)
+    side_by_side = min(ppo.seeds_at_once, to_train)
+    # the seeds' records say how many trained at once, as this sitting does (fewer than the
+    # setting where fewer are left): a plan reads a seed's seconds per batch of that many
+    ppo = dataclasses.replace(ppo, seeds_at_once=max(side_by_side, 1))
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.json").write_text(json.dumps({"config": C.to_dict(config), "ppo": dataclasses.asdict(ppo),
+                                                     "epochs": epochs}, indent=2) + "\n")
     started = time.time()
     lock = threading.Lock()
     # each seed's whole training (brax's train cannot stop inside one): the finished seeds' own
@@ -189,7 +193,6 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     seed_seconds = [sum(time_limit.logged_seconds(records)) for records in logged if len(records) >= epochs]
     stopped, failures = [], []
     evaluation = _shared_evaluation(config, eval_env)
-    side_by_side = min(ppo.seeds_at_once, to_train)
     one_at_a_time = side_by_side <= 1
     in_processes = not one_at_a_time and ppo.side_by_side == "processes"
 
@@ -276,7 +279,7 @@ def _train_seed(config: C.Config, ppo: PPOConfig, env, epochs: int, seed: int, e
         figures = evaluate(make_policy, params, jax.random.key(1000 * seed + len(records)))
         now = time.time()
         # (ended_at: the clock time, so seeds trained side by side count their shared time once;
-        # seeds_at_once: the sitting's setting, by which a plan reads the seconds)
+        # seeds_at_once: how many the sitting trained at once, by which a plan reads the seconds)
         records.append({"epoch": len(records) + 1, "env_steps": int(step), "seconds": now - last[0],
                         "ended_at": now, "seeds_at_once": ppo.seeds_at_once, "device": device,
                         **{k: float(v) for k, v in figures.items()}})

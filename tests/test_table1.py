@@ -221,6 +221,11 @@ def test_brax_ppo_seeds_side_by_side_learn_what_they_learn_one_at_a_time(tmp_pat
     for seed in range(2):
         assert learnt(tmp_path / "processes" / f"seed_{seed}.jsonl") == learnt(alone / f"seed_{seed}.jsonl")
     assert brax_ppo.run_settings(in_processes) == brax_ppo.run_settings(ppo)
+    # records say how many seeds their sitting trained at once: the two above 2, and a third
+    # seed left alone in a later sitting 1, whatever the setting (a plan reads batches by it)
+    assert {r["seeds_at_once"] for r in runlog.read(tmp_path / "processes" / "seed_0.jsonl")[0]} == {2}
+    assert brax_ppo.train_ppo(config, in_processes, tmp_path / "processes", 2, None, log=lambda *_: None)
+    assert {r["seeds_at_once"] for r in runlog.read(tmp_path / "processes" / "seed_2.jsonl")[0]} == {1}
     # a seed's process that fails is named with its last line; a mode not known is refused
     with pytest.raises(RuntimeError, match=r"seed 7 in its own process exited with status 2: error: --seed must lie"):
         brax_ppo._train_seed_in_process(tmp_path / "processes", 7)
