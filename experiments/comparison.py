@@ -160,8 +160,10 @@ def curves(runs: list[tuple[Method, list[dict], int]], extra_steps: int, path: p
     plt.close(fig)
 
 
-def markdown_rows(rows: list[dict], shown: Sequence[str]) -> list[str]:
-    """A table's header and one line per row: each shown metric as mean ± std over seeds."""
+def markdown_rows(rows: list[dict], shown: Sequence[str], device: str | None = None) -> list[str]:
+    """A table's header and one line per row: each shown metric as mean ± std over seeds.
+    A row kept from an earlier result file, or measured on other cards than ``device`` (the
+    sitting's: a run joined from seeds trained on several machines), names its card and commit."""
     names = {"eval_success": "success", "eval_normalized_distance": "normalized final distance",
              "eval_return": "return"}
     lines = ["| method | " + " | ".join(names.get(k, k) for k in shown) + " | env steps per seed | training s |",
@@ -173,8 +175,8 @@ def markdown_rows(rows: list[dict], shown: Sequence[str]) -> list[str]:
             lines.append(f"| {r['method']} | not yet run ({done}) |" + " |" * (len(shown) + 1))
             continue
         cells = [f"{r['final'][k]['mean']:.3f} ± {r['final'][k]['std']:.3f}" if k in r["final"] else "—" for k in shown]
-        # a row kept from an earlier result file says where it was measured
-        where = f" ({r['device']}, commit {r['commit']})" if r.get("carried") else ""
+        elsewhere = r.get("carried") or (device is not None and r.get("device", device) != device)
+        where = f" ({r['device']}, commit {r['commit']})" if elsewhere else ""
         lines.append(f"| {r['method']}{where} | " + " | ".join(cells) + f" | {r['env_steps_per_seed']:,} | "
                      f"{r['training_s']:.0f} |")
     return lines

@@ -75,7 +75,7 @@ def table(result: dict) -> str:
              f"({result['pretrain_source']}). "
              f"Commit {result['commit']}. Training s: the epochs' own seconds (the first epoch's include its "
              f"compile; evaluation not included).", ""]
-    return "\n".join(lines + markdown_rows(result["rows"], SHOWN)) + "\n"
+    return "\n".join(lines + markdown_rows(result["rows"], SHOWN, result.get("device"))) + "\n"
 
 
 def prefix(scene: str) -> str:

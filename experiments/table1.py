@@ -147,7 +147,7 @@ def table(result: dict) -> str:
                 "and commit above are this sitting's." if any(r.get("carried") for r in result["rows"]) else "")
              + (f" Config overrides, for every method: `{' '.join(result['overrides'])}`."
                 if result.get("overrides") else ""), ""]
-    lines += markdown_rows(result["rows"], SHOWN)
+    lines += markdown_rows(result["rows"], SHOWN, result.get("device"))
     fallen = fallen_line(result["rows"])
     if fallen:
         lines += [""] + fallen

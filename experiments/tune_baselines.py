@@ -66,7 +66,7 @@ def table(result: dict) -> str:
              f"budget {result['budget_env_steps']:,} env steps per seed, Table 1's evaluation; commit "
              f"{result['commit']}. Varied: {', '.join(result['grid'])}; every other setting as in "
              f"`{result['settings_class']}` with {', '.join(result['fixed']) or 'no changes'}.", ""]
-    lines += markdown_rows(result["rows"], table1.SHOWN)
+    lines += markdown_rows(result["rows"], table1.SHOWN, result.get("device"))
     done = [r for r in result["rows"] if r["complete"] and "eval_normalized_distance" in r["final"]]
     if done:
         best = min(done, key=lambda r: r["final"]["eval_normalized_distance"]["mean"])

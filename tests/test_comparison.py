@@ -182,6 +182,11 @@ def test_the_table_says_where_a_kept_row_was_measured():
     line = markdown_rows([row], SHOWN)[-1]
     assert line.startswith("| flat SAC (NVIDIA H100, commit abc1234) | 0.500 ± 0.100 |")
     assert markdown_rows([{**row, "carried": False}], SHOWN)[-1].startswith("| flat SAC | 0.500")
+    # a row this sitting finished from seeds of two cards names them, though not carried
+    mixed = {**row, "carried": False, "device": "NVIDIA H100 + NVIDIA H200"}
+    assert markdown_rows([mixed], SHOWN, "NVIDIA H200")[-1].startswith(
+        "| flat SAC (NVIDIA H100 + NVIDIA H200, commit abc1234) | 0.500")
+    assert markdown_rows([{**row, "carried": False}], SHOWN, "NVIDIA H100")[-1].startswith("| flat SAC | 0.500")
 
 
 def test_a_kept_row_without_per_epoch_figures_stays_as_it_was(tmp_path):
