@@ -108,6 +108,11 @@ class PPOConfig:
     # host work that holds Python's lock (brax traces its program again for every seed: about
     # 20 s of a 1M-step seed's 36 s at 128 envs on an H100, as long on the CPU), which threads take
     # in turn and processes each on a core of their own. Also left out of the run's name.
+    # Measured in Table 1's sittings (1M env steps a seed): on Ant Random Goal (H100) five
+    # processes took 254-261 s a batch on a fresh host, about 190 s with the compile cache warm,
+    # against about 101 s a seed one at a time (twice the throughput); on HalfCheetah Hurdle
+    # (H200) five had not finished their batch after 460 s, against 106 s a seed one at a time
+    # (no gain, and the batch was lost to its call's timeout). Measure a scene before relying on it.
     side_by_side: str = "threads"
 
 
