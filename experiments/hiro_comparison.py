@@ -40,6 +40,7 @@ from envs_mjx import registry
 from experiments.comparison import (Comparison, Method, argument_parser, choose_methods, markdown_rows,  # noqa: F401
                                     refuse_other_overrides, rows_of)
 from experiments.configs import EXPERIMENTS, SKILLS
+from experiments.table1 import TAG_PATTERN
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
 RUNS = pathlib.Path("runs")
@@ -73,14 +74,16 @@ def table(result: dict) -> str:
              f"evaluation episodes per seed at the test goal; budget {result['budget_env_steps']:,} env steps per "
              f"seed after the warm-up; pretrained rows {result['pretrain_env_steps']:,} more "
              f"({result['pretrain_source']}). "
-             f"Commit {result['commit']}. Training s: the epochs' own seconds (the first epoch's include its "
+             + (f"Overrides of the experiment's config: `{' '.join(result['overrides'])}`. " if result.get("overrides") else "")
+             + f"Commit {result['commit']}. Training s: the epochs' own seconds (the first epoch's include its "
              f"compile; evaluation not included).", ""]
     return "\n".join(lines + markdown_rows(result["rows"], SHOWN, result.get("device"))) + "\n"
 
 
-def prefix(scene: str) -> str:
-    """The stem of the scene's result files (``results/<stem>.json`` ...)."""
-    return f"hiro_{scene}"
+def prefix(scene: str, tag: str | None = None) -> str:
+    """The stem of the scene's result files (``results/<stem>.json`` ...); a ``--tag``'s
+    variant (a shorter budget, other overrides) has its own, ``<stem>_<tag>``."""
+    return f"hiro_{scene}" + (f"_{tag}" if tag else "")
 
 
 def run_prefix(scene: str) -> str:
@@ -92,9 +95,16 @@ def main(argv=None) -> int:
     parser = argument_parser(__doc__, "ant_push", RESULTS, RUNS)
     parser.add_argument("--pretrain-steps", type=int, default=None,
                         help="extra env steps per seed of the pretrained row (default: the skills' training steps)")
+    parser.add_argument("--tag", default=None, metavar="NAME",
+                        help="a variant's own result files, hiro_<scene>_<NAME>.* (lower-case letters, digits, '-'), "
+                             "so that its overrides (e.g. train.epochs=10, 1M env steps) do not replace the "
+                             "paper budget's rows")
     parser.add_argument("overrides", nargs="*", help="section.field=value, for every method")
     args = parser.parse_args(argv)
     scene = registry.canonical(args.env)
+    if args.tag is not None and not TAG_PATTERN.fullmatch(args.tag):
+        parser.exit(2, f"error: --tag {args.tag!r} must be lower-case letters, digits and '-', starting with "
+                       f"a letter or digit\n")
     if scene not in HIRO_SCENES:
         parser.exit(2, f"error: {args.env!r} is not one of HIRO's scenes; known: {', '.join(HIRO_SCENES)} "
                        f"(and antmaze, antpush, antfall)\n")
@@ -107,8 +117,9 @@ def main(argv=None) -> int:
         configs = [C.validate(C.apply_overrides(base, list(m.overrides))) for m in every]
     except C.ConfigError as err:
         parser.exit(2, f"error: {err}\n")
-    refuse_other_overrides(parser, pathlib.Path(args.out) / f"{prefix(scene)}.json", args.overrides,
-                           "give another --out")
+    stem = prefix(scene, args.tag)
+    refuse_other_overrides(parser, pathlib.Path(args.out) / f"{stem}.json", args.overrides,
+                           "give --tag NAME (results to hiro_<scene>_<NAME>.*) or another --out")
     if args.check:
         return 0
     steps_per_epoch = base.train.steps_per_epoch
@@ -119,7 +130,8 @@ def main(argv=None) -> int:
               "pretrain_env_steps": extra_epochs * steps_per_epoch,
               "pretrain_source": "the skills' training steps" if args.pretrain_steps is None else "--pretrain-steps",
               "overrides": args.overrides, "config": C.to_dict(base)}
-    comparison = Comparison(prefix=prefix(scene), run_prefix=run_prefix(scene), title=scene, methods=every,
+    title = scene + (f", {args.tag}: {' '.join(args.overrides) or 'no overrides'}" if args.tag else "")
+    comparison = Comparison(prefix=stem, run_prefix=run_prefix(scene), title=title, methods=every,
                             configs=configs, budget_epochs=base.train.epochs, extra_epochs=extra_epochs, shown=SHOWN,
                             describe=table, runs_dir=pathlib.Path(args.runs), out=pathlib.Path(args.out),
                             result_fields=fields, train_only=chosen)

@@ -86,6 +86,7 @@ def test_make_reproduce_runs_the_comparison_and_a_second_sitting_goes_on(tmp_pat
     (["--env", "antpush", "--methods", "flat,nope"], "unknown method(s) nope for ant_push; known: composite"),
     (["--env", "antpush", "--pretrain-steps", "-1"], "--pretrain-steps must be at least 0"),
     (["--env", "antpush", "td3.batch_size=0"], "td3.batch_size"),
+    (["--env", "antpush", "--tag", "1M"], "--tag '1M' must be lower-case letters, digits and '-'"),
 ])
 def test_bad_input_is_refused_in_one_line_and_writes_nothing(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
@@ -94,3 +95,19 @@ def test_bad_input_is_refused_in_one_line_and_writes_nothing(argv, message, tmp_
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
     assert not list(tmp_path.iterdir())
+
+
+def test_a_shorter_budget_has_its_own_files_beside_the_paper_budgets(tmp_path, capsys):
+    """A sitting with other overrides than the scene's result file's is refused (its rows would
+    replace the file's), and goes with a --tag, whose files are its own."""
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "hiro_ant_push.json").write_text(json.dumps({"overrides": [], "rows": []}))
+    argv = ["--env", "antpush", "--out", str(out), "--runs", str(tmp_path / "runs"), "--check", "train.epochs=10"]
+    with pytest.raises(SystemExit) as exit_info:
+        H.main(argv)
+    assert exit_info.value.code == 2
+    assert "give --tag NAME (results to hiro_<scene>_<NAME>.*)" in capsys.readouterr().err
+    assert H.main(argv + ["--tag", "1m"]) == 0
+    assert H.prefix("ant_push", "1m") == "hiro_ant_push_1m"
+    assert sorted(p.name for p in out.iterdir()) == ["hiro_ant_push.json"]

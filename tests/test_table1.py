@@ -421,6 +421,10 @@ def test_result_names_for_the_gpu_script(capsys):
     assert result_names.names("hiro", "pointmass_maze") == ("pointmass_maze", "hiro_pointmass_maze",
                                                             "hiro-pointmass_maze")
     assert result_names.names("table1", "antpush") == ("ant_push", "ant_push", "table1-ant_push")
+    # a shorter HIRO budget has its own files beside the paper budget's
+    assert result_names.names("hiro", "antmaze", tag="1m") == ("ant_maze", "hiro_ant_maze_1m", "hiro-ant_maze")
+    assert result_names.main(["tune", "pusher", "flat", "--tag", "x"]) == 2
+    assert capsys.readouterr().err == "error: --tag is Table 1's and HIRO's option, not tune's\n"
     assert result_names.names("table1", "pusher", paper_budget=True) == ("pusher", "pusher_3M", "table1-pusher")
     assert result_names.main(["table1", "pusher", "composite", "--paper-budget"]) == 0
     assert capsys.readouterr().out == "pusher pusher_3M table1-pusher\n"
@@ -434,8 +438,8 @@ def test_result_names_for_the_gpu_script(capsys):
     assert capsys.readouterr().out == "ant_fall hiro_ant_fall hiro-ant_fall\n"
     assert result_names.main(["table1", "ant_cross_maze", "composite", "--paper-budget", "--tag", "progress"]) == 0
     assert capsys.readouterr().out == "ant_cross_maze ant_cross_maze_3M_progress table1-ant_cross_maze\n"
-    assert result_names.main(["hiro", "antfall", "composite", "--tag", "x"]) == 2
-    assert capsys.readouterr().err == "error: --tag is Table 1's option, not hiro's\n"
+    assert result_names.main(["hiro", "antfall", "composite", "--tag", "x"]) == 0
+    assert capsys.readouterr().out == "ant_fall hiro_ant_fall_x hiro-ant_fall\n"
 
 
 def test_other_overrides_go_to_a_tagged_file_and_never_replace_the_rows_measured(tmp_path, capsys):
