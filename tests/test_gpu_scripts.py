@@ -174,7 +174,8 @@ def test_checking_sittings_trains_and_writes_nothing(tmp_path, monkeypatch):
     good = [f"table1 pusher composer-ppo 200 --runs {runs} --composer-ppo clip_epsilon=0.2",
             f"table1 ant_cross_maze composite 500 --paper-budget --runs {runs}",
             f"tune halfcheetah_hurdle flat 300 --grid sac.reward_scale=1,20 --runs {runs}",
-            f"hiro ant_maze composite,flat 200 --runs {runs}"]
+            f"hiro ant_maze composite,flat 200 --runs {runs}",
+            f"hiro ant_maze composite 200 --runs {runs} --tag 1m train.epochs=10"]
     assert check_sittings.main(good) == 0
     assert list(tmp_path.iterdir()) == []  # no run folder, no results
     assert check_sittings.check("table1 pusher composer-ppo 200 --composer-ppo clip=0.2").startswith(
