@@ -276,7 +276,10 @@ def _train_seed(config: C.Config, ppo: PPOConfig, env, epochs: int, seed: int, e
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as brax_ppo
 
-    records, last, device = [], [time.time()], runner.device_name()
+    from experiments.comparison import commit
+
+    # (device, commit: a row joined from seeds of several sittings names every card and commit)
+    records, last, device, code = [], [time.time()], runner.device_name(), commit()
 
     def evaluated(step, make_policy, params):
         if step == 0:
@@ -286,7 +289,7 @@ def _train_seed(config: C.Config, ppo: PPOConfig, env, epochs: int, seed: int, e
         # (ended_at: the clock time, so seeds trained side by side count their shared time once;
         # seeds_at_once: how many the sitting trained at once, by which a plan reads the seconds)
         records.append({"epoch": len(records) + 1, "env_steps": int(step), "seconds": now - last[0],
-                        "ended_at": now, "seeds_at_once": ppo.seeds_at_once, "device": device,
+                        "ended_at": now, "seeds_at_once": ppo.seeds_at_once, "device": device, "commit": code,
                         **{k: float(v) for k, v in figures.items()}})
         last[0] = now
 
@@ -340,10 +343,12 @@ def _join(run_dir: pathlib.Path, seeds: int) -> None:
     for i, seconds in enumerate(wall_seconds([records[:length] for records in per_seed])):
         rows = [records[i] for records in per_seed]
         record = {"epoch": i + 1, "env_steps": rows[0]["env_steps"], "seconds": seconds}
-        # seeds carried from another machine's sitting (progress) may have trained on another card
-        devices = sorted({r["device"] for r in rows if r.get("device")})
-        if devices:
-            record["device"] = " + ".join(devices)
+        # seeds carried from another machine's sitting (progress) may have trained on another
+        # card, at another commit
+        for key in ("device", "commit"):
+            values = sorted({r[key] for r in rows if r.get(key)})
+            if values:
+                record[key] = " + ".join(values)
         record.update({k: [r[k] for r in rows] for k in rows[0] if k.startswith("eval_")})
         joined.append(record)
     runlog.rewrite(run_dir / "log.jsonl", joined)

@@ -331,10 +331,11 @@ class Comparison:
             done.append((m, records, self.budget_epochs))
             for row in rows_of(m, records, self.budget_epochs, self.extra_epochs, self.shown):
                 if row["complete"]:
-                    # (a run joined from pieces trained on several machines names their cards)
-                    measured_on = records[-1].get("device") or device
+                    # (a run joined from pieces trained on several machines, at several commits,
+                    # names their cards and commits where its log does)
+                    measured_on, measured_at = records[-1].get("device") or device, records[-1].get("commit") or code
                     row.update(run=name, device=origin["device"] if origin else measured_on,
-                               commit=origin["commit"] if origin else code, carried=origin is not None,
+                               commit=origin["commit"] if origin else measured_at, carried=origin is not None,
                                history=[_figures_of(r, self.shown, final=i + 1 in finals)
                                         for i, r in enumerate(records[:self.epochs_of(m)])])
                 elif m.progress:

@@ -10,10 +10,11 @@ import json
 import pytest
 
 from composer import config as C
-from composer import runlog
+from composer import runlog, runner
 from composer import ppo as composer_ppo
 from composer.trpo import TRPOConfig
 from experiments import brax_ppo, result_names, table1, tune_baselines
+from experiments.comparison import commit
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
 
@@ -168,11 +169,22 @@ def test_brax_ppo_trains_our_scene_reports_our_evaluation_and_goes_on_from_its_s
     assert not row["complete"] and row["run"] == gone.name
     assert (row["progress"]["done"], row["progress"]["of"], row["progress"]["unit"]) == (1, 2, "seeds")
     assert "| PPO (brax) | not yet run (1 of 2 seeds) |" in (out / "pointmass_comparison.md").read_text()
+    # the carried seed says it trained on another card at another commit
+    assert {r["commit"] for r in row["progress"]["logs"]["0"]} == {commit()}
+    result = json.loads((out / "pointmass_comparison.json").read_text())
+    for r in result["rows"]:
+        for records in r.get("progress", {}).get("logs", {}).values():
+            for record in records:
+                record.update(device="Card A", commit="aaa1111")
+    (out / "pointmass_comparison.json").write_text(json.dumps(result))
+    first = "".join(json.dumps({**json.loads(x), "device": "Card A", "commit": "aaa1111"}) + "\n"
+                    for x in first.splitlines())
     runs = tmp_path / "runs"  # another host's: the first run folder is not there
     assert table1.main(argv + ["--runs", str(runs)]) == 0
     (run_dir,) = runs.iterdir()
     assert run_dir.name == gone.name
-    assert (run_dir / "seed_0.jsonl").read_text() == first  # carried, not trained again (its seconds too)
+    assert [json.loads(x) for x in (run_dir / "seed_0.jsonl").read_text().splitlines()] == [
+        json.loads(x) for x in first.splitlines()]  # carried, not trained again (its seconds too)
     records = [json.loads(x) for x in (run_dir / "log.jsonl").read_text().splitlines()]
     assert [r["epoch"] for r in records] == [1, 2]
     assert records[-1]["env_steps"] >= 128 and records[0]["env_steps"] < records[-1]["env_steps"]
@@ -183,6 +195,10 @@ def test_brax_ppo_trains_our_scene_reports_our_evaluation_and_goes_on_from_its_s
     (row,) = [r for r in json.loads((out / "pointmass_comparison.json").read_text())["rows"] if r["slug"] == "ppo"]
     assert row["complete"] and "progress" not in row
     assert row["final"]["eval_normalized_distance"]["per_seed"] == records[-1]["eval_normalized_distance"]
+    # the row joined from the two sittings' seeds names both cards and both commits
+    here = runner.device_name()
+    assert (row["device"], row["commit"]) == (" + ".join(sorted({"Card A", here})), " + ".join(sorted({"aaa1111", commit()})))
+    assert f"| PPO (brax) ({row['device']}, commit {row['commit']}) |" in (out / "pointmass_comparison.md").read_text()
     before = (run_dir / "log.jsonl").read_text()
     assert table1.main(argv + ["--runs", str(runs)]) == 0  # its seeds are done: nothing trains
     assert (run_dir / "log.jsonl").read_text() == before
