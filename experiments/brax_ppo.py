@@ -176,7 +176,8 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     train is one seed's program). A sitting starts a seed (beside others or after them) only
     if one as long as the quickest finished so far, earlier sittings' included, still ends
     within ``time_limit_s`` (``composer.time_limit``): with nothing finished yet, the first
-    seeds side by side start together whatever the limit."""
+    seeds side by side start together whatever the limit. A seed begun stops, its epochs lost,
+    once its second and later epochs say it would end past the limit (``ends_past``)."""
     from experiments.bench import _ensure_device_put_replicated
 
     _ensure_device_put_replicated()  # (brax calls what jax 0.10 removed)
@@ -198,6 +199,9 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     seed_seconds = [sum(time_limit.logged_seconds(records)) for records in logged if len(records) >= epochs]
     stopped, failures = [], []
     evaluation = _shared_evaluation(config, eval_env)
+    # a seed begun stops once its steady epochs say it would end past the limit (its epochs
+    # are lost, but the call's timeout does not then kill the sitting and every seed with it)
+    deadline = None if time_limit_s is None else started + time_limit_s
     one_at_a_time = side_by_side <= 1
     in_processes = not one_at_a_time and ppo.side_by_side == "processes"
 
@@ -219,10 +223,16 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
                 seed_started = time.time()
                 log(f"{run_dir}: brax PPO, seed {seed + 1} of {config.train.seeds}, "
                     f"{epochs * config.train.steps_per_epoch:,} env steps")
-                if in_processes:
-                    _train_seed_in_process(run_dir, seed)  # (which writes the seed's log)
-                else:
-                    _train_seed(config, ppo, env, epochs, seed, evaluation, run_dir)
+                try:
+                    if in_processes:
+                        _train_seed_in_process(run_dir, seed, deadline)  # (which writes the seed's log)
+                    else:
+                        _train_seed(config, ppo, env, epochs, seed, evaluation, run_dir, deadline)
+                except SeedStopped:
+                    log(f"{run_dir}: brax PPO, seed {seed + 1} stopped: it would have ended past the time limit")
+                    with lock:
+                        stopped.append(True)
+                    return
                 if one_at_a_time:
                     # (side by side, another seed may be compiling: the caches are dropped after all)
                     runner.release_compiled_programs()
@@ -269,10 +279,30 @@ def _shared_evaluation(config: C.Config, eval_env):
     return evaluate
 
 
+class SeedStopped(Exception):
+    """A seed stopped before its end: it would have ended past its sitting's deadline."""
+
+
+# A seed's process that stopped so exits with this status (its parent raises SeedStopped).
+STOPPED_STATUS = 3
+
+
+def ends_past(ended_at: list[float], epochs: int, deadline: float | None) -> bool:
+    """Whether a seed whose first ``len(ended_at)`` epochs ended at those clock times would end
+    past ``deadline``, its remaining epochs each as long as its epochs after the first took on
+    average (the first holds the compile). Needs two epochs; a finished seed never does."""
+    done = len(ended_at)
+    if deadline is None or done < 2 or done >= epochs:
+        return False
+    per_epoch = (ended_at[-1] - ended_at[0]) / (done - 1)
+    return ended_at[-1] + per_epoch * (epochs - done) > deadline
+
+
 def _train_seed(config: C.Config, ppo: PPOConfig, env, epochs: int, seed: int, evaluate,
-                run_dir: pathlib.Path) -> None:
+                run_dir: pathlib.Path, deadline: float | None = None) -> None:
     """One seed of brax's PPO, its evaluation records (one per epoch's worth of env steps)
-    written to ``seed_<k>.jsonl`` in ``run_dir`` once it is done."""
+    written to ``seed_<k>.jsonl`` in ``run_dir`` once it is done. Raises ``SeedStopped``, having
+    written nothing, once its epochs say it would end past ``deadline`` (a clock time)."""
     from brax.training.agents.ppo import networks as ppo_networks
     from brax.training.agents.ppo import train as brax_ppo
 
@@ -292,6 +322,8 @@ def _train_seed(config: C.Config, ppo: PPOConfig, env, epochs: int, seed: int, e
                         "ended_at": now, "seeds_at_once": ppo.seeds_at_once, "device": device, "commit": code,
                         **{k: float(v) for k, v in figures.items()}})
         last[0] = now
+        if ends_past([r["ended_at"] for r in records], epochs, deadline):
+            raise SeedStopped(f"seed {seed}: {len(records)} of {epochs} epochs would end past the deadline")
 
     brax_ppo.train(
         environment=env, num_timesteps=epochs * config.train.steps_per_epoch,
@@ -379,7 +411,7 @@ def wall_seconds(per_seed: list[list[dict]]) -> list[float]:
     return out
 
 
-def _train_seed_in_process(run_dir: pathlib.Path, seed: int) -> None:
+def _train_seed_in_process(run_dir: pathlib.Path, seed: int, deadline: float | None = None) -> None:
     """One seed in a process of its own (``ppo.side_by_side == "processes"``): the run
     folder's config.json says what to train and the process writes the seed's log, so a
     seed learns what it learns in a thread. Its output goes to ``seed_<k>.out`` there; a
@@ -397,8 +429,11 @@ def _train_seed_in_process(run_dir: pathlib.Path, seed: int) -> None:
     out = run_dir / f"seed_{seed}.out"
     with out.open("w") as stream:
         code = subprocess.run([sys.executable, "-m", "experiments.brax_ppo", "--run-dir", str(run_dir),
-                               "--seed", str(seed), "--parent", str(os.getpid())],
+                               "--seed", str(seed), "--parent", str(os.getpid())]
+                              + ([] if deadline is None else ["--deadline", repr(deadline)]),
                               stdout=stream, stderr=subprocess.STDOUT, env=env, check=False).returncode
+    if code == STOPPED_STATUS:
+        raise SeedStopped(f"seed {seed} in its own process stopped before the deadline")
     if code:
         lines = out.read_text().strip().splitlines()
         raise RuntimeError(f"brax PPO seed {seed} in its own process exited with status {code}: "
@@ -423,6 +458,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--run-dir", type=pathlib.Path, required=True)
     parser.add_argument("--seed", type=int, required=True)
     parser.add_argument("--parent", type=int, default=None, help="the pid whose end ends this process too")
+    parser.add_argument("--deadline", type=float, default=None,
+                        help="a clock time (time.time()): stop, with status 3, once the seed would end past it")
     args = parser.parse_args(argv)
     if args.parent is not None:
         _die_with(args.parent)
@@ -434,7 +471,12 @@ def main(argv: list[str] | None = None) -> int:
         parser.exit(2, f"error: --seed must lie in [0, {config.train.seeds}), got {args.seed}\n")
     _ensure_device_put_replicated()
     env, eval_env = runner.make_scenes(config)
-    _train_seed(config, ppo, env, described["epochs"], args.seed, _shared_evaluation(config, eval_env), args.run_dir)
+    try:
+        _train_seed(config, ppo, env, described["epochs"], args.seed, _shared_evaluation(config, eval_env),
+                    args.run_dir, args.deadline)
+    except SeedStopped as stop:
+        print(f"stopped: {stop}", flush=True)
+        return STOPPED_STATUS
     return 0
 
 
