@@ -177,7 +177,7 @@ def train_ppo(config: C.Config, ppo: PPOConfig, run_dir: pathlib.Path, epochs: i
     if one as long as the quickest finished so far, earlier sittings' included, still ends
     within ``time_limit_s`` (``composer.time_limit``): with nothing finished yet, the first
     seeds side by side start together whatever the limit. A seed begun stops, its epochs lost,
-    once its second and later epochs say it would end past the limit (``ends_past``)."""
+    once its third and later epochs say it would end past the limit (``ends_past``)."""
     from experiments.bench import _ensure_device_put_replicated
 
     _ensure_device_put_replicated()  # (brax calls what jax 0.10 removed)
@@ -289,12 +289,14 @@ STOPPED_STATUS = 3
 
 def ends_past(ended_at: list[float], epochs: int, deadline: float | None) -> bool:
     """Whether a seed whose first ``len(ended_at)`` epochs ended at those clock times would end
-    past ``deadline``, its remaining epochs each as long as its epochs after the first took on
-    average (the first holds the compile). Needs two epochs; a finished seed never does."""
+    past ``deadline``, its remaining epochs each as long as its epochs after the second took on
+    average: its first two hold its tracing and compiles (on Pusher about 27 s more than its
+    3.3 s steady epochs), so a rate from them would stop seeds that fit. Needs three epochs; a
+    finished seed never stops."""
     done = len(ended_at)
-    if deadline is None or done < 2 or done >= epochs:
+    if deadline is None or done < 3 or done >= epochs:
         return False
-    per_epoch = (ended_at[-1] - ended_at[0]) / (done - 1)
+    per_epoch = (ended_at[-1] - ended_at[1]) / (done - 2)
     return ended_at[-1] + per_epoch * (epochs - done) > deadline
 
 

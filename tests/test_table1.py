@@ -250,20 +250,21 @@ def test_brax_ppo_seeds_side_by_side_learn_what_they_learn_one_at_a_time(tmp_pat
 
 
 def test_a_brax_ppo_seed_that_would_end_past_its_deadline_says_so_from_its_steady_epochs():
-    """Hand-computed: the first epoch (its compile) is left out of the rate; one epoch is not
-    enough to tell; a finished seed never stops; no deadline, never."""
-    # epochs ended at 100 (compile), 110, 120: 10 s each after the first, 7 more -> ends at 190
-    assert not brax_ppo.ends_past([100.0, 110.0, 120.0], 10, 190.0)
-    assert brax_ppo.ends_past([100.0, 110.0, 120.0], 10, 189.0)
-    assert not brax_ppo.ends_past([100.0], 10, 0.0)  # one epoch: no rate yet
-    assert not brax_ppo.ends_past([100.0, 110.0], 2, 0.0)  # done
-    assert not brax_ppo.ends_past([100.0, 110.0, 120.0], 10, None)
+    """Hand-computed: the first two epochs (tracing, compiles) are left out of the rate; two
+    epochs are not enough to tell; a finished seed never stops; no deadline, never."""
+    # epochs ended at 100 (compile), 130 (more compiling), 140, 150: 10 s each after the
+    # second, 6 more of 10 -> ends at 210 (from the first two's pace it would be past 300)
+    assert not brax_ppo.ends_past([100.0, 130.0, 140.0, 150.0], 10, 210.0)
+    assert brax_ppo.ends_past([100.0, 130.0, 140.0, 150.0], 10, 209.0)
+    assert not brax_ppo.ends_past([100.0, 130.0], 10, 0.0)  # two epochs: no rate yet
+    assert not brax_ppo.ends_past([100.0, 130.0, 140.0], 3, 0.0)  # done
+    assert not brax_ppo.ends_past([100.0, 130.0, 140.0, 150.0], 10, None)
 
 
 @pytest.mark.parametrize("side_by_side", ["threads", "processes"])
 def test_brax_ppo_seeds_begun_stop_when_they_would_end_past_the_limit(tmp_path, side_by_side):
     """A sitting out of time still starts its first seeds (none finished says how long one
-    takes), but each stops after its second epoch, its rate then known, writing no log: the
+    takes), but each stops after its third epoch, its rate then known, writing no log: the
     sitting ends within its call rather than being killed with every seed in it."""
     config = C.apply_overrides(EXPERIMENTS["pointmass"], TINY + ["train.seeds=2", "policy=flat"])
     ppo = brax_ppo.PPOConfig(num_envs=4, batch_size=4, num_minibatches=2, unroll_length=2, hidden=(8, 8),
