@@ -24,6 +24,7 @@ import dataclasses
 import hashlib
 import json
 import pathlib
+import re
 import subprocess
 import sys
 import time
@@ -444,6 +445,17 @@ def argument_parser(description: str, default_env: str, results: pathlib.Path, r
                         help="check the arguments (scene, methods, settings, overrides, against the result file's) "
                              "and exit: train and write nothing")
     return parser
+
+
+# A --tag names a variant's result files (<stem>_<tag>.*): lower-case letters, digits and '-'.
+TAG_PATTERN = re.compile(r"[a-z0-9][a-z0-9-]*")
+
+
+def refuse_bad_tag(parser, tag: str | None) -> None:
+    """Exits 2, before anything is written, where ``--tag`` is not a name for result files."""
+    if tag is not None and not TAG_PATTERN.fullmatch(tag):
+        parser.exit(2, f"error: --tag {tag!r} must be lower-case letters, digits and '-', starting with "
+                       f"a letter or digit\n")
 
 
 def refuse_other_overrides(parser, path: pathlib.Path, overrides: Sequence[str], remedy: str) -> None:

@@ -38,9 +38,8 @@ import sys
 from composer import config as C
 from envs_mjx import registry
 from experiments.comparison import (Comparison, Method, argument_parser, choose_methods, markdown_rows,  # noqa: F401
-                                    refuse_other_overrides, rows_of)
+                                    refuse_bad_tag, refuse_other_overrides, rows_of)
 from experiments.configs import EXPERIMENTS, SKILLS
-from experiments.table1 import TAG_PATTERN
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
 RUNS = pathlib.Path("runs")
@@ -102,9 +101,7 @@ def main(argv=None) -> int:
     parser.add_argument("overrides", nargs="*", help="section.field=value, for every method")
     args = parser.parse_args(argv)
     scene = registry.canonical(args.env)
-    if args.tag is not None and not TAG_PATTERN.fullmatch(args.tag):
-        parser.exit(2, f"error: --tag {args.tag!r} must be lower-case letters, digits and '-', starting with "
-                       f"a letter or digit\n")
+    refuse_bad_tag(parser, args.tag)
     if scene not in HIRO_SCENES:
         parser.exit(2, f"error: {args.env!r} is not one of HIRO's scenes; known: {', '.join(HIRO_SCENES)} "
                        f"(and antmaze, antpush, antfall)\n")

@@ -34,7 +34,6 @@ import dataclasses
 import functools
 import json
 import pathlib
-import re
 import sys
 from typing import Sequence
 
@@ -47,7 +46,7 @@ from composer.trpo import TRPOConfig
 from composer.trpo import check as trpo_check
 from experiments import brax_ppo, onpolicy_method
 from experiments.comparison import (Comparison, Method, argument_parser, choose_methods, fallen_line, goal_rows,
-                                    markdown_rows, refuse_other_overrides)
+                                    markdown_rows, refuse_bad_tag, refuse_other_overrides)
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -116,9 +115,6 @@ def prefix(scene: str, paper_budget: bool = False, tag: str | None = None) -> st
     variant (other overrides) has its own, ``<stem>_<tag>``, beside the paper config's."""
     return ((f"{scene}_comparison" if scene == "pointmass" else scene) + ("_3M" if paper_budget else "")
             + (f"_{tag}" if tag else ""))
-
-
-TAG_PATTERN = re.compile(r"[a-z0-9][a-z0-9-]*")
 
 
 def paper_budget_epochs(config: C.Config) -> int:
@@ -296,9 +292,7 @@ def main(argv=None) -> int:
     scene = registry.canonical(args.env)
     if scene not in SCENES:
         parser.exit(2, f"error: {args.env!r} is not one of Table 1's scenes; known: {', '.join(SCENES)}\n")
-    if args.tag is not None and not TAG_PATTERN.fullmatch(args.tag):
-        parser.exit(2, f"error: --tag {args.tag!r} must be lower-case letters, digits and '-', starting with "
-                       f"a letter or digit\n")
+    refuse_bad_tag(parser, args.tag)
     try:
         ppo = _settings(brax_ppo.PPOConfig(), "--ppo", args.ppo)
         trpo = _settings(TRPOConfig(), "--trpo", args.trpo)
