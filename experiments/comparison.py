@@ -161,10 +161,15 @@ def curves(runs: list[tuple[Method, list[dict], int]], extra_steps: int, path: p
     plt.close(fig)
 
 
+def measured_elsewhere(row: dict, device: str | None = None) -> bool:
+    """Whether a row was not (only) measured in this sitting, on ``device``: kept from an
+    earlier result file, or joined from seeds trained on other cards (its table names them)."""
+    return bool(row.get("carried")) or (device is not None and row.get("device", device) != device)
+
+
 def markdown_rows(rows: list[dict], shown: Sequence[str], device: str | None = None) -> list[str]:
     """A table's header and one line per row: each shown metric as mean ± std over seeds.
-    A row kept from an earlier result file, or measured on other cards than ``device`` (the
-    sitting's: a run joined from seeds trained on several machines), names its card and commit."""
+    A row ``measured_elsewhere`` than this sitting's ``device`` names its card and commit."""
     names = {"eval_success": "success", "eval_normalized_distance": "normalized final distance",
              "eval_return": "return"}
     lines = ["| method | " + " | ".join(names.get(k, k) for k in shown) + " | env steps per seed | training s |",
@@ -176,8 +181,7 @@ def markdown_rows(rows: list[dict], shown: Sequence[str], device: str | None = N
             lines.append(f"| {r['method']} | not yet run ({done}) |" + " |" * (len(shown) + 1))
             continue
         cells = [f"{r['final'][k]['mean']:.3f} ± {r['final'][k]['std']:.3f}" if k in r["final"] else "—" for k in shown]
-        elsewhere = r.get("carried") or (device is not None and r.get("device", device) != device)
-        where = f" ({r['device']}, commit {r['commit']})" if elsewhere else ""
+        where = f" ({r['device']}, commit {r['commit']})" if measured_elsewhere(r, device) else ""
         lines.append(f"| {r['method']}{where} | " + " | ".join(cells) + f" | {r['env_steps_per_seed']:,} | "
                      f"{r['training_s']:.0f} |")
     return lines

@@ -46,7 +46,8 @@ from composer.trpo import TRPOConfig
 from composer.trpo import check as trpo_check
 from experiments import brax_ppo, onpolicy_method
 from experiments.comparison import (Comparison, Method, argument_parser, choose_methods, fallen_line, goal_rows,
-                                    markdown_rows, refuse_bad_tag, refuse_other_overrides)
+                                    markdown_rows, measured_elsewhere, refuse_bad_tag,
+                                    refuse_other_overrides)
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -140,7 +141,8 @@ def table(result: dict) -> str:
              f"or, for seeds whose logs do not say when they trained (before 2026-12-23's sittings), the sum of "
              f"their own)."
              + (" Rows measured in an earlier sitting, on another machine, name its card and commit; the card "
-                "and commit above are this sitting's." if any(r.get("carried") for r in result["rows"]) else "")
+                "and commit above are this sitting's."
+                if any(measured_elsewhere(r, result.get("device")) for r in result["rows"]) else "")
              + (f" Config overrides, for every method: `{' '.join(result['overrides'])}`."
                 if result.get("overrides") else ""), ""]
     lines += markdown_rows(result["rows"], SHOWN, result.get("device"))
