@@ -60,13 +60,16 @@ class SACConfig:
 
 @dataclass(frozen=True)
 class TD3Config:
-    """TD3 (Fujimoto et al. 2018) as HIRO's reference code runs it at both of its levels
+    """TD3 (Fujimoto et al. 2018) with HIRO's reference code's values at both of its levels
     (FACTS.md): 300-300 actor and twin critics, Adam at 1e-4 (actor) and 1e-3 (critics),
-    the actor and the targets updated every second step, target-policy noise 0.2 clipped
-    at 0.5, a Huber TD loss. The paper's Table 3 gives HIRO's minibatch as 128 (HIRO's code
-    100). Actions are in [-1, 1]; ``exploration_noise`` is the std of the Gaussian added while
-    collecting, in those units (TD3's paper: 0.1 of the range; HIRO's low level: 1 of its
-    ant's ±30, i.e. 1/30)."""
+    the actor and the targets updated every second step, a Huber TD loss. The paper's Table 3
+    gives HIRO's minibatch as 128 (HIRO's code 100). Actions are in [-1, 1], and the noises are
+    in those units: ``exploration_noise``, the std of the Gaussian added while collecting
+    (TD3's paper: 0.1 of the range; HIRO's low level: 1 of its ant's ±30, i.e. 1/30), and
+    ``target_noise`` clipped at ``target_noise_clip``, the target-policy smoothing (TD3's
+    paper: 0.2 and 0.5 of the range). HIRO's code adds its 0.2 clipped at 0.5 in raw action
+    units, 1/150 of its ant's range: the HIRO ant experiments set that fraction, and the high
+    level's is ``HIROConfig.goal_target_noise``, in goal units."""
 
     actor_learning_rate: float = 1e-4
     critic_learning_rate: float = 1e-3
@@ -99,6 +102,11 @@ class HIROConfig:
     goal_space: str = "xy"
     goal_range: float = 10.0  # xy goals lie in [-range, range] per dimension (HIRO: ±10)
     goal_noise: float = 1.0  # std of the high level's exploration noise, in goal units (HIRO: 1)
+    # The high level's target-policy smoothing, in goal units: HIRO's code adds N(0, 0.2²)
+    # clipped at ±0.5 to its target actor's goal in raw units (its ddpg_agent's TD3Agent), not
+    # a fraction of the range as TD3's paper does.
+    goal_target_noise: float = 0.2
+    goal_target_noise_clip: float = 0.5
     high_reward_scale: float = 0.1  # the high level learns from 0.1 x the env's rewards summed over its steps
     # Off-policy correction: relabel each replayed goal with the most likely of this many
     # candidates (the original, the achieved displacement, and draws around it); 1 turns it off.
@@ -273,6 +281,8 @@ def validate(config: Config) -> Config:
             raise ConfigError(f"{section}.tau must be in (0, 1], got {cfg.tau}")
     for name, value in (("td3.target_noise", d.target_noise), ("td3.target_noise_clip", d.target_noise_clip),
                         ("td3.exploration_noise", d.exploration_noise), ("hiro.goal_noise", h.goal_noise),
+                        ("hiro.goal_target_noise", h.goal_target_noise),
+                        ("hiro.goal_target_noise_clip", h.goal_target_noise_clip),
                         ("hiro.high_reward_scale", h.high_reward_scale)):
         if value < 0:
             raise ConfigError(f"{name} must be >= 0, got {value}")

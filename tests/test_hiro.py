@@ -15,6 +15,7 @@ import pytest
 from composer import config as C
 from composer import hiro, replay
 from composer.hiro import goals as G
+from composer.hiro import learner as hiro_learner
 from composer.policies import flat_policy
 from composer.training import make_train
 from envs_mjx import registry
@@ -124,6 +125,35 @@ def test_steps_per_goal_is_set_in_seconds():
     assert env.dt == pytest.approx(0.25) and p.c == 4
     ant = registry.make("ant_maze")
     assert hiro.steps_per_goal(ant, 1.0) == round(1.0 / ant.dt)  # 50 for the paper's ant (0.02 s)
+
+
+def test_each_levels_noises_are_in_its_own_units(monkeypatch):
+    """The low level's TD3 noises are the config's (fractions of its [-1, 1] actions); the
+    high level's are HIRO's goal units over the range: exploration 1 and target smoothing
+    0.2 clipped at 0.5 by default, as HIRO's code adds them to its raw goals."""
+    seen = []
+    real = hiro_learner.td3.make_learner
+
+    def spy(policy, obs_size, action_size, config, axis_name=None):
+        seen.append(config)
+        return real(policy, obs_size, action_size, config, axis_name)
+
+    monkeypatch.setattr(hiro_learner.td3, "make_learner", spy)
+    env = registry.make("pointmass")
+    low_td3 = dataclasses.replace(CONFIG.td3, exploration_noise=0.05, target_noise=0.01, target_noise_clip=0.02)
+    config = dataclasses.replace(CONFIG, td3=low_td3)
+    hiro.make_parts(env, flat_policy(env.action_size, config.td3.hidden), config)
+    low, high = seen
+    assert (low.exploration_noise, low.target_noise, low.target_noise_clip) == (0.05, 0.01, 0.02)
+    assert (high.exploration_noise, high.target_noise, high.target_noise_clip) == pytest.approx(
+        (1.0 / RANGE, 0.2 / RANGE, 0.5 / RANGE))
+    seen.clear()
+    wide = dataclasses.replace(config, hiro=dataclasses.replace(config.hiro, goal_target_noise=3.0,
+                                                                  goal_target_noise_clip=4.0))
+    hiro.make_parts(env, flat_policy(env.action_size, config.td3.hidden), wide)
+    assert (seen[1].target_noise, seen[1].target_noise_clip) == pytest.approx((3.0 / RANGE, 4.0 / RANGE))
+    with pytest.raises(C.ConfigError, match="hiro.goal_target_noise must be >= 0"):
+        C.validate(dataclasses.replace(config, hiro=dataclasses.replace(config.hiro, goal_target_noise=-0.1)))
 
 
 def test_memory_sets_a_goal_every_c_steps_and_carries_it_in_between():

@@ -84,10 +84,12 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
         return jnp.concatenate([obs[..., :skill], goal / bound], axis=-1)
 
     low = td3.make_learner(low_policy, skill + dims, env.action_size, cfg, axis_name)
-    # The high level's actions are goals / range in [-1, 1]; its noise is set in xy goal units
-    # and is the same fraction of every dimension's range.
-    high = td3.make_learner(flat_policy(dims, cfg.hidden), env.observation_size, dims,
-                            dataclasses.replace(cfg, exploration_noise=h.goal_noise / h.goal_range), axis_name)
+    # The high level's actions are goals / range in [-1, 1]; its noises are set in xy goal
+    # units and are the same fraction of every dimension's range.
+    high_td3 = dataclasses.replace(cfg, exploration_noise=h.goal_noise / h.goal_range,
+                                   target_noise=h.goal_target_noise / h.goal_range,
+                                   target_noise_clip=h.goal_target_noise_clip / h.goal_range)
+    high = td3.make_learner(flat_policy(dims, cfg.hidden), env.observation_size, dims, high_td3, axis_name)
 
     def init(key):
         k_low, k_high = jax.random.split(key)
