@@ -103,10 +103,10 @@ class HIROConfig:
     goal_range: float = 10.0  # xy goals lie in [-range, range] per dimension (HIRO: ±10)
     goal_noise: float = 1.0  # std of the high level's exploration noise, in goal units (HIRO: 1)
     # The high level's target-policy smoothing, in goal units: HIRO's code adds N(0, 0.2²)
-    # clipped at ±0.5 to its target actor's goal in raw units (its ddpg_agent's TD3Agent), not
-    # a fraction of the range as TD3's paper does.
-    goal_target_noise: float = 0.2
-    goal_target_noise_clip: float = 0.5
+    # clipped at ±0.5 to its target actor's goal in raw units (its ddpg_agent's TD3Agent), as
+    # the HIRO ant experiments set. None: ``td3``'s, as a fraction of the range (TD3's paper).
+    goal_target_noise: Optional[float] = None
+    goal_target_noise_clip: Optional[float] = None
     high_reward_scale: float = 0.1  # the high level learns from 0.1 x the env's rewards summed over its steps
     # Off-policy correction: relabel each replayed goal with the most likely of this many
     # candidates (the original, the achieved displacement, and draws around it); 1 turns it off.
@@ -281,8 +281,8 @@ def validate(config: Config) -> Config:
             raise ConfigError(f"{section}.tau must be in (0, 1], got {cfg.tau}")
     for name, value in (("td3.target_noise", d.target_noise), ("td3.target_noise_clip", d.target_noise_clip),
                         ("td3.exploration_noise", d.exploration_noise), ("hiro.goal_noise", h.goal_noise),
-                        ("hiro.goal_target_noise", h.goal_target_noise),
-                        ("hiro.goal_target_noise_clip", h.goal_target_noise_clip),
+                        ("hiro.goal_target_noise", h.goal_target_noise or 0.0),
+                        ("hiro.goal_target_noise_clip", h.goal_target_noise_clip or 0.0),
                         ("hiro.high_reward_scale", h.high_reward_scale)):
         if value < 0:
             raise ConfigError(f"{name} must be >= 0, got {value}")

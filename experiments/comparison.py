@@ -55,12 +55,20 @@ class Method:
     restore: Callable | None = None
 
 
+# Fields added after rows were measured whose None keeps the behaviour from before them: left
+# out of the hash while None, so the runs of those rows keep their names.
+ADDED_LATER = (("hiro", "goal_target_noise"), ("hiro", "goal_target_noise_clip"))
+
+
 def config_hash(config: C.Config, settings: dict | None = None, *, before_scene: bool = False) -> str:
     """8 hex digits of the config (and ``settings``) without its name and epochs: more epochs
     continue a run. ``before_scene``: the hash as it was before the config had a ``scene``
     section (22c6d1f), for a config that leaves the section unset (the same task then)."""
     described = C.to_dict(dataclasses.replace(config, run_name=None,
                                               train=dataclasses.replace(config.train, epochs=0)))
+    for section, field in ADDED_LATER:
+        if described[section][field] is None:
+            del described[section][field]
     if before_scene:
         del described["scene"]
     if settings:

@@ -95,7 +95,7 @@ HIRO_ANT = Config(
     # smoothing 0.2 clipped at 0.5 (TD3's own 0.2 of the range would be 30 times as large,
     # six times the exploration noise)
     td3=TD3Config(batch_size=128, exploration_noise=1.0 / 30.0, target_noise=0.2 / 30.0, target_noise_clip=0.5 / 30.0),
-    hiro=HIROConfig(),
+    hiro=HIROConfig(goal_target_noise=0.2, goal_target_noise_clip=0.5),
     train=TrainConfig(num_envs=256, epochs=100, steps_per_epoch=102_400, updates_per_step=64,
                       buffer_size=1_000_000, warmup_steps=25_600, eval_episodes=50, seeds=10,
                       checkpoint_every=5),
@@ -113,10 +113,7 @@ POINTMASS_MAZE = Config(
     # here (the ant's config: 1.25, HIRO's reference 1), and composite HIRO ended its 32k
     # steps at success 0.00 +- 0.00, normalized distance 0.795 +- 0.017 (3 seeds, 2-core CPU,
     # commit 97c47a0), against 1.00 and 0.215 at every update (results/hiro_pointmass_maze.md).
-    # (the high level's target noise is TD3's paper's 0.2 clipped at 0.5 of the range, 2.5 m,
-    # as when this stand-in was measured)
-    hiro=HIROConfig(high_level_seconds=2.5, goal_range=2.5, goal_noise=0.5, goal_target_noise=0.5,
-                    goal_target_noise_clip=1.25, high_update_period=1),
+    hiro=HIROConfig(high_level_seconds=2.5, goal_range=2.5, goal_noise=0.5, high_update_period=1),
     train=TrainConfig(num_envs=16, epochs=20, steps_per_epoch=1600, updates_per_step=4, buffer_size=100_000,
                       warmup_steps=1600, eval_episodes=32, seeds=3),
 )

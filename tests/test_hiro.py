@@ -19,6 +19,7 @@ from composer.hiro import learner as hiro_learner
 from composer.policies import flat_policy
 from composer.training import make_train
 from envs_mjx import registry
+from experiments.configs import EXPERIMENTS
 
 RANGE = 10.0
 
@@ -129,8 +130,9 @@ def test_steps_per_goal_is_set_in_seconds():
 
 def test_each_levels_noises_are_in_its_own_units(monkeypatch):
     """The low level's TD3 noises are the config's (fractions of its [-1, 1] actions); the
-    high level's are HIRO's goal units over the range: exploration 1 and target smoothing
-    0.2 clipped at 0.5 by default, as HIRO's code adds them to its raw goals."""
+    high level's exploration is in goal units over the range, and its target smoothing too
+    where set (the HIRO ant experiments: 0.2 clipped at 0.5, as HIRO's code adds them to its
+    raw goals), else the low level's fractions."""
     seen = []
     real = hiro_learner.td3.make_learner
 
@@ -146,12 +148,15 @@ def test_each_levels_noises_are_in_its_own_units(monkeypatch):
     low, high = seen
     assert (low.exploration_noise, low.target_noise, low.target_noise_clip) == (0.05, 0.01, 0.02)
     assert (high.exploration_noise, high.target_noise, high.target_noise_clip) == pytest.approx(
-        (1.0 / RANGE, 0.2 / RANGE, 0.5 / RANGE))
+        (1.0 / RANGE, 0.01, 0.02))
     seen.clear()
     wide = dataclasses.replace(config, hiro=dataclasses.replace(config.hiro, goal_target_noise=3.0,
                                                                   goal_target_noise_clip=4.0))
     hiro.make_parts(env, flat_policy(env.action_size, config.td3.hidden), wide)
     assert (seen[1].target_noise, seen[1].target_noise_clip) == pytest.approx((3.0 / RANGE, 4.0 / RANGE))
+    ant = EXPERIMENTS["ant_maze"]
+    assert (ant.hiro.goal_target_noise, ant.hiro.goal_target_noise_clip) == (0.2, 0.5)
+    assert (ant.td3.target_noise, ant.td3.target_noise_clip) == pytest.approx((0.2 / 30, 0.5 / 30))
     with pytest.raises(C.ConfigError, match="hiro.goal_target_noise must be >= 0"):
         C.validate(dataclasses.replace(config, hiro=dataclasses.replace(config.hiro, goal_target_noise=-0.1)))
 

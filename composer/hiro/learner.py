@@ -86,9 +86,10 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
     low = td3.make_learner(low_policy, skill + dims, env.action_size, cfg, axis_name)
     # The high level's actions are goals / range in [-1, 1]; its noises are set in xy goal
     # units and are the same fraction of every dimension's range.
+    in_range = lambda goal_units, fraction: fraction if goal_units is None else goal_units / h.goal_range  # noqa: E731
     high_td3 = dataclasses.replace(cfg, exploration_noise=h.goal_noise / h.goal_range,
-                                   target_noise=h.goal_target_noise / h.goal_range,
-                                   target_noise_clip=h.goal_target_noise_clip / h.goal_range)
+                                   target_noise=in_range(h.goal_target_noise, cfg.target_noise),
+                                   target_noise_clip=in_range(h.goal_target_noise_clip, cfg.target_noise_clip))
     high = td3.make_learner(flat_policy(dims, cfg.hidden), env.observation_size, dims, high_td3, axis_name)
 
     def init(key):
