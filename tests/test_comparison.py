@@ -306,3 +306,19 @@ def test_a_row_at_the_budget_is_written_while_its_pretrained_row_is_still_traini
     assert first["complete"] and first["env_steps_per_seed"] == 200 and len(first["history"]) == 2
     assert first["device"] and not first["carried"]
     assert (pretrained["method"], pretrained["complete"], pretrained["epochs_done"]) == ("hiro, pretrained", False, 2)
+
+
+def test_a_field_added_later_enters_the_hash_only_once_set():
+    import hashlib
+
+    from experiments.comparison import ADDED_LATER, config_hash
+
+    # the hash of the config as it was described before the field existed
+    described = C.to_dict(dataclasses.replace(CONFIG, run_name=None, train=dataclasses.replace(CONFIG.train, epochs=0)))
+    for section, field in ADDED_LATER:
+        assert described[section].pop(field) is None
+    before = hashlib.sha256(json.dumps(described, sort_keys=True).encode()).hexdigest()[:8]
+    assert config_hash(CONFIG) == before
+    # set, it names another run (another behaviour), and each value its own
+    set_to = [config_hash(C.apply_overrides(CONFIG, [f"hiro.goal_target_noise={v}"])) for v in (0.2, 0.3)]
+    assert before not in set_to and set_to[0] != set_to[1]
