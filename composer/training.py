@@ -177,8 +177,16 @@ def make_train(env, learner: Learner, config: TrainConfig, batch_size: int,
 
     def transition(state, action, next_state, obs_features=None, extras=()) -> Transition:
         terminal = next_state.done * (1.0 - next_state.info["truncation"])
-        out = Transition(state.obs, action, next_state.reward, 1.0 - terminal, next_state.info["next_obs"],
-                         extras=extras)
+        next_obs = next_state.info["next_obs"]
+        if "unstable" in next_state.metrics:
+            # A diverged physics step (the scene ended the episode and zeroed its reward and
+            # observation) is the simulator's failure, not the task's end: stored as a step
+            # that left the agent where it was, bootstrapped. As a terminal worth 0 it would
+            # be worth more than going on wherever rewards are negative (every goal task's).
+            diverged = next_state.metrics["unstable"] > 0
+            terminal = jnp.where(diverged, 0.0, terminal)
+            next_obs = jnp.where(diverged[..., None], state.obs, next_obs)
+        out = Transition(state.obs, action, next_state.reward, 1.0 - terminal, next_obs, extras=extras)
         if features is None:
             return out
         with jax.named_scope("skill_cache"):

@@ -105,6 +105,34 @@ def test_a_time_limit_bootstraps_and_a_real_end_does_not(episode_length, ends):
     np.testing.assert_array_equal(data.reward, data.next_obs[:, 0])
 
 
+class _DivergingCounter(_Counter):
+    """The counter whose physics diverges at step 3, as envs_mjx's scenes say it: the episode
+    ends there with its reward and observation zeroed and ``unstable`` set."""
+
+    def reset(self, rng):
+        state = super().reset(rng)
+        return state.replace(metrics={"unstable": jnp.zeros(())})
+
+    def step(self, state, action):
+        state = super().step(state, action)
+        unstable = (state.pipeline_state >= 3).astype(jnp.float32)
+        return state.replace(obs=state.obs * (1.0 - unstable), reward=state.reward * (1.0 - unstable),
+                             metrics={"unstable": unstable})
+
+
+def test_a_diverged_step_is_stored_as_staying_put_and_bootstraps():
+    learner = make_learner(flat_policy(1, (4,)), 1, 1, C.SACConfig(hidden=(4,), batch_size=2))
+    config = C.TrainConfig(num_envs=1, steps_per_epoch=1, buffer_size=16, warmup_steps=6,
+                           episode_length=5, cache_skill_outputs="off")
+    ts = jax.jit(make_train(_DivergingCounter(), learner, config, batch_size=2).init)(jax.random.key(0))
+    data = jax.tree.map(lambda x: np.asarray(x[:6, 0]), ts.buffer.data)
+    np.testing.assert_array_equal(data.obs[:, 0], [0, 1, 2, 0, 1, 2])  # it still ends the episode
+    # not the zeroed observation, nor a terminal: the step back to where it was, with its 0 reward
+    np.testing.assert_array_equal(data.next_obs[:, 0], [1, 2, 2, 1, 2, 2])
+    np.testing.assert_array_equal(data.discount, [1, 1, 1, 1, 1, 1])
+    np.testing.assert_array_equal(data.reward, [1, 2, 0, 1, 2, 0])
+
+
 @pytest.mark.parametrize("init_log_std_shift,falls", [(0.0, True), (-6.0, False)])
 def test_alpha_falls_when_entropy_is_above_target_and_rises_below(init_log_std_shift, falls):
     """A policy of unit pre-squash std (entropy above the target, -|A|) lowers alpha; a very narrow one
