@@ -463,6 +463,14 @@ def argument_parser(description: str, default_env: str, results: pathlib.Path, r
 TAG_PATTERN = re.compile(r"[a-z0-9][a-z0-9-]*")
 
 
+def add_tag_argument(parser, files: str) -> None:
+    """``--tag NAME``: a variant's own result files, ``files`` with NAME in them, so that its
+    overrides (a shorter budget, other settings) do not replace the main result file's rows."""
+    parser.add_argument("--tag", default=None, metavar="NAME",
+                        help=f"a variant's own result files, {files} (lower-case letters, digits, '-'), so that "
+                             f"its overrides (e.g. train.epochs=10) do not replace the main result file's rows")
+
+
 def refuse_bad_tag(parser, tag: str | None) -> None:
     """Exits 2, before anything is written, where ``--tag`` is not a name for result files."""
     if tag is not None and not TAG_PATTERN.fullmatch(tag):

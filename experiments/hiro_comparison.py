@@ -37,8 +37,8 @@ import sys
 
 from composer import config as C
 from envs_mjx import registry
-from experiments.comparison import (Comparison, Method, argument_parser, choose_methods, markdown_rows,  # noqa: F401
-                                    refuse_bad_tag, refuse_other_overrides, rows_of)
+from experiments.comparison import (Comparison, Method, add_tag_argument, argument_parser, choose_methods,  # noqa: F401
+                                    markdown_rows, refuse_bad_tag, refuse_other_overrides, rows_of)
 from experiments.configs import EXPERIMENTS, SKILLS
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -94,10 +94,7 @@ def main(argv=None) -> int:
     parser = argument_parser(__doc__, "ant_push", RESULTS, RUNS)
     parser.add_argument("--pretrain-steps", type=int, default=None,
                         help="extra env steps per seed of the pretrained row (default: the skills' training steps)")
-    parser.add_argument("--tag", default=None, metavar="NAME",
-                        help="a variant's own result files, hiro_<scene>_<NAME>.* (lower-case letters, digits, '-'), "
-                             "so that its overrides (e.g. train.epochs=10, 1M env steps) do not replace the "
-                             "paper budget's rows")
+    add_tag_argument(parser, "hiro_<scene>_<NAME>.*")
     parser.add_argument("overrides", nargs="*", help="section.field=value, for every method")
     args = parser.parse_args(argv)
     scene = registry.canonical(args.env)

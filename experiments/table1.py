@@ -45,8 +45,8 @@ from envs_mjx import registry
 from composer.trpo import TRPOConfig
 from composer.trpo import check as trpo_check
 from experiments import brax_ppo, onpolicy_method
-from experiments.comparison import (Comparison, Method, argument_parser, choose_methods, fallen_line, goal_rows,
-                                    markdown_rows, measured_elsewhere, refuse_bad_tag,
+from experiments.comparison import (Comparison, Method, add_tag_argument, argument_parser, choose_methods,
+                                    fallen_line, goal_rows, markdown_rows, measured_elsewhere, refuse_bad_tag,
                                     refuse_other_overrides)
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
@@ -286,9 +286,7 @@ def main(argv=None) -> int:
                              "env steps per trial, into <scene>_3M.*")
     parser.add_argument("--render", action="store_true",
                         help="train nothing: write the scene's markdown, curves and table1.md again from its JSON")
-    parser.add_argument("--tag", default=None, metavar="NAME",
-                        help="a variant's own result files, <scene>_<NAME>.* (lower-case letters, digits, '-'), "
-                             "so that its overrides do not replace the paper config's rows")
+    add_tag_argument(parser, "<scene>_<NAME>.*")
     parser.add_argument("overrides", nargs="*", help="section.field=value, for every method")
     args = parser.parse_args(argv)
     scene = registry.canonical(args.env)
