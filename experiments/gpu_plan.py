@@ -126,7 +126,8 @@ def estimate(rows: dict[str, dict[str, dict]], scene: str, slug: str,
         if at_once > 1:
             return (math.ceil(left / at_once) * per_seed,
                     f"{left} seeds left, {at_once} at a time at {per_seed:.0f} s a batch")
-        return left * per_seed, f"{left} seeds left at {per_seed:.0f} s each, one at a time"
+        seeds = "1 seed" if left == 1 else f"{left} seeds"
+        return left * per_seed, f"{seeds} left at {per_seed:.0f} s each, one at a time"
     seconds, basis = _from_shorter(row, (shorter or {}).get(scene, {}).get(slug))
     if seconds is not None:
         return seconds, basis
