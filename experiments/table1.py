@@ -207,7 +207,7 @@ def _gathered(out: pathlib.Path, paper_budget: bool) -> list[str]:
         label = labels.get(slug) or next((r["method"] for res in results.values() for r in res["rows"]
                                           if r["slug"] == slug), slug)
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    verdicts = [v for v in (_against_targets(scene, results[scene], (out / f"{scene}_flat_tuning.json").exists(),
+    verdicts = [v for v in (_against_targets(scene, results[scene], _flat_tuning(out, scene),
                                              _tried(out, scene, paper_budget))
                             for scene in TABLE1_SCENES if scene in results) if v]
     if verdicts:
@@ -239,10 +239,30 @@ def _tried(out: pathlib.Path, scene: str, paper_budget: bool) -> list[str]:
     return found
 
 
-def _against_targets(scene: str, result: dict, flat_tuned: bool, tried: Sequence[str] = ()) -> str:
-    """One line on the scene's composite against the paper's figure and against flat SAC ("" if no composite);
-    a lead over a flat SAC without a tuning record (experiments/tune_baselines.py) says so; a
-    composite short of the paper's figure names what else was tried (``tried``: record files)."""
+def _flat_tuning(out: pathlib.Path, scene: str) -> dict | None:
+    """The scene's flat SAC tuning record (experiments/tune_baselines.py), None if there is none."""
+    path = out / f"{scene}_flat_tuning.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def _best_flat(flat: dict, tuning: dict | None) -> dict:
+    """The better of Table 1's flat SAC row and the tuning record's rows at the same budget:
+    the lead the issue asks for is over flat SAC as well tuned as it was, not over its defaults."""
+    best = flat
+    for row in (tuning or {}).get("rows", []):
+        measured = row.get("complete") and "eval_normalized_distance" in row.get("final", {})
+        if (measured and row.get("env_steps_per_seed") == flat["env_steps_per_seed"]
+                and row["final"]["eval_normalized_distance"]["mean"] < best["final"]["eval_normalized_distance"]["mean"]):
+            best = row
+    return best
+
+
+def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: Sequence[str] = ()) -> str:
+    """One line on the scene's composite against the paper's figure and against flat SAC ("" if no composite).
+    Flat SAC is its best: Table 1's row or, where it did better at the same budget, a setting of
+    its tuning record (``flat_tuning``, experiments/tune_baselines.py); without such a record
+    the line says so. A composite short of the paper's figure names what else was tried
+    (``tried``: record files)."""
     composite = _measured(result, "composite")
     if composite is None:
         return ""
@@ -259,7 +279,9 @@ def _against_targets(scene: str, result: dict, flat_tuned: bool, tried: Sequence
         parts.append(f"flat SAC not yet complete ({partial['epochs_done']} of {partial['epochs']} epochs)"
                      if partial else "flat SAC not yet run")
     else:
-        flat = flat["final"]["eval_normalized_distance"]
+        best = _best_flat(flat, flat_tuning)
+        table_mean, tuned = flat["final"]["eval_normalized_distance"]["mean"], best is not flat
+        flat = best["final"]["eval_normalized_distance"]
         lead, spread = flat["mean"] - ours["mean"], flat["std"] + ours["std"]
         # the issue asks for the lead "wherever the paper's is": where the paper's own composite
         # leads its SAC by no more than their two spreads (Random Goal, Pusher) there is no target
@@ -267,8 +289,13 @@ def _against_targets(scene: str, result: dict, flat_tuned: bool, tried: Sequence
         paper_lead, paper_spread = paper_flat - paper, paper_flat_std + paper_std
         verdict = (("met" if lead > spread else "not met") if paper_lead > paper_spread else
                    f"no target (the paper's lead, {paper_lead:.2f}, is within its spread, {paper_spread:.2f})")
-        parts.append(f"ahead of flat SAC ({flat['mean']:.3f}) by {lead:.3f} against a spread of {spread:.3f}: "
-                     + verdict + ("" if flat_tuned else f" (flat SAC untuned: no {scene}_flat_tuning.json yet)"))
+        which = f"flat SAC ({flat['mean']:.3f})"
+        if tuned:
+            setting = best["method"].partition(": ")[2] or best["method"]
+            which = (f"flat SAC at its best tuning, {setting} ({flat['mean']:.3f}; Table 1's row {table_mean:.3f}; "
+                     f"`results/{scene}_flat_tuning.md`)")
+        parts.append(f"ahead of {which} by {lead:.3f} against a spread of {spread:.3f}: "
+                     + verdict + ("" if flat_tuning is not None else f" (flat SAC untuned: no {scene}_flat_tuning.json yet)"))
     return "; ".join(parts) + "."
 
 

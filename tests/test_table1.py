@@ -310,6 +310,31 @@ def test_the_gathered_table_puts_ours_beside_the_papers(tmp_path):
     assert table1.gather(tmp_path).splitlines()[-1].endswith("flat SAC not yet complete (5 of 20 epochs).")
 
 
+def test_the_lead_over_flat_sac_is_over_its_best_tuning_at_the_same_budget(tmp_path):
+    """Where a setting of flat SAC's tuning record did better than Table 1's flat row at the
+    same budget, the composite's lead is measured against that setting (and says so); a
+    better setting at another budget, or an unfinished one, does not count."""
+    def row(slug, mean, std, steps=1000, method=None, complete=True):
+        return {"method": method or slug, "slug": slug, "complete": complete, "env_steps_per_seed": steps,
+                "training_s": 1.0, "final": {"eval_normalized_distance": {"mean": mean, "std": std, "per_seed": [mean]}}}
+
+    (tmp_path / "halfcheetah_hurdle.json").write_text(json.dumps(
+        {"device": "H100", "rows": [row("composite", 0.10, 0.02), row("flat", 0.50, 0.10)]}))
+    tuning = {"rows": [row("flat", 0.40, 0.05, method="flat SAC: sac.reward_scale=1"),
+                       row("flat", 0.20, 0.05, steps=3000, method="flat SAC: train.epochs=60"),
+                       row("flat", 0.15, 0.05, method="flat SAC: sac.reward_scale=20", complete=False)]}
+    (tmp_path / "halfcheetah_hurdle_flat_tuning.json").write_text(json.dumps(tuning))
+    (line,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- halfcheetah_hurdle")]
+    # 0.40 - 0.10 = 0.30 against 0.05 + 0.02, not Table 1's 0.40 against 0.12
+    assert line.endswith("ahead of flat SAC at its best tuning, sac.reward_scale=1 (0.400; Table 1's row 0.500; "
+                         "`results/halfcheetah_hurdle_flat_tuning.md`) by 0.300 against a spread of 0.070: met.")
+    # a tuning that did worse than Table 1's row leaves the lead over that row
+    tuning["rows"][0]["final"]["eval_normalized_distance"]["mean"] = 0.60
+    (tmp_path / "halfcheetah_hurdle_flat_tuning.json").write_text(json.dumps(tuning))
+    (line,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- halfcheetah_hurdle")]
+    assert line.endswith("ahead of flat SAC (0.500) by 0.400 against a spread of 0.120: met.")
+
+
 def test_the_gathered_targets_need_the_papers_figure_and_a_lead_over_flat_beyond_both_spreads(tmp_path):
     def row(slug, mean, std):
         return {"method": slug, "slug": slug, "complete": True, "env_steps_per_seed": 1000, "training_s": 1.0,
