@@ -208,7 +208,7 @@ def _gathered(out: pathlib.Path, paper_budget: bool) -> list[str]:
                                           if r["slug"] == slug), slug)
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     verdicts = [v for v in (_against_targets(scene, results[scene], _flat_tuning(out, scene),
-                                             _tried(out, scene, paper_budget))
+                                             _tried(out, scene, paper_budget), _shown(out))
                             for scene in TABLE1_SCENES if scene in results) if v]
     if verdicts:
         lines += ["", "Against the targets (issue 16): the composite's mean at or under the paper's, and ahead of flat "
@@ -239,6 +239,16 @@ def _tried(out: pathlib.Path, scene: str, paper_budget: bool) -> list[str]:
     return found
 
 
+def _shown(out: pathlib.Path) -> str:
+    """How the target lines name ``out`` in file paths: ``results`` or ``results/cpu`` where it
+    lies in this checkout's results folder, ``results`` elsewhere (a copy being gathered)."""
+    try:
+        inside = out.resolve().relative_to(RESULTS.resolve())
+    except ValueError:
+        return "results"
+    return str(pathlib.Path("results") / inside)
+
+
 def _flat_tuning(out: pathlib.Path, scene: str) -> dict | None:
     """The scene's flat SAC tuning record (experiments/tune_baselines.py), None if there is none."""
     path = out / f"{scene}_flat_tuning.json"
@@ -246,23 +256,29 @@ def _flat_tuning(out: pathlib.Path, scene: str) -> dict | None:
 
 
 def _best_flat(flat: dict, tuning: dict | None) -> dict:
-    """The better of Table 1's flat SAC row and the tuning record's rows at the same budget:
-    the lead the issue asks for is over flat SAC as well tuned as it was, not over its defaults."""
+    """The better of Table 1's flat SAC row and the tuning record's rows at the same budget and
+    number of seeds (a two-seed probe does not stand in for a ten-seed row): the lead the issue
+    asks for is over flat SAC as well tuned as it was, not over its defaults."""
+    def distance(row):
+        return row["final"]["eval_normalized_distance"]
+
     best = flat
     for row in (tuning or {}).get("rows", []):
         measured = row.get("complete") and "eval_normalized_distance" in row.get("final", {})
         if (measured and row.get("env_steps_per_seed") == flat["env_steps_per_seed"]
-                and row["final"]["eval_normalized_distance"]["mean"] < best["final"]["eval_normalized_distance"]["mean"]):
+                and len(distance(row)["per_seed"]) == len(distance(flat)["per_seed"])
+                and distance(row)["mean"] < distance(best)["mean"]):
             best = row
     return best
 
 
-def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: Sequence[str] = ()) -> str:
+def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: Sequence[str] = (),
+                     folder: str = "results") -> str:
     """One line on the scene's composite against the paper's figure and against flat SAC ("" if no composite).
     Flat SAC is its best: Table 1's row or, where it did better at the same budget, a setting of
     its tuning record (``flat_tuning``, experiments/tune_baselines.py); without such a record
     the line says so. A composite short of the paper's figure names what else was tried
-    (``tried``: record files)."""
+    (``tried``: record files in ``folder``)."""
     composite = _measured(result, "composite")
     if composite is None:
         return ""
@@ -272,7 +288,7 @@ def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: 
     where = composite.get("device", result["device"])
     parts = [f"- {scene} ({composite['env_steps_per_seed']:,} env steps per seed, {where}): composite "
              f"{ours['mean']:.3f} against the paper's {paper:.2f}: " + ("met" if gap <= 0 else f"short by {gap:.3f}")
-             + (f" (tried besides: {', '.join(f'`results/{t}`' for t in tried)})" if gap > 0 and tried else "")]
+             + (f" (tried besides: {', '.join(f'`{folder}/{t}`' for t in tried)})" if gap > 0 and tried else "")]
     flat = _measured(result, "flat")
     if flat is None:  # a row stopped by a time limit says how far it got
         partial = next((r for r in result["rows"] if r["slug"] == "flat" and r.get("epochs_done")), None)
@@ -293,8 +309,9 @@ def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: 
         if tuned:
             setting = best["method"].partition(": ")[2] or best["method"]
             which = (f"flat SAC at its best tuning, {setting} ({flat['mean']:.3f}; Table 1's row {table_mean:.3f}; "
-                     f"`results/{scene}_flat_tuning.md`)")
-        parts.append(f"ahead of {which} by {lead:.3f} against a spread of {spread:.3f}: "
+                     f"`{folder}/{scene}_flat_tuning.md`)")
+        ahead = f"ahead of {which} by {lead:.3f}" if lead >= 0 else f"behind {which} by {-lead:.3f}"
+        parts.append(f"{ahead} against a spread of {spread:.3f}: "
                      + verdict + ("" if flat_tuning is not None else f" (flat SAC untuned: no {scene}_flat_tuning.json yet)"))
     return "; ".join(parts) + "."
 

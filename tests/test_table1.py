@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import pathlib
 
 import pytest
 
@@ -312,17 +313,19 @@ def test_the_gathered_table_puts_ours_beside_the_papers(tmp_path):
 
 def test_the_lead_over_flat_sac_is_over_its_best_tuning_at_the_same_budget(tmp_path):
     """Where a setting of flat SAC's tuning record did better than Table 1's flat row at the
-    same budget, the composite's lead is measured against that setting (and says so); a
-    better setting at another budget, or an unfinished one, does not count."""
-    def row(slug, mean, std, steps=1000, method=None, complete=True):
+    same budget and seeds, the composite's lead is measured against that setting (and says so);
+    a better setting at another budget, with fewer seeds, or unfinished, does not count."""
+    def row(slug, mean, std, steps=1000, method=None, complete=True, seeds=2):
         return {"method": method or slug, "slug": slug, "complete": complete, "env_steps_per_seed": steps,
-                "training_s": 1.0, "final": {"eval_normalized_distance": {"mean": mean, "std": std, "per_seed": [mean]}}}
+                "training_s": 1.0,
+                "final": {"eval_normalized_distance": {"mean": mean, "std": std, "per_seed": [mean] * seeds}}}
 
     (tmp_path / "halfcheetah_hurdle.json").write_text(json.dumps(
         {"device": "H100", "rows": [row("composite", 0.10, 0.02), row("flat", 0.50, 0.10)]}))
     tuning = {"rows": [row("flat", 0.40, 0.05, method="flat SAC: sac.reward_scale=1"),
                        row("flat", 0.20, 0.05, steps=3000, method="flat SAC: train.epochs=60"),
-                       row("flat", 0.15, 0.05, method="flat SAC: sac.reward_scale=20", complete=False)]}
+                       row("flat", 0.15, 0.05, method="flat SAC: sac.reward_scale=20", complete=False),
+                       row("flat", 0.12, 0.05, method="flat SAC: sac.reward_scale=2", seeds=1)]}
     (tmp_path / "halfcheetah_hurdle_flat_tuning.json").write_text(json.dumps(tuning))
     (line,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- halfcheetah_hurdle")]
     # 0.40 - 0.10 = 0.30 against 0.05 + 0.02, not Table 1's 0.40 against 0.12
@@ -333,6 +336,19 @@ def test_the_lead_over_flat_sac_is_over_its_best_tuning_at_the_same_budget(tmp_p
     (tmp_path / "halfcheetah_hurdle_flat_tuning.json").write_text(json.dumps(tuning))
     (line,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- halfcheetah_hurdle")]
     assert line.endswith("ahead of flat SAC (0.500) by 0.400 against a spread of 0.120: met.")
+    # a flat SAC tuned past the composite puts it behind, not "ahead by" a negative figure
+    tuning["rows"][0]["final"]["eval_normalized_distance"]["mean"] = 0.08
+    (tmp_path / "halfcheetah_hurdle_flat_tuning.json").write_text(json.dumps(tuning))
+    (line,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- halfcheetah_hurdle")]
+    assert "; behind flat SAC at its best tuning, sac.reward_scale=1 (0.080; Table 1's row 0.500; " in line
+    assert line.endswith(" by 0.020 against a spread of 0.070: not met.")
+
+
+def test_the_target_lines_name_files_in_the_folder_gathered():
+    """results/cpu's table names results/cpu's files; a folder outside results/ keeps results/."""
+    assert table1._shown(table1.RESULTS / "cpu") == "results/cpu"
+    assert table1._shown(table1.RESULTS) == "results"
+    assert table1._shown(pathlib.Path("/somewhere/else")) == "results"
 
 
 def test_the_gathered_targets_need_the_papers_figure_and_a_lead_over_flat_beyond_both_spreads(tmp_path):
