@@ -216,12 +216,15 @@ def _gathered(out: pathlib.Path, paper_budget: bool) -> list[str]:
     return lines
 
 
+def has_final_distance(row: dict) -> bool:
+    """Whether a result row is complete with a normalized final distance."""
+    return bool(row["complete"]) and "eval_normalized_distance" in row["final"]
+
+
 def _measured(result: dict, slug: str) -> dict | None:
     """The method's row in a scene's result where it is complete with a normalized final distance."""
     row = next((r for r in result["rows"] if r["slug"] == slug), None)
-    if row is None or not row["complete"] or "eval_normalized_distance" not in row["final"]:
-        return None
-    return row
+    return row if row is not None and has_final_distance(row) else None
 
 
 def _tried(out: pathlib.Path, scene: str, paper_budget: bool) -> list[str]:
@@ -262,14 +265,10 @@ def _best_flat(flat: dict, tuning: dict | None) -> dict:
     def distance(row):
         return row["final"]["eval_normalized_distance"]
 
-    best = flat
-    for row in (tuning or {}).get("rows", []):
-        measured = row.get("complete") and "eval_normalized_distance" in row.get("final", {})
-        if (measured and row.get("env_steps_per_seed") == flat["env_steps_per_seed"]
-                and len(distance(row)["per_seed"]) == len(distance(flat)["per_seed"])
-                and distance(row)["mean"] < distance(best)["mean"]):
-            best = row
-    return best
+    comparable = [row for row in (tuning or {}).get("rows", []) if has_final_distance(row)
+                  and row.get("env_steps_per_seed") == flat["env_steps_per_seed"]
+                  and len(distance(row)["per_seed"]) == len(distance(flat)["per_seed"])]
+    return min([flat] + comparable, key=lambda row: distance(row)["mean"])  # a tie keeps Table 1's row
 
 
 def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: Sequence[str] = (),
@@ -296,20 +295,19 @@ def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: 
                      if partial else "flat SAC not yet run")
     else:
         best = _best_flat(flat, flat_tuning)
-        table_mean, tuned = flat["final"]["eval_normalized_distance"]["mean"], best is not flat
-        flat = best["final"]["eval_normalized_distance"]
-        lead, spread = flat["mean"] - ours["mean"], flat["std"] + ours["std"]
+        theirs = best["final"]["eval_normalized_distance"]
+        lead, spread = theirs["mean"] - ours["mean"], theirs["std"] + ours["std"]
         # the issue asks for the lead "wherever the paper's is": where the paper's own composite
         # leads its SAC by no more than their two spreads (Random Goal, Pusher) there is no target
         (paper_flat, paper_flat_std), paper_std = PAPER["flat"][scene], PAPER["composite"][scene][1]
         paper_lead, paper_spread = paper_flat - paper, paper_flat_std + paper_std
         verdict = (("met" if lead > spread else "not met") if paper_lead > paper_spread else
                    f"no target (the paper's lead, {paper_lead:.2f}, is within its spread, {paper_spread:.2f})")
-        which = f"flat SAC ({flat['mean']:.3f})"
-        if tuned:
+        which = f"flat SAC ({theirs['mean']:.3f})"
+        if best is not flat:
             setting = best["method"].partition(": ")[2] or best["method"]
-            which = (f"flat SAC at its best tuning, {setting} ({flat['mean']:.3f}; Table 1's row {table_mean:.3f}; "
-                     f"`{folder}/{scene}_flat_tuning.md`)")
+            which = (f"flat SAC at its best tuning, {setting} ({theirs['mean']:.3f}; Table 1's row "
+                     f"{flat['final']['eval_normalized_distance']['mean']:.3f}; `{folder}/{scene}_flat_tuning.md`)")
         ahead = f"ahead of {which} by {lead:.3f}" if lead >= 0 else f"behind {which} by {-lead:.3f}"
         parts.append(f"{ahead} against a spread of {spread:.3f}: "
                      + verdict + ("" if flat_tuning is not None else f" (flat SAC untuned: no {scene}_flat_tuning.json yet)"))

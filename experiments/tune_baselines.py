@@ -67,7 +67,7 @@ def table(result: dict) -> str:
              f"{result['commit']}. Varied: {', '.join(result['grid'])}; every other setting as in "
              f"`{result['settings_class']}` with {', '.join(result['fixed']) or 'no changes'}.", ""]
     lines += markdown_rows(result["rows"], table1.SHOWN, result.get("device"))
-    done = [r for r in result["rows"] if r["complete"] and "eval_normalized_distance" in r["final"]]
+    done = [r for r in result["rows"] if table1.has_final_distance(r)]
     if done:
         best = min(done, key=lambda r: r["final"]["eval_normalized_distance"]["mean"])
         lines += ["", f"Best by normalized final distance: {best['method']}."]
