@@ -309,16 +309,13 @@ def test_a_row_at_the_budget_is_written_while_its_pretrained_row_is_still_traini
 
 
 def test_a_field_added_later_enters_the_hash_only_once_set():
-    import hashlib
-
+    # While None, such a field leaves the hash of the rows measured before it existed: the
+    # committed Table 1 rows, all measured before these fields, check that against their runs'
+    # names (test_table1's test_every_measured_row_of_a_committed_table1_file_is_still_named_by_the_code).
+    # Set, it names another run (another behaviour), and each value its own.
     from experiments.comparison import ADDED_LATER, config_hash
 
-    # the hash of the config as it was described before the field existed
-    described = C.to_dict(dataclasses.replace(CONFIG, run_name=None, train=dataclasses.replace(CONFIG.train, epochs=0)))
     for section, field in ADDED_LATER:
-        assert described[section].pop(field) is None
-    before = hashlib.sha256(json.dumps(described, sort_keys=True).encode()).hexdigest()[:8]
-    assert config_hash(CONFIG) == before
-    # set, it names another run (another behaviour), and each value its own
-    set_to = [config_hash(C.apply_overrides(CONFIG, [f"hiro.goal_target_noise={v}"])) for v in (0.2, 0.3)]
-    assert before not in set_to and set_to[0] != set_to[1]
+        assert getattr(getattr(CONFIG, section), field) is None
+        set_to = [config_hash(C.apply_overrides(CONFIG, [f"{section}.{field}={v}"])) for v in (0.2, 0.3)]
+        assert config_hash(CONFIG) not in set_to and set_to[0] != set_to[1]
