@@ -6,8 +6,9 @@ so that the scripts do not spell them out again:
 prints the scene's registry name, the stem of the result files (``results/<stem>.json``) and
 the start of the run folders' names (``<runs>/<run prefix>-<method>-<hash>``), one line,
 space-separated. METHOD (the tuned baseline) is for ``tune`` only; ``--paper-budget``, for
-``table1`` only, names Table 1's files at the paper's budget; ``--tag``, for ``table1`` and
-``hiro``, a variant's (``experiments/table1.py``, ``experiments/hiro_comparison.py``).
+``table1`` only, names Table 1's files at the paper's budget; ``--tag``, for ``table1``,
+``tune`` and ``hiro``, a variant's (``experiments/table1.py``, ``experiments/tune_baselines.py``,
+``experiments/hiro_comparison.py``).
 """
 
 from __future__ import annotations
@@ -24,14 +25,14 @@ def names(what: str, scene: str, method: str | None = None, paper_budget: bool =
     scene = registry.canonical(scene)
     if paper_budget and what != "table1":
         raise ValueError(f"--paper-budget is Table 1's option, not {what}'s")
-    if tag and what not in ("table1", "hiro"):
-        raise ValueError(f"--tag is Table 1's and HIRO's option, not {what}'s")
+    if tag and what not in ("table1", "tune", "hiro"):
+        raise ValueError(f"--tag is Table 1's, tune's and HIRO's option, not {what}'s")
     if what == "table1":
         return scene, table1.prefix(scene, paper_budget, tag), table1.run_prefix(scene)
     if what == "tune":
         if not method:
             raise ValueError(f"tune needs the tuned method ({', '.join(tune_baselines.BASELINES)})")
-        return scene, tune_baselines.prefix(scene, method), table1.run_prefix(scene)
+        return scene, tune_baselines.prefix(scene, method, tag), table1.run_prefix(scene)
     if what == "hiro":
         return scene, hiro_comparison.prefix(scene, tag), hiro_comparison.run_prefix(scene)
     raise ValueError(f"the comparison must be table1, tune or hiro, got {what!r}")

@@ -253,9 +253,14 @@ def _shown(out: pathlib.Path) -> str:
 
 
 def _flat_tuning(out: pathlib.Path, scene: str) -> dict | None:
-    """The scene's flat SAC tuning record (experiments/tune_baselines.py), None if there is none."""
-    path = out / f"{scene}_flat_tuning.json"
-    return json.loads(path.read_text()) if path.exists() else None
+    """The scene's flat SAC tuning records (experiments/tune_baselines.py: ``<scene>_flat_tuning.json``
+    and any ``--tag``'s ``<scene>_flat_tuning_<tag>.json``) as one, each row with the stem of
+    its file (``record``); None if there is none."""
+    paths = sorted(out.glob(f"{scene}_flat_tuning.json")) + sorted(out.glob(f"{scene}_flat_tuning_*.json"))
+    if not paths:
+        return None
+    rows = [{**row, "record": path.stem} for path in paths for row in json.loads(path.read_text()).get("rows", [])]
+    return {"rows": rows}
 
 
 def _best_flat(flat: dict, tuning: dict | None) -> dict:
@@ -307,7 +312,7 @@ def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: 
         if best is not flat:
             setting = best["method"].partition(": ")[2] or best["method"]
             which = (f"flat SAC at its best tuning, {setting} ({theirs['mean']:.3f}; Table 1's row "
-                     f"{flat['final']['eval_normalized_distance']['mean']:.3f}; `{folder}/{scene}_flat_tuning.md`)")
+                     f"{flat['final']['eval_normalized_distance']['mean']:.3f}; `{folder}/{best['record']}.md`)")
         ahead = f"ahead of {which} by {lead:.3f}" if lead >= 0 else f"behind {which} by {-lead:.3f}"
         parts.append(f"{ahead} against a spread of {spread:.3f}: "
                      + verdict + ("" if flat_tuning is not None else f" (flat SAC untuned: no {scene}_flat_tuning.json yet)"))

@@ -18,13 +18,17 @@ Each combination trains in Table 1's run folder for those settings
 and a stopped sitting resumes. Results: ``results/<scene>_<method>_tuning.{json,md}`` and
 ``_curves.png`` (the point mass: ``pointmass_comparison_<method>_tuning.*``), rewritten after
 each combination; the best by normalized final distance is named. ``--ppo``/``--composer-ppo``/
-``--trpo`` set the fields the grid does not vary.
+``--trpo`` set the fields the grid does not vary. A record is rewritten with this sitting's grid,
+so a grid that leaves out a setting the record holds a row of is refused: another grid goes into
+its own record, ``--tag NAME`` (``<scene>_<method>_tuning_<NAME>.*``), and Table 1's target
+lines take flat SAC's best over every record (``experiments/table1.py``).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import itertools
+import json
 import pathlib
 import sys
 
@@ -33,7 +37,7 @@ from composer import ppo as composer_ppo
 from composer.trpo import TRPOConfig
 from envs_mjx import registry
 from experiments import brax_ppo, table1
-from experiments.comparison import Comparison, argument_parser, markdown_rows
+from experiments.comparison import Comparison, add_tag_argument, argument_parser, markdown_rows, refuse_bad_tag
 from experiments.configs import EXPERIMENTS
 
 BASELINES = ("flat", "ppo", "composer-ppo", "trpo")
@@ -114,10 +118,29 @@ def _field(config, path: str):
     return list(value) if isinstance(value, tuple) else value
 
 
-def prefix(scene: str, method: str) -> str:
-    """The stem of a baseline's tuning record on the scene (``results/<stem>.json`` ...); its runs
-    are Table 1's (``table1.run_prefix``)."""
-    return f"{table1.prefix(scene)}_{method}_tuning"
+def prefix(scene: str, method: str, tag: str | None = None) -> str:
+    """The stem of a baseline's tuning record on the scene (``results/<stem>.json`` ...), a
+    ``--tag``'s its own (``<stem>_<tag>``); its runs are Table 1's (``table1.run_prefix``)."""
+    return f"{table1.prefix(scene)}_{method}_tuning" + (f"_{tag}" if tag else "")
+
+
+def refuse_dropping_rows(parser, path: pathlib.Path, settings: list[dict]) -> None:
+    """Exits 2, before anything is written, where the record ``path`` holds a complete row of a
+    setting this sitting's grid leaves out: the rewritten record would lose it (another grid
+    goes into its own record, ``--tag``)."""
+    try:
+        recorded = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return
+    wanted = [json.loads(json.dumps(s)) for s in settings]  # (tuples as the file's lists)
+    # the record's rows are its settings' in order (one method per combination)
+    left_out = [s for s, row in zip(recorded.get("settings", []), recorded.get("rows", []))
+                if row.get("complete") and s not in wanted]
+    if left_out:
+        shown = "; ".join(", ".join(f"{k}={v}" for k, v in s.items()) for s in left_out)
+        parser.exit(2, f"error: {path} holds rows of settings this grid leaves out ({shown}), and this "
+                       f"sitting would drop them; give --tag NAME (results to {path.stem}_<NAME>.*) or a grid "
+                       f"that includes them\n")
 
 
 def main(argv=None) -> int:
@@ -128,9 +151,11 @@ def main(argv=None) -> int:
     parser.add_argument("--ppo", action="append", default=[], metavar="FIELD=VALUE")
     parser.add_argument("--composer-ppo", action="append", default=[], metavar="FIELD=VALUE")
     parser.add_argument("--trpo", action="append", default=[], metavar="FIELD=VALUE")
+    add_tag_argument(parser, "<scene>_<method>_tuning_<NAME>.*")
     parser.add_argument("overrides", nargs="*", help="section.field=value, for every setting")
     args = parser.parse_args(argv)
     scene = registry.canonical(args.env)
+    refuse_bad_tag(parser, args.tag)
     if scene not in table1.SCENES:
         parser.exit(2, f"error: {args.env!r} is not one of Table 1's scenes; known: {', '.join(table1.SCENES)}\n")
     if args.method not in BASELINES:
@@ -151,13 +176,15 @@ def main(argv=None) -> int:
             methods, configs, settings, fixed, settings_class = _on_policy(scene, base, combinations, args)
     except (ValueError, C.ConfigError) as err:
         parser.exit(2, f"error: {err}\n")
+    stem = prefix(scene, args.method, args.tag)
+    refuse_dropping_rows(parser, pathlib.Path(args.out) / f"{stem}.json", settings)
     if args.check:
         return 0
     fields = {"env": scene, "method": args.method, "grid": args.grid, "fixed": fixed,
               "settings_class": settings_class, "seeds": base.train.seeds,
               "budget_env_steps": base.train.epochs * base.train.steps_per_epoch, "overrides": args.overrides,
               "settings": settings, "config": C.to_dict(base)}
-    comparison = Comparison(prefix=prefix(scene, args.method), run_prefix=table1.run_prefix(scene),
+    comparison = Comparison(prefix=stem, run_prefix=table1.run_prefix(scene),
                             title=f"{scene}: tuning {args.method}", methods=methods, configs=configs,
                             budget_epochs=base.train.epochs, extra_epochs=0, shown=table1.SHOWN, describe=table,
                             runs_dir=pathlib.Path(args.runs), out=pathlib.Path(args.out), result_fields=fields)

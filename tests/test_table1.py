@@ -344,6 +344,55 @@ def test_the_lead_over_flat_sac_is_over_its_best_tuning_at_the_same_budget(tmp_p
     assert line.endswith(" by 0.020 against a spread of 0.070: not met.")
 
 
+def test_a_tagged_flat_tuning_record_counts_and_its_file_is_named(tmp_path):
+    """A second tuning grid goes into its own record (``--tag``); flat SAC's best is the best
+    row of every record, and the target line names the record it came from."""
+    def row(slug, mean, std, method=None):
+        return {"method": method or slug, "slug": slug, "complete": True, "env_steps_per_seed": 1000,
+                "training_s": 1.0,
+                "final": {"eval_normalized_distance": {"mean": mean, "std": std, "per_seed": [mean] * 2}}}
+
+    (tmp_path / "pusher.json").write_text(json.dumps(
+        {"device": "H100", "rows": [row("composite", 0.10, 0.02), row("flat", 0.50, 0.10)]}))
+    (tmp_path / "pusher_flat_tuning.json").write_text(json.dumps(
+        {"rows": [row("flat", 0.45, 0.05, method="flat SAC: train.updates_per_step=128")]}))
+    (tmp_path / "pusher_flat_tuning_reward-scale.json").write_text(json.dumps(
+        {"rows": [row("flat", 0.30, 0.05, method="flat SAC: sac.reward_scale=1")]}))
+    (line,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- pusher")]
+    assert ("ahead of flat SAC at its best tuning, sac.reward_scale=1 (0.300; Table 1's row 0.500; "
+            "`results/pusher_flat_tuning_reward-scale.md`) by 0.200 against a spread of 0.070") in line
+    # the untagged record's setting where it is the better one
+    (tmp_path / "pusher_flat_tuning.json").write_text(json.dumps(
+        {"rows": [row("flat", 0.25, 0.05, method="flat SAC: train.updates_per_step=128")]}))
+    (line,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- pusher")]
+    assert "train.updates_per_step=128 (0.250; Table 1's row 0.500; `results/pusher_flat_tuning.md`)" in line
+
+
+def test_a_tuning_grid_that_would_drop_a_recorded_row_is_refused_and_a_tag_takes_it(tmp_path, capsys):
+    """Rewriting a record with another grid would lose the rows of the settings it leaves out:
+    refused in one line, nothing written; under --tag the grid has its own record."""
+    out = tmp_path / "r"
+    out.mkdir()
+    record = {"settings": [{"sac.reward_scale": 20.0}],
+              "rows": [{"method": "flat SAC: sac.reward_scale=20", "slug": "flat", "complete": True}]}
+    (out / "pusher_flat_tuning.json").write_text(json.dumps(record))
+    argv = ["--env", "pusher", "--method", "flat", "--out", str(out), "--runs", str(tmp_path / "x"), "--check"]
+    with pytest.raises(SystemExit) as exit_info:
+        tune_baselines.main(argv + ["--grid", "sac.reward_scale=1"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1
+    assert "holds rows of settings this grid leaves out (sac.reward_scale=20.0)" in err and "--tag NAME" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"] and list(out.iterdir()) == [out / "pusher_flat_tuning.json"]
+    # a grid that keeps the recorded setting, or one under its own tag, passes
+    assert tune_baselines.main(argv + ["--grid", "sac.reward_scale=1,20"]) == 0
+    assert tune_baselines.main(argv + ["--grid", "sac.reward_scale=1", "--tag", "scale-one"]) == 0
+    assert tune_baselines.prefix("pusher", "flat", "scale-one") == "pusher_flat_tuning_scale-one"
+    with pytest.raises(SystemExit):
+        tune_baselines.main(argv + ["--grid", "sac.reward_scale=1", "--tag", "Bad_Tag"])
+    assert "--tag 'Bad_Tag' must be lower-case letters" in capsys.readouterr().err
+
+
 def test_the_target_lines_name_files_in_the_folder_gathered():
     """results/cpu's table names results/cpu's files; a folder outside results/ keeps results/."""
     assert table1._shown(table1.RESULTS / "cpu") == "results/cpu"
@@ -507,8 +556,8 @@ def test_result_names_for_the_gpu_script(capsys):
     assert result_names.names("table1", "antpush") == ("ant_push", "ant_push", "table1-ant_push")
     # a shorter HIRO budget has its own files beside the paper budget's
     assert result_names.names("hiro", "antmaze", tag="1m") == ("ant_maze", "hiro_ant_maze_1m", "hiro-ant_maze")
-    assert result_names.main(["tune", "pusher", "flat", "--tag", "x"]) == 2
-    assert capsys.readouterr().err == "error: --tag is Table 1's and HIRO's option, not tune's\n"
+    assert result_names.main(["tune", "pusher", "flat", "--tag", "x"]) == 0
+    assert capsys.readouterr().out == "pusher pusher_flat_tuning_x table1-pusher\n"
     assert result_names.names("table1", "pusher", paper_budget=True) == ("pusher", "pusher_3M", "table1-pusher")
     assert result_names.main(["table1", "pusher", "composite", "--paper-budget"]) == 0
     assert capsys.readouterr().out == "pusher pusher_3M table1-pusher\n"
