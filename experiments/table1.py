@@ -256,7 +256,8 @@ def _flat_tuning(out: pathlib.Path, scene: str) -> dict | None:
     """The scene's flat SAC tuning records (experiments/tune_baselines.py: ``<scene>_flat_tuning.json``
     and any ``--tag``'s ``<scene>_flat_tuning_<tag>.json``) as one, each row with the stem of
     its file (``record``); None if there is none."""
-    paths = sorted(out.glob(f"{scene}_flat_tuning.json")) + sorted(out.glob(f"{scene}_flat_tuning_*.json"))
+    untagged = out / f"{scene}_flat_tuning.json"
+    paths = ([untagged] if untagged.exists() else []) + sorted(out.glob(f"{scene}_flat_tuning_*.json"))
     if not paths:
         return None
     rows = [{**row, "record": path.stem} for path in paths for row in json.loads(path.read_text()).get("rows", [])]
