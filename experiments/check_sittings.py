@@ -1,8 +1,9 @@
 """Checks a GPU queue's sittings (``experiments/gpu_queue.sh``) before any of them trains: each
 one's comparison parses its arguments as the sitting would (scene, methods, a learner's
-settings, config overrides, the checkout's result file's overrides) and stops there
-(``--check``), training and writing nothing. A typo in the third sitting of a call must not
-cost the GPU time of the first two, nor be found only after them.
+settings, config overrides, whether the checkout's result file holds measured rows the
+sitting would drop) and stops there (``--check``), training and writing nothing. A typo in
+the third sitting of a call must not cost the GPU time of the first two, nor be found only
+after them.
 
     python -m experiments.check_sittings 'table1 pusher ppo 495 --ppo seeds_at_once=4' ...
 

@@ -282,6 +282,19 @@ class Comparison:
                 return before
         return name
 
+    def rows_left_out(self) -> list[dict]:
+        """The rows of the result file already in ``out`` that ``write`` would not keep: the
+        complete ones, and the unfinished ones carrying finished seeds (``progress``), of a run
+        none of this comparison's methods names."""
+        path = self.out / f"{self.prefix}.json"
+        try:
+            rows = json.loads(path.read_text()).get("rows", [])
+        except (OSError, ValueError, AttributeError):
+            return []  # none, or not a result file: nothing measured to keep
+        previous, _ = _previous(path)
+        named = {self.kept_name(m, c, previous) for m, c in zip(self.methods, self.configs)}
+        return [r for r in rows if (r.get("complete") or r.get("progress")) and r.get("run") not in named]
+
     def run(self, time_limit_s: float | None) -> tuple[dict, bool]:
         """Trains what is left, within ``time_limit_s``; returns the result and whether all finished."""
         started = time.time()
@@ -478,19 +491,20 @@ def refuse_bad_tag(parser, tag: str | None) -> None:
                        f"a letter or digit\n")
 
 
-def refuse_other_overrides(parser, path: pathlib.Path, overrides: Sequence[str], remedy: str) -> None:
-    """Exits 2, before anything is written, where the result file ``path`` holds rows measured
-    with other config overrides than ``overrides``: its rows would not be kept (their run
-    names differ) and this sitting's would replace them in the file. ``remedy`` says how to
-    keep both (another ``--out``, a ``--tag``)."""
-    try:
-        recorded = json.loads(path.read_text()).get("overrides")
-    except (OSError, ValueError, AttributeError):
-        return  # none, or not a result file: nothing measured to keep
-    if recorded is not None and sorted(recorded) != sorted(overrides):
-        shown = lambda o: " ".join(o) if o else "none"  # noqa: E731
-        parser.exit(2, f"error: {path} holds rows measured with the overrides {shown(recorded)}, not these "
-                       f"({shown(list(overrides))}), and this sitting would replace them; {remedy}\n")
+def refuse_dropping_rows(parser, comparison: "Comparison", remedy: str) -> None:
+    """Exits 2, before anything is written, where the result file ``comparison`` would rewrite
+    holds measured rows it would not keep: complete rows, or the finished seeds an unfinished
+    row carries, of a run none of its methods names (their config differs: other overrides,
+    another grid, settings the code no longer gives). ``remedy`` says how to keep both
+    (another ``--out``, a ``--tag``)."""
+    path = comparison.out / f"{comparison.prefix}.json"
+    lost = comparison.rows_left_out()
+    if lost:
+        shown = "; ".join(f"{r['method']!r} ({r.get('run') or 'no run named'})" for r in lost[:3])
+        shown += f"; and {len(lost) - 3} more" if len(lost) > 3 else ""
+        parser.exit(2, f"error: {path} holds {len(lost)} measured row(s) of runs no method of this sitting names "
+                       f"({shown}), "
+                       f"and this sitting would drop them; {remedy}\n")
 
 
 def choose_methods(parser, all_methods: list[Method], chosen: str | None, scene: str) -> frozenset[str] | None:

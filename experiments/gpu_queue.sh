@@ -29,8 +29,8 @@ for sitting in "$@"; do  # all checked before any runs: a typo must not cost the
   case ${words[3]:-} in ''|*[!0-9]*)
     echo "error: sitting '$sitting' must give WHAT SCENE METHODS SECONDS first" >&2; exit 2 ;; esac
 done
-# and each sitting's comparison takes its arguments (settings, overrides, the checkout's result
-# file's overrides: experiments/check_sittings.py, which trains nothing), all before any runs
+# and each sitting's comparison takes its arguments (settings, overrides, no measured row of the
+# checkout's result file dropped: experiments/check_sittings.py, which trains nothing), all before any runs
 python -m experiments.check_sittings "$@" || exit 2
 source "$here/gpu_card.sh"
 write_card mujoco

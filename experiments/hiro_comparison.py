@@ -38,7 +38,7 @@ import sys
 from composer import config as C
 from envs_mjx import registry
 from experiments.comparison import (Comparison, Method, add_tag_argument, argument_parser, choose_methods,  # noqa: F401
-                                    markdown_rows, refuse_bad_tag, refuse_other_overrides, rows_of)
+                                    markdown_rows, refuse_bad_tag, refuse_dropping_rows, rows_of)
 from experiments.configs import EXPERIMENTS, SKILLS
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -112,10 +112,6 @@ def main(argv=None) -> int:
     except C.ConfigError as err:
         parser.exit(2, f"error: {err}\n")
     stem = prefix(scene, args.tag)
-    refuse_other_overrides(parser, pathlib.Path(args.out) / f"{stem}.json", args.overrides,
-                           "give --tag NAME (results to hiro_<scene>_<NAME>.*) or another --out")
-    if args.check:
-        return 0
     steps_per_epoch = base.train.steps_per_epoch
     pretrain_steps = skill_training_steps(scene) if args.pretrain_steps is None else args.pretrain_steps
     extra_epochs = math.ceil(pretrain_steps / steps_per_epoch)
@@ -129,6 +125,9 @@ def main(argv=None) -> int:
                             configs=configs, budget_epochs=base.train.epochs, extra_epochs=extra_epochs, shown=SHOWN,
                             describe=table, runs_dir=pathlib.Path(args.runs), out=pathlib.Path(args.out),
                             result_fields=fields, train_only=chosen)
+    refuse_dropping_rows(parser, comparison, "give --tag NAME (results to hiro_<scene>_<NAME>.*) or another --out")
+    if args.check:
+        return 0
     comparison.run_and_print(args.time_limit)
     return 0
 

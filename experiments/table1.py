@@ -47,7 +47,7 @@ from composer.trpo import check as trpo_check
 from experiments import brax_ppo, onpolicy_method
 from experiments.comparison import (Comparison, Method, add_tag_argument, argument_parser, choose_methods,
                                     fallen_line, goal_rows, markdown_rows, measured_elsewhere, refuse_bad_tag,
-                                    refuse_other_overrides)
+                                    refuse_dropping_rows)
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -366,11 +366,6 @@ def main(argv=None) -> int:
               "goals": [list(g) for g in registry.fixed_goals(scene) or ()]}
     out = pathlib.Path(args.out)
     stem = prefix(scene, args.paper_budget, args.tag)
-    if not args.render:
-        refuse_other_overrides(parser, out / f"{stem}.json", args.overrides,
-                               "give --tag NAME (results to <scene>_<NAME>.*) or another --out")
-    if args.check:
-        return 0
     comparison = Comparison(prefix=stem, run_prefix=run_prefix(scene),
                             title=scene + (" (the paper's budget)" if args.paper_budget else "")
                             + (f", {args.tag}: {' '.join(args.overrides) or 'no overrides'}" if args.tag else ""),
@@ -378,6 +373,10 @@ def main(argv=None) -> int:
                             configs=configs, budget_epochs=base.train.epochs, extra_epochs=0, shown=SHOWN,
                             describe=table, runs_dir=pathlib.Path(args.runs), out=out, result_fields=fields,
                             train_only=chosen)
+    if not args.render:
+        refuse_dropping_rows(parser, comparison, "give --tag NAME (results to <scene>_<NAME>.*) or another --out")
+    if args.check:
+        return 0
     if args.render:
         if not (out / f"{stem}.json").exists():
             parser.exit(2, f"error: --render needs {out / stem}.json, which does not exist\n")

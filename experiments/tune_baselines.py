@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import json
 import pathlib
 import sys
 
@@ -37,7 +36,8 @@ from composer import ppo as composer_ppo
 from composer.trpo import TRPOConfig
 from envs_mjx import registry
 from experiments import brax_ppo, table1
-from experiments.comparison import Comparison, add_tag_argument, argument_parser, markdown_rows, refuse_bad_tag
+from experiments.comparison import (Comparison, add_tag_argument, argument_parser, markdown_rows, refuse_bad_tag,
+                                    refuse_dropping_rows)
 from experiments.configs import EXPERIMENTS
 
 BASELINES = ("flat", "ppo", "composer-ppo", "trpo")
@@ -124,25 +124,6 @@ def prefix(scene: str, method: str, tag: str | None = None) -> str:
     return f"{table1.prefix(scene)}_{method}_tuning" + (f"_{tag}" if tag else "")
 
 
-def refuse_dropping_rows(parser, path: pathlib.Path, settings: list[dict]) -> None:
-    """Exits 2, before anything is written, where the record ``path`` holds a complete row of a
-    setting this sitting's grid leaves out: the rewritten record would lose it (another grid
-    goes into its own record, ``--tag``)."""
-    try:
-        recorded = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return
-    wanted = [json.loads(json.dumps(s)) for s in settings]  # (tuples as the file's lists)
-    # the record's rows are its settings' in order (one method per combination)
-    left_out = [s for s, row in zip(recorded.get("settings", []), recorded.get("rows", []))
-                if row.get("complete") and s not in wanted]
-    if left_out:
-        shown = "; ".join(", ".join(f"{k}={v}" for k, v in s.items()) for s in left_out)
-        parser.exit(2, f"error: {path} holds rows of settings this grid leaves out ({shown}), and this "
-                       f"sitting would drop them; give --tag NAME (results to {path.stem}_<NAME>.*) or a grid "
-                       f"that includes them\n")
-
-
 def main(argv=None) -> int:
     parser = argument_parser(__doc__, "pointmass", table1.RESULTS, table1.RUNS)
     parser.add_argument("--method", required=True, help="the baseline to tune: " + " or ".join(BASELINES))
@@ -177,9 +158,6 @@ def main(argv=None) -> int:
     except (ValueError, C.ConfigError) as err:
         parser.exit(2, f"error: {err}\n")
     stem = prefix(scene, args.method, args.tag)
-    refuse_dropping_rows(parser, pathlib.Path(args.out) / f"{stem}.json", settings)
-    if args.check:
-        return 0
     fields = {"env": scene, "method": args.method, "grid": args.grid, "fixed": fixed,
               "settings_class": settings_class, "seeds": base.train.seeds,
               "budget_env_steps": base.train.epochs * base.train.steps_per_epoch, "overrides": args.overrides,
@@ -188,6 +166,10 @@ def main(argv=None) -> int:
                             title=f"{scene}: tuning {args.method}", methods=methods, configs=configs,
                             budget_epochs=base.train.epochs, extra_epochs=0, shown=table1.SHOWN, describe=table,
                             runs_dir=pathlib.Path(args.runs), out=pathlib.Path(args.out), result_fields=fields)
+    refuse_dropping_rows(parser, comparison, f"give --tag NAME (results to {stem}_<NAME>.*) or a grid and "
+                                             "overrides that include them")
+    if args.check:
+        return 0
     table1.use_persistent_compile_cache()
     comparison.run_and_print(args.time_limit)
     return 0

@@ -187,11 +187,20 @@ def test_checking_sittings_trains_and_writes_nothing(tmp_path, monkeypatch):
         "unknown config field 'sac.rewardscale'")
     assert check_sittings.check("tabel1 pusher flat 200") == (
         "must give WHAT SCENE METHODS SECONDS first, WHAT one of table1, tune, hiro")
-    # the checkout's result file holds rows of other overrides: the sitting would replace them
+    # the checkout's result file holds a row of another config: the sitting would drop it
     (tmp_path / "results").mkdir()
-    (tmp_path / "results" / "pusher.json").write_text(json.dumps({"overrides": [], "rows": []}))
+    row = {"method": "composite SAC (ours)", "slug": "composite", "complete": True, "run": "table1-pusher-composite-0"}
+    (tmp_path / "results" / "pusher.json").write_text(json.dumps({"overrides": [], "rows": [row]}))
     assert check_sittings.check("table1 pusher composite 200 train.seeds=3").startswith(
-        "results/pusher.json holds rows measured with the overrides none, not these (train.seeds=3)")
+        "results/pusher.json holds 1 measured row(s) of runs no method of this sitting names "
+        "('composite SAC (ours)' (table1-pusher-composite-0)), and this sitting would drop them")
+    # an unfinished row carrying finished seeds counts as measured; one without does not
+    row.update(complete=False, progress={"done": 3})
+    (tmp_path / "results" / "pusher.json").write_text(json.dumps({"rows": [row]}))
+    assert "would drop them" in check_sittings.check("table1 pusher composite 200")
+    del row["progress"]
+    (tmp_path / "results" / "pusher.json").write_text(json.dumps({"rows": [row]}))
+    assert check_sittings.check("table1 pusher composite 200") is None
 
 
 def test_collect_takes_one_calls_files_and_leaves_its_records(tmp_path):

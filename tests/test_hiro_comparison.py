@@ -98,11 +98,12 @@ def test_bad_input_is_refused_in_one_line_and_writes_nothing(argv, message, tmp_
 
 
 def test_a_shorter_budget_has_its_own_files_beside_the_paper_budgets(tmp_path, capsys):
-    """A sitting with other overrides than the scene's result file's is refused (its rows would
-    replace the file's), and goes with a --tag, whose files are its own."""
+    """A sitting with other overrides than those the scene's result file's rows were measured
+    with is refused (it would drop them), and goes with a --tag, whose files are its own."""
     out = tmp_path / "results"
     out.mkdir()
-    (out / "hiro_ant_push.json").write_text(json.dumps({"overrides": [], "rows": []}))
+    row = {"method": "HIRO, composite low level", "slug": "composite", "complete": True, "run": "hiro-ant_push-x"}
+    (out / "hiro_ant_push.json").write_text(json.dumps({"overrides": [], "rows": [row]}))
     argv = ["--env", "antpush", "--out", str(out), "--runs", str(tmp_path / "runs"), "--check", "train.epochs=10"]
     with pytest.raises(SystemExit) as exit_info:
         H.main(argv)

@@ -15,7 +15,7 @@ from composer import runlog, runner
 from composer import ppo as composer_ppo
 from composer.trpo import TRPOConfig
 from experiments import brax_ppo, result_names, table1, tune_baselines
-from experiments.comparison import commit
+from experiments.comparison import commit, config_hash
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
 
@@ -373,16 +373,24 @@ def test_a_tuning_grid_that_would_drop_a_recorded_row_is_refused_and_a_tag_takes
     refused in one line, nothing written; under --tag the grid has its own record."""
     out = tmp_path / "r"
     out.mkdir()
-    record = {"settings": [{"sac.reward_scale": 20.0}],
-              "rows": [{"method": "flat SAC: sac.reward_scale=20", "slug": "flat", "complete": True}]}
-    (out / "pusher_flat_tuning.json").write_text(json.dumps(record))
     argv = ["--env", "pusher", "--method", "flat", "--out", str(out), "--runs", str(tmp_path / "x"), "--check"]
+    # the run folder setting 20 trains in (as Comparison.run_name names it)
+    methods, configs, *_ = tune_baselines._flat_sac("pusher", EXPERIMENTS["pusher"], [["sac.reward_scale=20"]], [])
+    twenty = f"{table1.run_prefix('pusher')}-flat-{config_hash(configs[0], methods[0].settings)}"
+    record = {"settings": [{"sac.reward_scale": 20.0}],
+              "rows": [{"method": "flat SAC: sac.reward_scale=20", "slug": "flat", "complete": True, "run": twenty}]}
+    (out / "pusher_flat_tuning.json").write_text(json.dumps(record))
     with pytest.raises(SystemExit) as exit_info:
         tune_baselines.main(argv + ["--grid", "sac.reward_scale=1"])
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1
-    assert "holds rows of settings this grid leaves out (sac.reward_scale=20.0)" in err and "--tag NAME" in err
+    assert f"holds 1 measured row(s) of runs no method of this sitting names ('flat SAC: sac.reward_scale=20' ({twenty}))" in err
+    assert "--tag NAME" in err
+    # other overrides give the same setting another run: refused as well
+    with pytest.raises(SystemExit):
+        tune_baselines.main(argv + ["--grid", "sac.reward_scale=1,20", "train.seeds=3"])
+    assert "would drop them" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r"] and list(out.iterdir()) == [out / "pusher_flat_tuning.json"]
     # a grid that keeps the recorded setting, or one under its own tag, passes
     assert tune_baselines.main(argv + ["--grid", "sac.reward_scale=1,20"]) == 0
@@ -577,7 +585,7 @@ def test_result_names_for_the_gpu_script(capsys):
 
 def test_other_overrides_go_to_a_tagged_file_and_never_replace_the_rows_measured(tmp_path, capsys):
     """A sitting with other overrides than the result file's rows were measured with would
-    replace them (their run names differ, so they are not kept): refused in one line before
+    drop them (their run names differ, so they are not kept): refused in one line before
     anything is written; with --tag its rows go to <scene>_<tag>.* and table1.md stays."""
     out, runs = tmp_path / "results", tmp_path / "runs"
     argv = ["--env", "pointmass", "--methods", "trpo", "--out", str(out), "--runs", str(runs), *TINY_TRPO, *TINY]
@@ -588,8 +596,8 @@ def test_other_overrides_go_to_a_tagged_file_and_never_replace_the_rows_measured
         table1.main(argv + ["train.eval_episodes=8"])
     assert exit_info.value.code == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "pointmass_comparison.json holds rows measured with the overrides " in err
-    assert "not these (" in err and "train.eval_episodes=8" in err and "give --tag NAME" in err
+    assert len(err.splitlines()) == 1 and "pointmass_comparison.json holds 1 measured row(s) of runs no " in err
+    assert "('TRPO' (table1-pointmass-trpo-" in err and "would drop them" in err and "give --tag NAME" in err
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before and len(list(runs.iterdir())) == 1
     # the same overrides in another order are the same sitting
     assert table1.main(argv[:-len(TINY)] + TINY[::-1]) == 0
