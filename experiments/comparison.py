@@ -338,13 +338,13 @@ class Comparison:
         another machine: GPU hosts do not outlive a session) is kept, with its own device and
         commit, from the per-epoch figures every complete row carries (a row written before rows
         carried them is kept as it stands, without its curve)."""
-        previous, partial = _previous(self.out / f"{self.prefix}.json")
+        path = self.out / f"{self.prefix}.json"
+        previous, partial = _previous(path)
         device, code = runner.device_name(), commit()
-        done, rows, named = [], [], set()
+        done, rows = [], []
         finals = {self.budget_epochs, self.budget_epochs + self.extra_epochs}  # (the rows' final epochs)
         for m, c in zip(self.methods, self.configs):
             name = self.kept_name(m, c, previous)
-            named.add(name)
             records, origin = history(self.run_dir(m, c)), None
             if (name in previous and not previous[name]["history"] and len(records) < self.epochs_of(m)
                     and _covers(previous[name], self.epochs_of(m), c)):
@@ -372,8 +372,14 @@ class Comparison:
                 rows.append(row)
         result = {"device": device, "versions": runner._versions(), "commit": code,
                   **self.result_fields, "rows": rows}
-        _say_dropped(self.out / f"{self.prefix}.json", named)
-        (self.out / f"{self.prefix}.json").write_text(json.dumps(result, indent=2) + "\n")
+        # a measured row must not vanish unnoticed (the comparisons' mains refuse a sitting that
+        # would drop one before it trains; tests/test_table1.py holds the committed files' rows to
+        # the current names, which a field added to the config changes)
+        for row in self.rows_left_out():
+            why = (f"no method here has its run's config ({row['run']})" if row.get("run")
+                   else "it predates rows naming their run")
+            print(f"warning: {path}: the measured row {row['method']!r} is not kept: {why}", file=sys.stderr)
+        path.write_text(json.dumps(result, indent=2) + "\n")
         (self.out / f"{self.prefix}.md").write_text(self.describe(result))
         curves(done, self.extra_epochs * self.configs[0].train.steps_per_epoch,
                self.out / f"{self.prefix}_curves.png", self.title, self.shown)
@@ -399,23 +405,6 @@ class Comparison:
         if not finished:
             print("stopped by the time limit: run the same command again to go on")
         return result
-
-
-def _say_dropped(path: pathlib.Path, named: set[str]) -> None:
-    """Says on stderr, one line each, which complete rows of the result file at ``path`` the
-    rewrite is about to leave out: those of a run no method here names (its config, or the
-    method's settings, differ from the code's now: a field added to the config changes every
-    run's name) and those written before rows named their run. A measured row must not vanish
-    unnoticed; tests/test_table1.py holds the committed Table 1 files' rows to the current names."""
-    try:
-        rows = json.loads(path.read_text()).get("rows", [])
-    except (OSError, ValueError):
-        return
-    for row in rows:
-        if row.get("complete") and row.get("run") not in named:
-            why = (f"no method here has its run's config ({row['run']})" if row.get("run")
-                   else "it predates rows naming their run")
-            print(f"warning: {path}: the measured row {row['method']!r} is not kept: {why}", file=sys.stderr)
 
 
 def _figures_of(record: dict, shown: Sequence[str], final: bool = False) -> dict:
@@ -503,8 +492,7 @@ def refuse_dropping_rows(parser, comparison: "Comparison", remedy: str) -> None:
         shown = "; ".join(f"{r['method']!r} ({r.get('run') or 'no run named'})" for r in lost[:3])
         shown += f"; and {len(lost) - 3} more" if len(lost) > 3 else ""
         parser.exit(2, f"error: {path} holds {len(lost)} measured row(s) of runs no method of this sitting names "
-                       f"({shown}), "
-                       f"and this sitting would drop them; {remedy}\n")
+                       f"({shown}), and this sitting would drop them; {remedy}\n")
 
 
 def choose_methods(parser, all_methods: list[Method], chosen: str | None, scene: str) -> frozenset[str] | None:
