@@ -43,6 +43,7 @@ from mujoco import mjx
 
 from composer import runner
 from envs_mjx import registry
+from experiments.comparison import commit
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
 BRAX_ANT = "brax_ant"
@@ -162,7 +163,7 @@ def main(argv=None) -> int:
     import brax
 
     result = {"device": runner.device_name(), "jax": jax.__version__, "brax": brax.__version__,
-              "num_envs": num_envs, "started": time.strftime("%Y-%m-%d %H:%M"), "rows": []}
+              "commit": commit(), "num_envs": num_envs, "started": time.strftime("%Y-%m-%d %H:%M"), "rows": []}
     for name in scenes:
         try:
             result["rows"].append(profile(name, num_envs, warm, repeats, phases))
@@ -172,8 +173,10 @@ def main(argv=None) -> int:
     base = next((r for r in result["rows"] if r["scene"] == BRAX_ANT and "frame_ms" in r), None)
     for r in result["rows"]:
         if "frame_ms" in r:
+            # (of lone calls, each reading and writing the batch's whole mjx.Data: inside a scan of
+            # frames that traffic differs by scene, so this is not the env bench's ratio)
             ratio = (f", {base['ms_per_simulated_second_of_all_envs'] / r['ms_per_simulated_second_of_all_envs']:.2f}"
-                     f"x brax ant per sim-second") if base else ""
+                     f"x brax ant per sim-second in lone frames") if base else ""
             print(f"{r['scene']}: frame {r['frame_ms']:.3f} ms, ncon {r['ncon']}, nefc {r['nefc']}{ratio}")
     return 0
 

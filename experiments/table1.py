@@ -264,17 +264,21 @@ def _flat_tuning(out: pathlib.Path, scene: str) -> dict | None:
     return {"rows": rows}
 
 
-def _best_flat(flat: dict, tuning: dict | None) -> dict:
-    """The better of Table 1's flat SAC row and the tuning record's rows at the same budget and
-    number of seeds (a two-seed probe does not stand in for a ten-seed row): the lead the issue
-    asks for is over flat SAC as well tuned as it was, not over its defaults."""
-    def distance(row):
-        return row["final"]["eval_normalized_distance"]
+def _comparable_tuning(flat: dict, tuning: dict | None) -> list[dict]:
+    """The tuning record's rows at the same budget and number of seeds as Table 1's flat SAC row
+    (a two-seed probe does not stand in for a ten-seed row)."""
+    def seeds(row):
+        return len(row["final"]["eval_normalized_distance"]["per_seed"])
 
-    comparable = [row for row in (tuning or {}).get("rows", []) if has_final_distance(row)
-                  and row.get("env_steps_per_seed") == flat["env_steps_per_seed"]
-                  and len(distance(row)["per_seed"]) == len(distance(flat)["per_seed"])]
-    return min([flat] + comparable, key=lambda row: distance(row)["mean"])  # a tie keeps Table 1's row
+    return [row for row in (tuning or {}).get("rows", []) if has_final_distance(row)
+            and row.get("env_steps_per_seed") == flat["env_steps_per_seed"] and seeds(row) == seeds(flat)]
+
+
+def _best_flat(flat: dict, tuning: dict | None) -> dict:
+    """The better of Table 1's flat SAC row and the tuning record's comparable rows: the lead the
+    issue asks for is over flat SAC as well tuned as it was, not over its defaults."""
+    return min([flat] + _comparable_tuning(flat, tuning),
+               key=lambda row: row["final"]["eval_normalized_distance"]["mean"])  # a tie keeps Table 1's row
 
 
 def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: Sequence[str] = (),
@@ -310,6 +314,12 @@ def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: 
         verdict = (("met" if lead > spread else "not met") if paper_lead > paper_spread else
                    f"no target (the paper's lead, {paper_lead:.2f}, is within its spread, {paper_spread:.2f})")
         which = f"flat SAC ({theirs['mean']:.3f})"
+        tried = _comparable_tuning(flat, flat_tuning)
+        if best is flat and tried:  # Table 1's setting stands: say against what it was tried
+            settings = ", ".join(f"{row['method'].partition(': ')[2] or row['method']} "
+                                 f"{row['final']['eval_normalized_distance']['mean']:.3f}" for row in tried)
+            records = ", ".join(f"`{folder}/{r}.md`" for r in dict.fromkeys(row["record"] for row in tried))
+            which = f"flat SAC ({theirs['mean']:.3f} at Table 1's setting; its tuning tried {settings}: {records})"
         if best is not flat:
             setting = best["method"].partition(": ")[2] or best["method"]
             which = (f"flat SAC at its best tuning, {setting} ({theirs['mean']:.3f}; Table 1's row "

@@ -335,7 +335,8 @@ def test_the_lead_over_flat_sac_is_over_its_best_tuning_at_the_same_budget(tmp_p
     tuning["rows"][0]["final"]["eval_normalized_distance"]["mean"] = 0.60
     (tmp_path / "halfcheetah_hurdle_flat_tuning.json").write_text(json.dumps(tuning))
     (line,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- halfcheetah_hurdle")]
-    assert line.endswith("ahead of flat SAC (0.500) by 0.400 against a spread of 0.120: met.")
+    assert line.endswith("ahead of flat SAC (0.500 at Table 1's setting; its tuning tried sac.reward_scale=1 0.600: "
+                         "`results/halfcheetah_hurdle_flat_tuning.md`) by 0.400 against a spread of 0.120: met.")
     # a flat SAC tuned past the composite puts it behind, not "ahead by" a negative figure
     tuning["rows"][0]["final"]["eval_normalized_distance"]["mean"] = 0.08
     (tmp_path / "halfcheetah_hurdle_flat_tuning.json").write_text(json.dumps(tuning))
@@ -366,6 +367,17 @@ def test_a_tagged_flat_tuning_record_counts_and_its_file_is_named(tmp_path):
         {"rows": [row("flat", 0.25, 0.05, method="flat SAC: train.updates_per_step=128")]}))
     (line,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- pusher")]
     assert "train.updates_per_step=128 (0.250; Table 1's row 0.500; `results/pusher_flat_tuning.md`)" in line
+    # where Table 1's setting stays best, the line names what its tuning tried, at the same budget
+    # and seeds only (a row of another budget was not compared)
+    other_budget = {**row("flat", 0.05, 0.01, method="flat SAC: sac.reward_scale=20"), "env_steps_per_seed": 99}
+    (tmp_path / "pusher_flat_tuning.json").write_text(json.dumps(
+        {"rows": [row("flat", 0.55, 0.05, method="flat SAC: train.updates_per_step=128"), other_budget]}))
+    (tmp_path / "pusher_flat_tuning_reward-scale.json").write_text(json.dumps(
+        {"rows": [row("flat", 0.60, 0.05, method="flat SAC: sac.reward_scale=1")]}))
+    (line,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- pusher")]
+    assert ("ahead of flat SAC (0.500 at Table 1's setting; its tuning tried train.updates_per_step=128 0.550, "
+            "sac.reward_scale=1 0.600: `results/pusher_flat_tuning.md`, `results/pusher_flat_tuning_reward-scale.md`) "
+            "by 0.400 against a spread of 0.120") in line
 
 
 def test_a_tuning_grid_that_would_drop_a_recorded_row_is_refused_and_a_tag_takes_it(tmp_path, capsys):
