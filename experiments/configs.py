@@ -147,9 +147,11 @@ POINTMASS_MAZE = Config(
 # 0.037 after 1M steps, still falling; flat SAC, at one update per 4 env steps, made no
 # progress (0.972 +- 0.028), nor at one update per env step (0.991 +- 0.048,
 # results/ant_random_goal_flat_tuning.md). Pusher (results/pusher.md): composite 0.072 +- 0.016
-# in 199 s, flat SAC 0.134 +- 0.063. Cross Maze (results/ant_cross_maze.md): composite 0.275 +-
+# in 199 s, flat SAC 0.134 +- 0.063 (at reward scale 1: 0.142 +- 0.130,
+# results/pusher_flat_tuning.md). Cross Maze (results/ant_cross_maze.md): composite 0.275 +-
 # 0.043 in 292 s, still falling (12.2 s per epoch: the paper's budget, --paper-budget, is about
-# 13 minutes), flat SAC 0.887 +- 0.043. Hurdle's flat SAC 0.514 +- 0.100, TRPO 0.388 +- 0.092.
+# 13 minutes), flat SAC 0.887 +- 0.043. Hurdle's flat SAC 0.514 +- 0.100, TRPO 0.388 +- 0.092,
+# brax's PPO 0.854 +- 0.108.
 TABLE1 = Config(
     env="ant_random_goal",
     policy="composite",
