@@ -208,7 +208,7 @@ def _gathered(out: pathlib.Path, paper_budget: bool) -> list[str]:
                                           if r["slug"] == slug), slug)
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     verdicts = [v for v in (_against_targets(scene, results[scene], _flat_tuning(out, scene),
-                                             _tried(out, scene, paper_budget), _shown(out))
+                                             _tried(out, scene, paper_budget), _shown(out), _cpu_probe(out, scene))
                             for scene in TABLE1_SCENES if scene in results) if v]
     if verdicts:
         lines += ["", "Against the targets (issue 16): the composite's mean at or under the paper's, and ahead of flat "
@@ -281,13 +281,20 @@ def _best_flat(flat: dict, tuning: dict | None) -> dict:
                key=lambda row: row["final"]["eval_normalized_distance"]["mean"])  # a tie keeps Table 1's row
 
 
+def _cpu_probe(out: pathlib.Path, scene: str) -> str | None:
+    """The CPU-sized flat SAC tuning beside a GPU folder's (``<out>/cpu/<scene>_flat_tuning.md``), if any."""
+    probe = out / "cpu" / f"{scene}_flat_tuning.md"
+    return f"{_shown(out)}/cpu/{probe.name}" if probe.exists() else None
+
+
 def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: Sequence[str] = (),
-                     folder: str = "results") -> str:
+                     folder: str = "results", cpu_probe: str | None = None) -> str:
     """One line on the scene's composite against the paper's figure and against flat SAC ("" if no composite).
     Flat SAC is its best: Table 1's row or, where it did better at the same budget, a setting of
     its tuning record (``flat_tuning``, experiments/tune_baselines.py); without such a record
-    the line says so. A composite short of the paper's figure names what else was tried
-    (``tried``: record files in ``folder``)."""
+    the line says so, and names the CPU-sized probe of its tuning (``cpu_probe``) if there is one.
+    A composite short of the paper's figure names what else was tried (``tried``: record files
+    in ``folder``)."""
     composite = _measured(result, "composite")
     if composite is None:
         return ""
@@ -326,7 +333,9 @@ def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: 
                      f"{flat['final']['eval_normalized_distance']['mean']:.3f}; `{folder}/{best['record']}.md`)")
         ahead = f"ahead of {which} by {lead:.3f}" if lead >= 0 else f"behind {which} by {-lead:.3f}"
         parts.append(f"{ahead} against a spread of {spread:.3f}: "
-                     + verdict + ("" if flat_tuning is not None else f" (flat SAC untuned: no {scene}_flat_tuning.json yet)"))
+                     + verdict + ("" if flat_tuning is not None else
+                                  f" (flat SAC not tuned at this budget: no {scene}_flat_tuning.json yet"
+                                  + (f"; a CPU-sized probe of it: `{cpu_probe}`)" if cpu_probe else ")")))
     return "; ".join(parts) + "."
 
 

@@ -437,7 +437,7 @@ def test_the_gathered_targets_need_the_papers_figure_and_a_lead_over_flat_beyond
     (tmp_path / "pusher_flat_tuning.json").write_text("{}")
     lines = table1.gather(tmp_path).splitlines()
     assert ("- ant_cross_maze (1,000 env steps per seed, H100): composite 0.100 against the paper's 0.11: met; "
-            "ahead of flat SAC (0.300) by 0.200 against a spread of 0.150: met (flat SAC untuned: "
+            "ahead of flat SAC (0.300) by 0.200 against a spread of 0.150: met (flat SAC not tuned at this budget: "
             "no ant_cross_maze_flat_tuning.json yet).") in lines
     assert ("- halfcheetah_hurdle (1,000 env steps per seed, H100): composite 0.300 against the paper's 0.27: "
             "short by 0.030; ahead of flat SAC (0.400) by 0.100 against a spread of 0.110: not met.") in lines
@@ -456,6 +456,11 @@ def test_the_gathered_targets_need_the_papers_figure_and_a_lead_over_flat_beyond
             "`results/cpu/pusher_target_entropy.md`); ahead of flat SAC") in pusher
     (cross,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- ant_cross_maze")]
     assert "tried besides" not in cross  # met: nothing to explain
+    # flat SAC untuned at this budget, but probed at the CPU's: the line names the probe
+    (tmp_path / "cpu" / "ant_cross_maze_flat_tuning.md").write_text("x")
+    (cross,) = [x for x in table1.gather(tmp_path).splitlines() if x.startswith("- ant_cross_maze")]
+    assert cross.endswith("met (flat SAC not tuned at this budget: no ant_cross_maze_flat_tuning.json yet; "
+                          "a CPU-sized probe of it: `results/cpu/ant_cross_maze_flat_tuning.md`).")
 
 
 def test_make_reproduce_runs_table1_on_its_scenes(tmp_path, capsys):
