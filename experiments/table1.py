@@ -321,11 +321,11 @@ def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: 
         verdict = (("met" if lead > spread else "not met") if paper_lead > paper_spread else
                    f"no target (the paper's lead, {paper_lead:.2f}, is within its spread, {paper_spread:.2f})")
         which = f"flat SAC ({theirs['mean']:.3f})"
-        tried = _comparable_tuning(flat, flat_tuning)
-        if best is flat and tried:  # Table 1's setting stands: say against what it was tried
+        tuned = _comparable_tuning(flat, flat_tuning)
+        if best is flat and tuned:  # Table 1's setting stands: say against what it was tried
             settings = ", ".join(f"{row['method'].partition(': ')[2] or row['method']} "
-                                 f"{row['final']['eval_normalized_distance']['mean']:.3f}" for row in tried)
-            records = ", ".join(f"`{folder}/{r}.md`" for r in dict.fromkeys(row["record"] for row in tried))
+                                 f"{row['final']['eval_normalized_distance']['mean']:.3f}" for row in tuned)
+            records = ", ".join(f"`{folder}/{r}.md`" for r in dict.fromkeys(row["record"] for row in tuned))
             which = f"flat SAC ({theirs['mean']:.3f} at Table 1's setting; its tuning tried {settings}: {records})"
         if best is not flat:
             setting = best["method"].partition(": ")[2] or best["method"]
