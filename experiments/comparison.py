@@ -231,14 +231,44 @@ def goal_rows(rows: list[dict], goals: Sequence[Sequence[float]]) -> list[str]:
 
 def commit() -> str:
     """The checkout's short commit, "?" outside a git checkout, with "+changes" when tracked
-    files other than results/ differ from it (the figures then come from code no commit holds)."""
+    files other than results/ differ from it (the figures then come from code no commit holds)
+    and then the files' own id, "+changes (tree 1a2b3c4)" (``tree_id``): a device machine's
+    copy of the working tree keeps the git of its session's first commit, so there every
+    figure says "+changes", and ``python -m experiments.which_commit 1a2b3c4`` names the
+    commit that holds the same files."""
     code = pathlib.Path(__file__).resolve().parent.parent  # this code's checkout, wherever it runs from
     out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=code)
     if not out.stdout.strip():
         return "?"
     changed = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!results"],
                              capture_output=True, text=True, cwd=code)
-    return out.stdout.strip() + ("+changes" if changed.stdout.strip() else "")
+    if not changed.stdout.strip():
+        return out.stdout.strip()
+    tree = tree_id(code)
+    return out.stdout.strip() + "+changes" + (f" (tree {tree})" if tree else "")
+
+
+def tree_id(repo: pathlib.Path) -> str | None:
+    """The short git tree id of the checkout's files as they are, results/ left out: every file
+    git does not ignore (untracked ones too: they travel to a device machine as well), hashed
+    through an index of its own, so the checkout's index and HEAD stay as they were. None
+    where git cannot say."""
+    import os
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as scratch:
+        env = {**os.environ, "GIT_INDEX_FILE": str(pathlib.Path(scratch) / "index")}
+        added = subprocess.run(["git", "add", "-A", "--", ".", ":!results"], capture_output=True, cwd=repo, env=env)
+        tree = subprocess.run(["git", "write-tree"], capture_output=True, text=True, cwd=repo, env=env)
+    return tree.stdout.strip()[:7] if added.returncode == 0 and tree.returncode == 0 and tree.stdout.strip() else None
+
+
+def commit_tree_id(repo: pathlib.Path, rev: str) -> str:
+    """``tree_id`` of commit ``rev``'s files: its tree with the top-level results/ left out."""
+    listing = subprocess.run(["git", "ls-tree", rev], capture_output=True, text=True, cwd=repo, check=True).stdout
+    kept = "".join(line + "\n" for line in listing.splitlines() if line.split("\t", 1)[1] != "results")
+    tree = subprocess.run(["git", "mktree"], input=kept, capture_output=True, text=True, cwd=repo, check=True)
+    return tree.stdout.strip()[:7]
 
 
 @dataclasses.dataclass
