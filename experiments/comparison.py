@@ -258,7 +258,10 @@ def tree_id(repo: pathlib.Path) -> str | None:
 
     with tempfile.TemporaryDirectory() as scratch:
         env = {**os.environ, "GIT_INDEX_FILE": str(pathlib.Path(scratch) / "index")}
-        added = subprocess.run(["git", "add", "-A", "--", ".", ":!results"], capture_output=True, cwd=repo, env=env)
+        # (the wheels and GL packages a device call carries are ignored here, but a copy's git
+        # may not know it: they are never the project's files)
+        added = subprocess.run(["git", "add", "-A", "--", ".", ":!results", ":!.whl", ":!.gl"], capture_output=True,
+                               cwd=repo, env=env)
         tree = subprocess.run(["git", "write-tree"], capture_output=True, text=True, cwd=repo, env=env)
     return tree.stdout.strip()[:7] if added.returncode == 0 and tree.returncode == 0 and tree.stdout.strip() else None
 
