@@ -23,10 +23,12 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import os
 import pathlib
 import re
 import subprocess
 import sys
+import tempfile
 import time
 from typing import Callable, Sequence
 
@@ -253,9 +255,6 @@ def tree_id(repo: pathlib.Path) -> str | None:
     git does not ignore (untracked ones too: they travel to a device machine as well), hashed
     through an index of its own, so the checkout's index and HEAD stay as they were. None
     where git cannot say."""
-    import os
-    import tempfile
-
     with tempfile.TemporaryDirectory() as scratch:
         env = {**os.environ, "GIT_INDEX_FILE": str(pathlib.Path(scratch) / "index")}
         # (the wheels and GL packages a device call carries are ignored here, but a copy's git
@@ -294,6 +293,11 @@ class Comparison:
     # method all the same, so a sitting for some methods keeps the others' rows.
     train_only: frozenset[str] | None = None
 
+    @property
+    def result_path(self) -> pathlib.Path:
+        """The result file's JSON, ``<out>/<prefix>.json`` (its .md and _curves.png beside it)."""
+        return self.out / f"{self.prefix}.json"
+
     def epochs_of(self, method: Method) -> int:
         return self.budget_epochs + (self.extra_epochs if method.pretrained_label else 0)
 
@@ -319,14 +323,13 @@ class Comparison:
         """The rows of the result file already in ``out`` that ``write`` would not keep: the
         complete ones, and the unfinished ones carrying finished seeds (``progress``), of a run
         none of this comparison's methods names."""
-        path = self.out / f"{self.prefix}.json"
-        try:
-            rows = json.loads(path.read_text()).get("rows", [])
-        except (OSError, ValueError, AttributeError):
+        result = _read_result(self.result_path)
+        if not isinstance(result, dict):
             return []  # none, or not a result file: nothing measured to keep
-        previous, _ = _previous(path)
+        previous, _ = _index_previous(result)
         named = {self.kept_name(m, c, previous) for m, c in zip(self.methods, self.configs)}
-        return [r for r in rows if (r.get("complete") or r.get("progress")) and r.get("run") not in named]
+        return [r for r in result.get("rows", [])
+                if (r.get("complete") or r.get("progress")) and r.get("run") not in named]
 
     def run(self, time_limit_s: float | None) -> tuple[dict, bool]:
         """Trains what is left, within ``time_limit_s``; returns the result and whether all finished."""
@@ -335,7 +338,7 @@ class Comparison:
         finished, trained_any = True, False
         result = {}
         # methods measured in an earlier sitting elsewhere: their rows are kept (write), not retrained
-        kept, partial = _previous(self.out / f"{self.prefix}.json")
+        kept, partial = _previous(self.result_path)
         # the first epoch (compile included) of the method this sitting trained last: a method is
         # started only with that much time left, as its own first epoch always runs
         first_epoch_s = 0.0
@@ -371,7 +374,7 @@ class Comparison:
         another machine: GPU hosts do not outlive a session) is kept, with its own device and
         commit, from the per-epoch figures every complete row carries (a row written before rows
         carried them is kept as it stands, without its curve)."""
-        path = self.out / f"{self.prefix}.json"
+        path = self.result_path
         previous, partial = _previous(path)
         device, code = runner.device_name(), commit()
         done, rows = [], []
@@ -421,7 +424,7 @@ class Comparison:
     def render(self) -> dict:
         """The result's markdown and curves again from its JSON as it stands (no run folder read,
         its card and commit untouched): after its rows were edited, or how they are shown changed."""
-        result = json.loads((self.out / f"{self.prefix}.json").read_text())
+        result = json.loads(self.result_path.read_text())
         (self.out / f"{self.prefix}.md").write_text(self.describe(result))
         done = []
         for m in self.methods:
@@ -456,14 +459,25 @@ def _covers(kept: dict, epochs: int, config: C.Config) -> bool:
     return all(row["env_steps_per_seed"] >= epochs * config.train.steps_per_epoch for row in kept["rows"])
 
 
-def _previous(path: pathlib.Path) -> tuple[dict, dict]:
-    """From an existing result file, read once: run folder name -> {history, device, commit,
-    rows} of its complete rows, and run folder name -> the ``progress`` its incomplete rows carry."""
+def _read_result(path: pathlib.Path):
+    """An existing result file's JSON; None where there is none or it is not JSON."""
     try:
-        result = json.loads(path.read_text())
+        return json.loads(path.read_text())
     except (OSError, ValueError):
-        return {}, {}
+        return None
+
+
+def _previous(path: pathlib.Path) -> tuple[dict, dict]:
+    """From an existing result file, read once: ``_index_previous`` of it."""
+    return _index_previous(_read_result(path))
+
+
+def _index_previous(result: dict | None) -> tuple[dict, dict]:
+    """Of a result file's content: run folder name -> {history, device, commit, rows} of its
+    complete rows, and run folder name -> the ``progress`` its incomplete rows carry."""
     runs, progress = {}, {}
+    if result is None:
+        return runs, progress
     for row in result.get("rows", []):
         if row.get("complete") and row.get("run"):
             row = {"device": result.get("device"), "commit": result.get("commit"), **row}
@@ -519,7 +533,7 @@ def refuse_dropping_rows(parser, comparison: "Comparison", remedy: str) -> None:
     row carries, of a run none of its methods names (their config differs: other overrides,
     another grid, settings the code no longer gives). ``remedy`` says how to keep both
     (another ``--out``, a ``--tag``)."""
-    path = comparison.out / f"{comparison.prefix}.json"
+    path = comparison.result_path
     lost = comparison.rows_left_out()
     if lost:
         shown = "; ".join(f"{r['method']!r} ({r.get('run') or 'no run named'})" for r in lost[:3])

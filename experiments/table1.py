@@ -274,11 +274,12 @@ def _comparable_tuning(flat: dict, tuning: dict | None) -> list[dict]:
             and row.get("env_steps_per_seed") == flat["env_steps_per_seed"] and seeds(row) == seeds(flat)]
 
 
-def _best_flat(flat: dict, tuning: dict | None) -> dict:
-    """The better of Table 1's flat SAC row and the tuning record's comparable rows: the lead the
-    issue asks for is over flat SAC as well tuned as it was, not over its defaults."""
-    return min([flat] + _comparable_tuning(flat, tuning),
-               key=lambda row: row["final"]["eval_normalized_distance"]["mean"])  # a tie keeps Table 1's row
+def _best_flat(flat: dict, tuned: list[dict]) -> dict:
+    """The better of Table 1's flat SAC row and the tuning record's comparable rows (``tuned``,
+    ``_comparable_tuning``'s): the lead the issue asks for is over flat SAC as well tuned as it
+    was, not over its defaults."""
+    # (a tie keeps Table 1's row)
+    return min([flat] + tuned, key=lambda row: row["final"]["eval_normalized_distance"]["mean"])
 
 
 def _cpu_probe(out: pathlib.Path, scene: str) -> str | None:
@@ -311,7 +312,8 @@ def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: 
         parts.append(f"flat SAC not yet complete ({partial['epochs_done']} of {partial['epochs']} epochs)"
                      if partial else "flat SAC not yet run")
     else:
-        best = _best_flat(flat, flat_tuning)
+        tuned = _comparable_tuning(flat, flat_tuning)
+        best = _best_flat(flat, tuned)
         theirs = best["final"]["eval_normalized_distance"]
         lead, spread = theirs["mean"] - ours["mean"], theirs["std"] + ours["std"]
         # the issue asks for the lead "wherever the paper's is": where the paper's own composite
@@ -321,7 +323,6 @@ def _against_targets(scene: str, result: dict, flat_tuning: dict | None, tried: 
         verdict = (("met" if lead > spread else "not met") if paper_lead > paper_spread else
                    f"no target (the paper's lead, {paper_lead:.2f}, is within its spread, {paper_spread:.2f})")
         which = f"flat SAC ({theirs['mean']:.3f})"
-        tuned = _comparable_tuning(flat, flat_tuning)
         if best is flat and tuned:  # Table 1's setting stands: say against what it was tried
             settings = ", ".join(f"{row['method'].partition(': ')[2] or row['method']} "
                                  f"{row['final']['eval_normalized_distance']['mean']:.3f}" for row in tuned)
