@@ -1,8 +1,9 @@
 """Can the shipped skills solve a composition task at all? Hand-set weights, no learning.
 
-On Ant Random Goal and Ant Cross Maze each step weights the four ant skills by how well
-their direction points from the torso to the target (w = softmax(k cos(angle)), k = 8;
-in the Cross Maze the target is the next corridor waypoint), on Pusher the two push skills
+On Ant Random Goal, Ant Cross Maze and Ant Maze each step weights the four ant skills by how
+well their direction points from the torso to the target (w = softmax(k cos(angle)), k = 8;
+in the mazes the target is the next corridor waypoint; Ant Maze is run at its test goal
+(0, 16), round the maze's wall by (16, 0) and (16, 16), as HIRO evaluates it), on Pusher the two push skills
 by how far the puck still is from the goal along each one's axis, and on HalfCheetah Hurdle
 run and jump by whether a hurdle is near. The action is the paper variant's deterministic
 composite, tanh(sum_i w_i mu_i). What this reaches is what the composite policy could reach
@@ -36,17 +37,29 @@ SHARPNESS = 8.0
 PUCK = slice(8, 10)  # the puck's xy in Pusher's observation (qpos[3:5]; see envs_mjx/pusher.py _obs)
 
 
-def _ant_weights(names, cross_maze: bool):
+# Ant Maze's corridors (HIRO's 8 m cells, the ant starting at the origin): along the bottom
+# one to the right-hand column (x past 14), up it to the top one (y past 12), then to the goal.
+MAZE_TURNS = ((16.0, 0.0), (16.0, 16.0))
+
+
+def _maze_target(xy, goal):
+    up_the_column = jnp.where(xy[..., :1] > 14.0, jnp.array(MAZE_TURNS[1]), jnp.array(MAZE_TURNS[0]))
+    return jnp.where(xy[..., 1:2] > 12.0, goal, up_the_column)
+
+
+def _ant_weights(names, scene_name: str, sharpness: float = SHARPNESS):
     directions = jnp.array([ant.DIRECTIONS[n] for n in names])
 
     def weights(scene, obs):
         xy, goal = scene.path_xy(obs), obs[..., scene.split.skill + 2: scene.split.skill + 4]
         target = goal
-        if cross_maze:  # from the west arm, through the hub at (6, 0), unless the goal is straight ahead
+        if scene_name.startswith("ant_cross_maze"):  # from the west arm, through the hub at (6, 0), unless the goal is straight ahead
             target = jnp.where((goal[..., :1] > 9.0) | (xy[..., :1] > 5.5), goal, jnp.array([6.0, 0.0]))
+        elif scene_name.startswith("ant_maze"):
+            target = _maze_target(xy, goal)
         to = target - xy
         cos = (to @ directions.T) / jnp.maximum(jnp.linalg.norm(to, axis=-1, keepdims=True), 1e-6)
-        return jax.nn.softmax(SHARPNESS * cos, axis=-1)
+        return jax.nn.softmax(sharpness * cos, axis=-1)
 
     return weights
 
@@ -103,8 +116,9 @@ def _exploration_weights(mode: str, count: int):
     return weights
 
 
-def run(scene_name: str, episodes: int, weights: str = "pointing") -> dict:
-    scene = registry.make(scene_name)
+def run(scene_name: str, episodes: int, weights: str = "pointing", sharpness: float = SHARPNESS) -> dict:
+    # (HIRO's scenes at their test goal, where they are evaluated; the others as trained)
+    scene = registry.make_evaluation(scene_name)
     family = registry.skill_family(scene_name)
     names = registry.skill_names(family)
     skill_set = skill_files.load_set(family, names)
@@ -112,7 +126,7 @@ def run(scene_name: str, episodes: int, weights: str = "pointing") -> dict:
     if exploring:
         weigh = _exploration_weights(weights, len(names))
     elif family == "ant":
-        weigh = _ant_weights(names, scene_name.startswith("ant_cross_maze"))
+        weigh = _ant_weights(names, scene_name, sharpness)
     elif family == "pusher" and weights.startswith("constant="):
         weigh = _constant_weights(float(weights.split("=")[1]))
     elif family == "pusher" and weights.split("=")[0] in ("down_then_left", "left_then_down"):
@@ -120,7 +134,7 @@ def run(scene_name: str, episodes: int, weights: str = "pointing") -> dict:
     elif family == "pusher":
         weigh = _pusher_weights(names)
     else:
-        raise SystemExit(f"error: no hand-set weights for {scene_name}; known: ant_random_goal, ant_cross_maze, pusher")
+        raise SystemExit(f"error: no hand-set weights for {scene_name}; known: ant_random_goal, ant_cross_maze, ant_maze, pusher")
 
     if not exploring:
         hand_set = weigh
@@ -152,7 +166,7 @@ def run(scene_name: str, episodes: int, weights: str = "pointing") -> dict:
     final, dist, w, moved = jax.device_get(rollout(jax.random.split(jax.random.key(0), episodes)))
     normalized = np.asarray(final.metrics["distance"]) / np.asarray(final.info["initial_distance"])
     best = np.min(np.asarray(dist), axis=0) / np.asarray(final.info["initial_distance"])
-    out = {"scene": scene_name, "weights": weights, "skills": names, "episodes": episodes, "steps": int(scene.episode_length),
+    out = {"scene": scene_name, "weights": weights, "sharpness": sharpness, "skills": names, "episodes": episodes, "steps": int(scene.episode_length),
            "final_normalized_distance": {"mean": float(normalized.mean()), "std": float(normalized.std()),
                                          "per_episode": normalized.round(3).tolist()},
            "closest_normalized_distance": {"mean": float(best.mean()), "per_episode": best.round(3).tolist()},
@@ -162,25 +176,37 @@ def run(scene_name: str, episodes: int, weights: str = "pointing") -> dict:
         out["final_success"] = float(np.mean(final.metrics["success"]))
     if family == "ant":
         out["torso_height_final"] = np.asarray(final.pipeline_state.qpos[:, 2]).round(2).tolist()
+        # (a goal task goes on after a fall: an episode that ends fallen could not have finished)
+        out["fallen_at_end"] = float(np.mean(final.metrics["fallen"]))
     return out
 
 
-# What results/oracle_weights.* holds: (scene, weights) rows.
-STANDARD = [("ant_random_goal", "pointing"), ("ant_cross_maze", "pointing"), ("pusher", "pointing"),
+# What results/oracle_weights.* holds: (scene, weights) rows, run for --episodes each but where
+# EPISODES names a count (Cross Maze: its 6 fixed goals; Ant Maze: its one test goal, so more
+# episodes for a share of successes).
+# A third entry is the pointing weights' sharpness k where it is not SHARPNESS: on Ant Maze,
+# how the falls depend on how abruptly the weights switch between skills.
+STANDARD = [("ant_random_goal", "pointing"), ("ant_cross_maze", "pointing"), ("ant_maze", "pointing"),
+            ("ant_maze", "pointing", 2.0), ("ant_maze", "pointing", 32.0),
+            ("pusher", "pointing"),
             ("pusher", "constant=0"), ("pusher", "constant=1"), ("pusher", "left_then_down=-0.7"),
             ("pusher", "down_then_left=-0.7"), ("ant_random_goal", "gumbel"), ("ant_random_goal", "gumbel_every=10"),
             ("ant_random_goal", "gumbel_every=50"), ("ant_random_goal", "held"), ("ant_random_goal", "uniform")]
 
 
+EPISODES = {"ant_cross_maze": 6, "ant_maze": 32}
+
+
 def write(folder: str, episodes: int) -> None:
     import pathlib
-    import subprocess
+
+    from experiments.comparison import commit as current_commit
 
     rows = []
-    for scene, weights in STANDARD:
-        rows.append(run(scene, 6 if scene == "ant_cross_maze" else episodes, weights))
+    for scene, weights, *sharpness in STANDARD:
+        rows.append(run(scene, EPISODES.get(scene, episodes), weights, *sharpness))
         print(json.dumps({k: rows[-1][k] for k in ("scene", "weights", "final_normalized_distance")}), flush=True)
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    commit = current_commit()
     out = pathlib.Path(folder)
     (out / "oracle_weights.json").write_text(json.dumps({"commit": commit or "?", "rows": rows}, indent=1) + "\n")
     lines = ["# Can the shipped skills solve the composition tasks? Hand-set weights, no learning", "",
@@ -189,12 +215,14 @@ def write(folder: str, episodes: int) -> None:
              "at the goal), so *closest* is the best the weights reached and *final* where the agent was at the end; "
              "*moved* is how far the agent (Pusher: the puck) ended from its start.", "",
              "| scene | weights | episodes | closest normalized distance | final normalized distance (mean ± std) "
-             "| success at the end | moved (m) |", "|---|---|---|---|---|---|---|"]
+             "| success at the end | fallen at the end | moved (m) |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         f = r["final_normalized_distance"]
-        lines.append(f"| {r['scene']} | {r['weights']} | {r['episodes']} | {r['closest_normalized_distance']['mean']:.3f} "
+        fallen = f"{r['fallen_at_end']:.2f}" if "fallen_at_end" in r else "—"
+        weights = r["weights"] + (f" k={r['sharpness']:g}" if r["sharpness"] != SHARPNESS else "")
+        lines.append(f"| {r['scene']} | {weights} | {r['episodes']} | {r['closest_normalized_distance']['mean']:.3f} "
                      f"| {f['mean']:.3f} ± {f['std']:.3f} | {r.get('final_success', float('nan')):.2f} "
-                     f"| {r['moved_from_start']['mean']:.2f} |")
+                     f"| {fallen} | {r['moved_from_start']['mean']:.2f} |")
     (out / "oracle_weights.md").write_text("\n".join(lines) + "\n")
 
 
@@ -205,13 +233,15 @@ def main(argv=None) -> int:
     parser.add_argument("--weights", default="pointing",
                         help="pointing (default), the exploration probes gumbel, held and uniform; for Pusher also constant=W (W on the first skill) or "
                              "down_then_left=X, left_then_down=X (the first skill until the puck passes X along its axis)")
+    parser.add_argument("--sharpness", type=float, default=SHARPNESS,
+                        help=f"k of the ant's pointing weights softmax(k cos(angle)) (default {SHARPNESS:g})")
     parser.add_argument("--write", metavar="FOLDER", default=None,
                         help="run every standard row and write FOLDER/oracle_weights.{json,md}")
     args = parser.parse_args(argv)
     if args.write:
         write(args.write, args.episodes)
         return 0
-    print(json.dumps(run(args.scene, args.episodes, args.weights), indent=1))
+    print(json.dumps(run(args.scene, args.episodes, args.weights, args.sharpness), indent=1))
     return 0
 
 
