@@ -462,11 +462,15 @@ class AntPush(_HiroTask):
         walls = ant_model.grid_boxes(PUSH_ROWS, CELL, origin, (0.0, WALL_HEIGHT), merge=False)
         bx, by = _cell_center(PUSH_ROWS, "B")
         # The outer walls stop the block exactly where its joints' limits of one cell each way
-        # do, so only the three inner wall boxes need (costly) box-box contacts with it.
+        # do, so only the three inner wall boxes need contacts with it, and those by its four
+        # corner spheres (wall_corners), not by costly box-box pairs.
         block = Block("block", Box((bx, by, WALL_HEIGHT / 2), (BLOCK_HALF, BLOCK_HALF, WALL_HEIGHT / 2)),
                       axes=("x", "y"), ranges=((-CELL, CELL), (-CELL, CELL)), mass=self.block_mass,
-                      damping=5 * self.block_mass)
-        super().__init__(Layout(walls=walls, blocks=(block,), max_geom_pairs=HIRO_MAX_GEOM_PAIRS), torque, goals)
+                      damping=5 * self.block_mass, wall_corners=True)
+        # The corners' 12 sphere-box pairs share a kind with the ant's: 12 more keeps every pair
+        # the ant's colliders kept before among the nearest.
+        layout = Layout(walls=walls, blocks=(block,), max_geom_pairs=HIRO_MAX_GEOM_PAIRS + 12)
+        super().__init__(layout, torque, goals)
 
 
 class AntFall(_HiroTask):

@@ -58,6 +58,17 @@ class Block:
     ranges: tuple[tuple[float, float] | None, ...]
     mass: float
     damping: float
+    # Meet the walls with four small spheres at the box's vertical edges, at mid-height, not
+    # with the box: MJX's box-box collider is its costliest (a quarter of Ant Push's frame on
+    # a GPU, results/PERF.md), sphere-box among its cheapest. Sound for a block that slides
+    # without turning, as tall as the walls and no larger than a wall in x or y: any overlap
+    # with such a wall then holds one of the block's corners. Its corners are rounded by
+    # CORNER_RADIUS. The box still meets the ant and the floors.
+    wall_corners: bool = False
+
+
+# (small against the block's 7.84 m, large against how far it moves in a step)
+CORNER_RADIUS = 0.05
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,9 +200,17 @@ def build_xml(layout: Layout, torque: float = 150.0, plane: bool = True, torso_f
         for g in COLLIDERS:
             pair(g, block.name, 3, BLOCK_SOLIMP)
         lo, hi = _reach(block)
+        wall_colliders = [block.name]
+        if block.wall_corners:
+            (hx, hy, _), r = block.box.half, CORNER_RADIUS
+            wall_colliders = [f"{block.name}_corner_{k}" for k in range(4)]
+            for name, (sx, sy) in zip(wall_colliders, ((1, 1), (1, -1), (-1, 1), (-1, -1))):
+                ET.SubElement(body, "geom", name=name, type="sphere", size=f"{r:g}",
+                              pos=_fmt((sx * (hx - r), sy * (hy - r), 0.0)), mass="0", rgba="0 0 0 0")
         for i, box in enumerate(layout.walls):
             if _overlaps(lo, hi, box):
-                pair(block.name, f"wall_{i}", 1, BLOCK_SOLIMP)
+                for g in wall_colliders:
+                    pair(g, f"wall_{i}", 1, BLOCK_SOLIMP)
         for i, box in enumerate(layout.floors):
             if _overlaps(lo, hi, box):
                 pair(block.name, f"floor_{i}", 1, BLOCK_SOLIMP)

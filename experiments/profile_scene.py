@@ -19,9 +19,11 @@ row: contact slots (``ncon``) and constraint rows (``nefc``), both fixed by the 
 whether or not a contact is active. Per simulated second = per frame / timestep.
 
 To say what a scene's block costs, ``<scene>-no_block_walls`` and ``<scene>-no_block`` build
-it without the block's pairs with the walls and floors (box-box), or without every pair of
-the block (those and the ant's with it). Their physics is not the scene's: they attribute
-cost, nothing else.
+it without the block's pairs with the walls and floors, or without every pair of the block
+(those and the ant's with it). Their physics is not the scene's: they attribute cost, nothing
+else. ``<scene>-box_walls`` builds a block that meets the walls with its box (box-box pairs)
+where the scene's meets them with its corner spheres (``Block.wall_corners``), with the
+ant's pairs pruned as before those were added: the scene as it was, to time the change.
 
     python -m experiments.profile_scene [--scenes ant_maze,ant_push,ant_fall] [--envs 16384] [--quick]
 
@@ -53,8 +55,29 @@ DEFAULT_PHASES = ("step", "fwd_position", "collision", "make_constraint", "solve
 
 
 # cost-attribution variants: which of the block's contact pairs to leave out
-VARIANTS = {"no_block_walls": lambda g1, g2: g1 == "block" and g2.startswith(("wall_", "floor_")),
-            "no_block": lambda g1, g2: "block" in (g1, g2)}
+DROPPED_PAIRS = {"no_block_walls": lambda g1, g2: g1.startswith("block") and g2.startswith(("wall_", "floor_")),
+                 "no_block": lambda g1, g2: g1.startswith("block") or g2.startswith("block")}
+VARIANTS = (*DROPPED_PAIRS, "box_walls")
+
+
+def _with_box_walls(name: str):
+    """The registry's scene ``name`` with its blocks meeting the walls box to box, and the
+    ant's pairs pruned to HIRO_MAX_GEOM_PAIRS as before corner spheres shared their kind."""
+    import dataclasses
+    import unittest.mock
+
+    from envs_mjx import ant
+
+    original = ant.Layout
+
+    def layout(*args, blocks=(), max_geom_pairs=None, **kwargs):
+        if any(b.wall_corners for b in blocks):
+            max_geom_pairs = ant.HIRO_MAX_GEOM_PAIRS
+        blocks = tuple(dataclasses.replace(b, wall_corners=False) for b in blocks)
+        return original(*args, blocks=blocks, max_geom_pairs=max_geom_pairs, **kwargs)
+
+    with unittest.mock.patch.object(ant, "Layout", layout):
+        return registry.make(name)
 
 
 def _without_pairs(name: str, drop):
@@ -91,7 +114,10 @@ def _scene(name: str):
         step = jax.jit(jax.vmap(env.step))
         return model, frames, reset, step, lambda keys: jax.vmap(jax.random.PRNGKey)(keys)
     base, _, variant = name.partition("-")
-    env = _without_pairs(base, VARIANTS[variant]) if variant else registry.make(name)
+    if variant == "box_walls":
+        env = _with_box_walls(base)
+    else:
+        env = _without_pairs(base, DROPPED_PAIRS[variant]) if variant else registry.make(name)
     return (env.mjx_model, env.n_frames, jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step)),
             lambda keys: jax.vmap(jax.random.key)(keys))
 

@@ -424,6 +424,34 @@ def test_block_moves_when_pushed_and_only_then(scene):
     assert np.all(np.isfinite(np.asarray(far.pipeline_state.qpos)))
 
 
+@pytest.mark.parametrize("block_x,force_y,stopped", [
+    (7.0, -1.0, True),    # shifted east under the wall cell at (8, 0): pushed north (-y) into it
+    (7.0, 1.0, True),     # the same, pushed south into the wall cell at (8, 16)
+    (-7.0, 1.0, True),    # shifted west, pushed south into the wall cell at (-8, 16)
+    (-7.0, -1.0, False),  # shifted west, pushed north: the cell at (-8, 0) is open
+    (0.0, -1.0, False),   # in its column, pushed north: the ant's start cell is open
+])
+def test_block_is_stopped_by_the_inner_walls_it_can_reach(scene, block_x, force_y, stopped):
+    """Push's block moves on x and y joints limited to one cell each way, so the limits stop it
+    at the outer walls; the three inner wall cells diagonal to its start stop it by contact."""
+    s = scene("ant_push")
+    env = s.env
+    state = s.reset(jax.random.key(10))
+    qpos = np.asarray(state.pipeline_state.qpos).copy()
+    qpos[:2] = (0.0, 16.0)  # the ant out of the way, in the open cell south of the block
+    qpos[15:17] = (block_x, 0.0)
+    state = s.set(state, qpos=qpos, qvel=np.zeros(env.mj_model.nv))
+    # 0.2 N on a block of 0.01: 20 m/s^2, 8 m (to its joint's limit) in about a second unstopped
+    pushed = s.push(state, "block", (0.0, 0.2 * force_y, 0.0), seconds=3)
+    block = np.asarray(pushed.pipeline_state.qpos[15:17])
+    assert np.all(np.isfinite(np.asarray(pushed.pipeline_state.qpos)))
+    assert abs(block[0] - block_x) < 0.1, block  # pushed along y only, it keeps its x
+    if stopped:  # against the wall 0.08 m away, give or take the soft contact's give
+        assert abs(block[1]) < 0.3, block
+    else:
+        assert abs(block[1]) > 7.0, block
+
+
 def test_block_falls_into_the_chasm_and_not_before(scene):
     s = scene("ant_fall")
     state = s.reset(jax.random.key(10))
