@@ -257,12 +257,16 @@ def tree_id(repo: pathlib.Path) -> str | None:
     where git cannot say."""
     with tempfile.TemporaryDirectory() as scratch:
         env = {**os.environ, "GIT_INDEX_FILE": str(pathlib.Path(scratch) / "index")}
-        # (the wheels and GL packages a device call carries are ignored here, but a copy's git
-        # may not know it: they are never the project's files)
-        added = subprocess.run(["git", "add", "-A", "--", ".", ":!results", ":!.whl", ":!.gl"], capture_output=True,
-                               cwd=repo, env=env)
+        # Everything, then results/ and the wheels and GL packages a device call carries taken
+        # out again (ignored here, but a copy's git may not know it: they are never the
+        # project's files). Not excluded by pathspecs: git refuses a pathspec naming an
+        # ignored path, so where .whl is ignored, `:!.whl` failed the add.
+        added = subprocess.run(["git", "add", "-A", "--", "."], capture_output=True, cwd=repo, env=env)
+        removed = subprocess.run(["git", "rm", "-r", "-q", "--cached", "--ignore-unmatch", "--", "results", ".whl", ".gl"],
+                                 capture_output=True, cwd=repo, env=env)
         tree = subprocess.run(["git", "write-tree"], capture_output=True, text=True, cwd=repo, env=env)
-    return tree.stdout.strip()[:7] if added.returncode == 0 and tree.returncode == 0 and tree.stdout.strip() else None
+    ok = added.returncode == 0 and removed.returncode == 0 and tree.returncode == 0
+    return tree.stdout.strip()[:7] if ok and tree.stdout.strip() else None
 
 
 def commit_tree_id(repo: pathlib.Path, rev: str) -> str:

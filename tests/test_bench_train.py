@@ -103,6 +103,25 @@ def test_scene_profile_refuses_an_unknown_scene(tmp_path, capsys):
     assert not list(tmp_path.iterdir())
 
 
+def test_scene_profile_box_walls_variant_is_push_as_it_was():
+    """``ant_push-box_walls`` times the change to corner spheres against the scene before it:
+    the block's box paired with the three inner walls, and the ant's pairs pruned to 15."""
+    from envs_mjx import registry
+    from experiments import profile_scene
+
+    def block_wall_pairs(model):
+        # (MuJoCo may store either geom of a pair first)
+        pairs = [sorted((model.geom(int(a)).name, model.geom(int(b)).name)) for a, b in zip(model.pair_geom1, model.pair_geom2)]
+        return sorted(tuple(p) for p in pairs if p[0].startswith("block") and p[1].startswith("wall_"))
+
+    now, before = registry.make("ant_push"), profile_scene._with_box_walls("ant_push")
+    corners, boxes = block_wall_pairs(now.mj_model), block_wall_pairs(before.mj_model)
+    assert len(boxes) == 3 and {g for g, _ in boxes} == {"block"}
+    assert len(corners) == 12 and {g for g, _ in corners} == {f"block_corner_{k}" for k in range(4)}
+    assert {w for _, w in corners} == {w for _, w in boxes}  # the same three inner walls
+    assert now.layout.max_geom_pairs == before.layout.max_geom_pairs + 12 == 27
+
+
 def test_a_seeds_variant_trains_its_seeds_in_one_program_and_sums_their_rates():
     # tiny flat point-mass rows on the CPU: the program's state carries one row per seed, and the
     # reported env steps/s count every seed's env steps over the same epoch time

@@ -54,6 +54,20 @@ def test_the_tree_id_is_the_files_not_the_index_and_leaves_results_aside(repo, c
     assert capsys.readouterr().out.splitlines() == [f"{second} second"] and second != first
 
 
+@pytest.mark.parametrize("ignored", [True, False])
+def test_the_wheels_a_device_call_carries_are_never_in_the_tree(repo, ignored):
+    # ignored here (where a pathspec excluding them made git refuse the add: no tree id), or
+    # not known to a device copy's git: either way the tree is the commit's
+    if ignored:
+        (repo / ".gitignore").write_text("runs/\n.whl/\n")
+        _git(repo, "commit", "-qam", "ignore the wheels")
+    (repo / ".whl").mkdir()
+    (repo / ".whl" / "brax-0.14.2-py3-none-any.whl").write_bytes(b"PK")
+    assert tree_id(repo) == commit_tree_id(repo, "HEAD")
+    (repo / "code.py").write_text("a = 3\n")
+    assert tree_id(repo) not in (None, commit_tree_id(repo, "HEAD"))
+
+
 def test_bad_input_is_refused_in_one_line(repo, tmp_path_factory, capsys):
     for argv, message in ((["XYZ"], "the tree id must be 7 to 40 lower-case hex digits, got 'XYZ'"),
                           (["abcdef1", "--last", "0"], "--last must be at least 1, got 0"),
