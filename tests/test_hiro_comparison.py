@@ -112,3 +112,15 @@ def test_a_shorter_budget_has_its_own_files_beside_the_paper_budgets(tmp_path, c
     assert H.main(argv + ["--tag", "1m"]) == 0
     assert H.prefix("ant_push", "1m") == "hiro_ant_push_1m"
     assert sorted(p.name for p in out.iterdir()) == ["hiro_ant_push.json"]
+
+
+def test_the_table_says_how_many_evaluation_episodes_ended_fallen():
+    # a committed GPU result's rows (they carry eval_fallen): the table gains one line of it per method
+    result = json.loads((H.RESULTS / "hiro_ant_maze_1m.json").read_text())
+    table = H.table(result)
+    line = next(x for x in table.splitlines() if x.startswith("Evaluation episodes that ended with the ant fallen"))
+    for row in result["rows"]:
+        fallen = row["final"]["eval_fallen"]
+        assert f"{row['method']} {fallen['mean']:.2f} ± {fallen['std']:.2f}" in line
+    # the point-mass stand-in has no fallen figure, and no such line
+    assert "fallen" not in H.table(json.loads((H.RESULTS / "hiro_pointmass_maze.json").read_text()))
