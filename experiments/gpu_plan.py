@@ -13,7 +13,13 @@ files, every method of a scene that has none yet listed as not run), a row whose
 measured at Table 1's budget on the same scene is that row's seconds scaled by epochs. Rows
 nothing predicts say so. Estimates are of the card the measured rows name, usually an H100.
 
-    python -m experiments.gpu_plan [--results results] [--paper-budget]
+With ``--hiro TAG`` it plans HIRO's comparison at that tag instead (``results/hiro_<scene>_<TAG>.json``
+on Ant Maze, Push and Fall): one sitting per method (the pretrained row is its method's run
+further on), each estimated by the median of the same method's sitting on the other scenes (its
+rows' training seconds, the pretrained row's where it has one) plus ``SITTING_OVERHEAD_S``, and
+given as the ``gpu_queue.sh`` sitting that runs it with the measured scenes' overrides.
+
+    python -m experiments.gpu_plan [--results results] [--paper-budget | --hiro TAG]
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ import statistics
 import sys
 
 from composer import time_limit
-from experiments import brax_ppo, table1
+from experiments import brax_ppo, hiro_comparison, table1
 from experiments.configs import EXPERIMENTS
 
 # Start (python, scene and skills, compile beyond the first epoch's own) and the result files'
@@ -185,13 +191,64 @@ def plan(results: pathlib.Path, paper_budget: bool = False) -> str:
     return "\n".join(lines + ["", f"Estimated in all: {total:.0f} s, rows without an estimate aside."]) + "\n"
 
 
+HIRO_ANT_SCENES = tuple(s for s in hiro_comparison.HIRO_SCENES if s != "pointmass_maze")
+
+
+def hiro_plan(results: pathlib.Path, tag: str) -> str:
+    found = {}
+    for scene in HIRO_ANT_SCENES:
+        path = results / f"{hiro_comparison.prefix(scene, tag)}.json"
+        found[scene] = json.loads(path.read_text()) if path.exists() else None
+    measured = [r for r in found.values() if r]
+    if not measured:
+        raise FileNotFoundError(f"no hiro_<scene>_{tag}.json in {results}")
+    overrides = " ".join(measured[0].get("overrides", []))
+    rows = {scene: {} for scene in HIRO_ANT_SCENES}  # scene -> slug -> its rows
+    for scene, result in found.items():
+        for row in (result or {}).get("rows", []):
+            rows[scene].setdefault(row["slug"], []).append(row)
+    # a sitting's seconds: its rows' training seconds (the pretrained row's are the whole run's)
+    seconds = {scene: {slug: max(r["training_s"] for r in rs) for slug, rs in by_slug.items()
+                       if all(r["complete"] for r in rs)} for scene, by_slug in rows.items()}
+    lines = ["| scene | method | state | sitting s (estimate) | gpu_queue.sh sitting |", "|---|---|---|---|---|"]
+    total = 0.0
+    for scene in HIRO_ANT_SCENES:
+        for method in hiro_comparison.methods(scene):
+            if method.slug in seconds[scene]:
+                continue
+            begun = [r for r in rows[scene].get(method.slug, []) if r.get("epochs_done")]
+            state = (f"{begun[-1]['epochs_done']} of {begun[-1]['epochs']} epochs, on the host that trained them only"
+                     if begun else "not run")
+            elsewhere = [by_slug[method.slug] for other, by_slug in seconds.items()
+                         if other != scene and method.slug in by_slug]
+            if elsewhere:
+                estimate = statistics.median(elsewhere) + SITTING_OVERHEAD_S
+                total += estimate
+                cell, sitting = f"{estimate:.0f}", f"`hiro {scene} {method.slug} {math.ceil(estimate)} --tag {tag}" + (
+                    f" {overrides}`" if overrides else "`")
+            else:
+                cell, sitting = "—", "not measured on any scene"
+            label = method.label + (f" (and {method.pretrained_label})" if method.pretrained_label else "")
+            lines.append(f"| {scene} | {label} | {state} | {cell} | {sitting} |")
+    if len(lines) == 2:
+        return f"Every row of HIRO's comparison at --tag {tag} is measured.\n"
+    return "\n".join(lines + ["", f"Estimated in all: {total:.0f} s, rows without an estimate aside (estimates "
+                              "are the other scenes' sittings: Push's and Fall's physics cost more a step than "
+                              "Maze's, results/PERF.md)."]) + "\n"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--results", default=str(table1.RESULTS))
-    parser.add_argument("--paper-budget", action="store_true", help="the <scene>_3M files' rows")
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument("--paper-budget", action="store_true", help="the <scene>_3M files' rows")
+    which.add_argument("--hiro", metavar="TAG", help="HIRO's comparison at --tag TAG (hiro_<scene>_<TAG>.json)")
     args = parser.parse_args(argv)
     try:
-        print(plan(pathlib.Path(args.results), args.paper_budget), end="")
+        if args.hiro is not None:
+            print(hiro_plan(pathlib.Path(args.results), args.hiro), end="")
+        else:
+            print(plan(pathlib.Path(args.results), args.paper_budget), end="")
     except FileNotFoundError as err:
         parser.exit(2, f"error: {err}\n")
     return 0

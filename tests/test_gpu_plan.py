@@ -132,3 +132,39 @@ def test_brax_ppo_seeds_left_are_estimated_in_batches_as_their_finished_seeds_tr
     alone = [{k: v for k, v in r.items() if k != "seeds_at_once"} for r in batch]
     rows["ant_cross_maze"]["ppo"]["progress"]["logs"] = {"0": alone}
     assert gpu_plan.estimate(rows, "ant_cross_maze", "ppo") == (6 * 214.0, "6 seeds left at 214 s each, one at a time")
+
+
+def _write_hiro(results, scene, rows, tag="1m"):
+    (results / f"hiro_{scene}_{tag}.json").write_text(json.dumps({"rows": rows, "overrides": ["train.epochs=10"]}))
+
+
+def test_hiros_sittings_are_planned_from_the_same_method_on_the_other_scenes(tmp_path, capsys):
+    labels = {m.slug: m.label for m in gpu_plan.hiro_comparison.methods("ant_push")}
+    _write_hiro(tmp_path, "ant_maze", [_row("composite", labels["composite"], 300.0), _row("flat", labels["flat"], 200.0),
+                                       _row("flat-low-torque", labels["flat-low-torque"], 150.0),
+                                       _row("flat-low-torque", "HIRO, low-torque ant, pretrained", 290.0)])
+    # Push: the composite measured (100 s), flat begun, the low-torque sitting's first row done but
+    # its pretrained row not: that sitting is not done
+    _write_hiro(tmp_path, "ant_push", [_row("composite", labels["composite"], 100.0),
+                                       _row("flat", labels["flat"], epochs_done=3, epochs=10),
+                                       _row("flat-low-torque", labels["flat-low-torque"], 160.0),
+                                       _row("flat-low-torque", "HIRO, low-torque ant, pretrained", epochs_done=12)])
+    lines = gpu_plan.hiro_plan(tmp_path, "1m").splitlines()
+    table = [line.strip("| ").split(" | ") for line in lines[2:] if line.startswith("| ant_")]
+    cells = {(scene, method): rest for scene, method, *rest in table}
+    overhead = gpu_plan.SITTING_OVERHEAD_S
+    low = f"{labels['flat-low-torque']} (and HIRO, low-torque ant, pretrained)"
+    assert set(cells) == {("ant_push", labels["flat"]), ("ant_push", low),
+                          ("ant_fall", labels["composite"]), ("ant_fall", labels["flat"]), ("ant_fall", low)}
+    assert cells[("ant_push", labels["flat"])] == ["3 of 10 epochs, on the host that trained them only",
+                                                   f"{200 + overhead:.0f}",
+                                                   f"`hiro ant_push flat {200 + overhead:.0f} --tag 1m train.epochs=10`"]
+    assert cells[("ant_push", low)][1] == f"{290 + overhead:.0f}"  # Maze's whole run, the pretrained row's seconds
+    # Fall (no file yet): the median of Maze's 300 s and Push's 100 s
+    assert cells[("ant_fall", labels["composite"])][:2] == ["not run", f"{200 + overhead:.0f}"]
+    assert lines[-1].startswith(f"Estimated in all: {200 + 290 + 200 + 200 + 290 + 5 * overhead:.0f} s")
+    # no file at the tag: one line, exit 2
+    with pytest.raises(SystemExit) as exit_info:
+        gpu_plan.main(["--results", str(tmp_path), "--hiro", "3m"])
+    assert exit_info.value.code == 2
+    assert capsys.readouterr().err.strip() == f"error: no hiro_<scene>_3m.json in {tmp_path}"
