@@ -116,7 +116,18 @@ def _exploration_weights(mode: str, count: int):
     return weights
 
 
-def run(scene_name: str, episodes: int, weights: str = "pointing", sharpness: float = SHARPNESS) -> dict:
+def smoothed(previous, weights, t, smoothing: float):
+    """The exponential average of the weights at step ``t``: the step's own at t = 0, else
+    (1 - smoothing) previous + smoothing weights (still summing to 1)."""
+    return jnp.where(t == 0, weights, (1.0 - smoothing) * previous + smoothing * weights)
+
+
+def run(scene_name: str, episodes: int, weights: str = "pointing", sharpness: float = SHARPNESS,
+        smoothing: float = 1.0) -> dict:
+    """``smoothing`` < 1 follows the weights by an exponential average, w_t = (1 - s) w_(t-1) +
+    s w, from the first step's: how much steadier weights would keep the ant up."""
+    if not 0.0 < smoothing <= 1.0:
+        raise SystemExit(f"error: --smoothing must be in (0, 1] (1: none), got {smoothing:g}")
     # (HIRO's scenes at their test goal, where they are evaluated; the others as trained)
     scene = registry.make_evaluation(scene_name)
     family = registry.skill_family(scene_name)
@@ -140,9 +151,10 @@ def run(scene_name: str, episodes: int, weights: str = "pointing", sharpness: fl
         hand_set = weigh
         weigh = lambda scene, obs, key, episode_key, t: hand_set(scene, obs)  # noqa: E731
 
-    def act(obs, key, episode_keys, t):
+    def act(obs, key, episode_keys, t, previous):
         means, _ = skill_set.distributions(obs[..., : scene.split.skill])
         w = weigh(scene, obs, key, episode_keys, t)
+        w = smoothed(previous, w, t, smoothing)
         return jnp.tanh(jnp.sum(w[..., None] * means, axis=-2)), w
 
     @jax.jit
@@ -150,14 +162,15 @@ def run(scene_name: str, episodes: int, weights: str = "pointing", sharpness: fl
         state = jax.vmap(scene.reset)(keys)
         start = _position(state)
 
-        def step(state, key_and_t):
-            key, t = key_and_t
-            action, w = act(state.obs, key, keys, t)
+        def step(carry, key_and_t):
+            (state, previous), (key, t) = carry, key_and_t
+            action, w = act(state.obs, key, keys, t, previous)
             nxt = jax.vmap(scene.step)(state, action)
-            return nxt, (nxt.metrics["distance"], w)
+            return (nxt, w), (nxt.metrics["distance"], w)
 
         step_keys = jax.random.split(jax.random.fold_in(keys[0], 1), scene.episode_length)
-        final, (dist, w) = jax.lax.scan(step, state, (step_keys, jnp.arange(scene.episode_length)))
+        no_weights = jnp.zeros((keys.shape[0], len(names)))
+        (final, _), (dist, w) = jax.lax.scan(step, (state, no_weights), (step_keys, jnp.arange(scene.episode_length)))
         return final, dist, w, jnp.linalg.norm(_position(final) - start, axis=-1)
 
     def _position(state):  # the agent's (or Pusher's puck's) xy
@@ -166,7 +179,7 @@ def run(scene_name: str, episodes: int, weights: str = "pointing", sharpness: fl
     final, dist, w, moved = jax.device_get(rollout(jax.random.split(jax.random.key(0), episodes)))
     normalized = np.asarray(final.metrics["distance"]) / np.asarray(final.info["initial_distance"])
     best = np.min(np.asarray(dist), axis=0) / np.asarray(final.info["initial_distance"])
-    out = {"scene": scene_name, "weights": weights, "sharpness": sharpness, "skills": names, "episodes": episodes, "steps": int(scene.episode_length),
+    out = {"scene": scene_name, "weights": weights, "sharpness": sharpness, "smoothing": smoothing, "skills": names, "episodes": episodes, "steps": int(scene.episode_length),
            "final_normalized_distance": {"mean": float(normalized.mean()), "std": float(normalized.std()),
                                          "per_episode": normalized.round(3).tolist()},
            "closest_normalized_distance": {"mean": float(best.mean()), "per_episode": best.round(3).tolist()},
@@ -184,10 +197,11 @@ def run(scene_name: str, episodes: int, weights: str = "pointing", sharpness: fl
 # What results/oracle_weights.* holds: (scene, weights) rows, run for --episodes each but where
 # EPISODES names a count (Cross Maze: its 6 fixed goals; Ant Maze: its one test goal, so more
 # episodes for a share of successes).
-# A third entry is the pointing weights' sharpness k where it is not SHARPNESS: on Ant Maze,
-# how the falls depend on how abruptly the weights switch between skills.
+# A third entry is the pointing weights' sharpness k where it is not SHARPNESS, a fourth their
+# smoothing: on Ant Maze, how the falls depend on how abruptly the weights switch between skills.
 STANDARD = [("ant_random_goal", "pointing"), ("ant_cross_maze", "pointing"), ("ant_maze", "pointing"),
-            ("ant_maze", "pointing", 2.0), ("ant_maze", "pointing", 32.0),
+            ("ant_maze", "pointing", 2.0), ("ant_maze", "pointing", 32.0), ("ant_maze", "pointing", SHARPNESS, 0.1),
+            ("ant_maze", "pointing", SHARPNESS, 0.02), ("ant_maze", "pointing", SHARPNESS, 0.01),
             ("pusher", "pointing"),
             ("pusher", "constant=0"), ("pusher", "constant=1"), ("pusher", "left_then_down=-0.7"),
             ("pusher", "down_then_left=-0.7"), ("ant_random_goal", "gumbel"), ("ant_random_goal", "gumbel_every=10"),
@@ -203,8 +217,8 @@ def write(folder: str, episodes: int) -> None:
     from experiments.comparison import commit as current_commit
 
     rows = []
-    for scene, weights, *sharpness in STANDARD:
-        rows.append(run(scene, EPISODES.get(scene, episodes), weights, *sharpness))
+    for scene, weights, *shaping in STANDARD:
+        rows.append(run(scene, EPISODES.get(scene, episodes), weights, *shaping))
         print(json.dumps({k: rows[-1][k] for k in ("scene", "weights", "final_normalized_distance")}), flush=True)
     commit = current_commit()
     out = pathlib.Path(folder)
@@ -219,7 +233,8 @@ def write(folder: str, episodes: int) -> None:
     for r in rows:
         f = r["final_normalized_distance"]
         fallen = f"{r['fallen_at_end']:.2f}" if "fallen_at_end" in r else "—"
-        weights = r["weights"] + (f" k={r['sharpness']:g}" if r["sharpness"] != SHARPNESS else "")
+        weights = (r["weights"] + (f" k={r['sharpness']:g}" if r["sharpness"] != SHARPNESS else "")
+                   + (f", smoothed {r['smoothing']:g}" if r["smoothing"] != 1.0 else ""))
         lines.append(f"| {r['scene']} | {weights} | {r['episodes']} | {r['closest_normalized_distance']['mean']:.3f} "
                      f"| {f['mean']:.3f} ± {f['std']:.3f} | {r.get('final_success', float('nan')):.2f} "
                      f"| {fallen} | {r['moved_from_start']['mean']:.2f} |")
@@ -235,13 +250,15 @@ def main(argv=None) -> int:
                              "down_then_left=X, left_then_down=X (the first skill until the puck passes X along its axis)")
     parser.add_argument("--sharpness", type=float, default=SHARPNESS,
                         help=f"k of the ant's pointing weights softmax(k cos(angle)) (default {SHARPNESS:g})")
+    parser.add_argument("--smoothing", type=float, default=1.0,
+                        help="follow the weights by an exponential average with this step, in (0, 1] (default 1: none)")
     parser.add_argument("--write", metavar="FOLDER", default=None,
                         help="run every standard row and write FOLDER/oracle_weights.{json,md}")
     args = parser.parse_args(argv)
     if args.write:
         write(args.write, args.episodes)
         return 0
-    print(json.dumps(run(args.scene, args.episodes, args.weights, args.sharpness), indent=1))
+    print(json.dumps(run(args.scene, args.episodes, args.weights, args.sharpness, args.smoothing), indent=1))
     return 0
 
 

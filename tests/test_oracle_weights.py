@@ -1,8 +1,10 @@
-"""The hand-set weights of experiments/oracle_weights.py: Ant Maze's route round its wall."""
+"""The hand-set weights of experiments/oracle_weights.py: Ant Maze's route round its wall, and
+the weights' smoothing."""
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from experiments import oracle_weights
 
@@ -39,3 +41,24 @@ def test_pointing_weights_favour_the_skill_along_the_route():
     w = np.asarray(weigh(_Scene, jnp.asarray(obs)))
     assert [names[i] for i in w.argmax(axis=-1)] == ["right", "up", "left"]
     np.testing.assert_allclose(w.sum(axis=-1), 1.0, rtol=1e-6)
+
+
+def test_smoothed_weights_are_the_exponential_average_from_the_first_steps():
+    steps = jnp.array([[1.0, 0.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0]])  # one skill, then the other
+
+    def follow(smoothing):
+        def step(previous, x):
+            t, w = x
+            now = oracle_weights.smoothed(previous, w, t, smoothing)
+            return now, now
+        return jax.lax.scan(step, jnp.zeros(2), (jnp.arange(4), steps))[1]
+
+    got = jax.jit(jax.vmap(follow))(jnp.array([1.0, 0.5]))
+    np.testing.assert_allclose(got[0], steps)  # 1: no smoothing
+    np.testing.assert_allclose(got[1, :, 1], [0.0, 0.5, 0.75, 0.875])  # halfway to the new skill each step
+    np.testing.assert_allclose(got.sum(axis=-1), 1.0)
+
+
+def test_bad_smoothing_is_refused_in_one_line():
+    with pytest.raises(SystemExit, match=r"--smoothing must be in \(0, 1\] \(1: none\), got 1.5"):
+        oracle_weights.run("ant_maze", 1, smoothing=1.5)
