@@ -328,11 +328,12 @@ class Comparison:
         complete ones, and the unfinished ones carrying finished seeds (``progress``), of a run
         none of this comparison's methods names."""
         result = _read_result(self.result_path)
-        if not isinstance(result, dict):
-            return []  # none, or not a result file: nothing measured to keep
-        previous, _ = _index_previous(result)
+        return self._left_out(result, _index_previous(result)[0])
+
+    def _left_out(self, result: dict | None, previous: dict) -> list[dict]:
+        """``rows_left_out`` of a result file's content, read and indexed (``_index_previous``) once."""
         named = {self.kept_name(m, c, previous) for m, c in zip(self.methods, self.configs)}
-        return [r for r in result.get("rows", [])
+        return [r for r in (result or {}).get("rows", [])
                 if (r.get("complete") or r.get("progress")) and r.get("run") not in named]
 
     def run(self, time_limit_s: float | None) -> tuple[dict, bool]:
@@ -379,7 +380,8 @@ class Comparison:
         commit, from the per-epoch figures every complete row carries (a row written before rows
         carried them is kept as it stands, without its curve)."""
         path = self.result_path
-        previous, partial = _previous(path)
+        before = _read_result(path)
+        previous, partial = _index_previous(before)
         device, code = runner.device_name(), commit()
         done, rows = [], []
         finals = {self.budget_epochs, self.budget_epochs + self.extra_epochs}  # (the rows' final epochs)
@@ -415,7 +417,7 @@ class Comparison:
         # a measured row must not vanish unnoticed (the comparisons' mains refuse a sitting that
         # would drop one before it trains; tests/test_table1.py holds the committed files' rows to
         # the current names, which a field added to the config changes)
-        for row in self.rows_left_out():
+        for row in self._left_out(before, previous):
             why = (f"no method here has its run's config ({row['run']})" if row.get("run")
                    else "it predates rows naming their run")
             print(f"warning: {path}: the measured row {row['method']!r} is not kept: {why}", file=sys.stderr)
@@ -463,12 +465,14 @@ def _covers(kept: dict, epochs: int, config: C.Config) -> bool:
     return all(row["env_steps_per_seed"] >= epochs * config.train.steps_per_epoch for row in kept["rows"])
 
 
-def _read_result(path: pathlib.Path):
-    """An existing result file's JSON; None where there is none or it is not JSON."""
+def _read_result(path: pathlib.Path) -> dict | None:
+    """An existing result file's JSON; None where there is none or it is not a JSON object
+    (not a result file: nothing measured in it to keep)."""
     try:
-        return json.loads(path.read_text())
+        result = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
+    return result if isinstance(result, dict) else None
 
 
 def _previous(path: pathlib.Path) -> tuple[dict, dict]:

@@ -114,10 +114,12 @@ def _scene(name: str):
         step = jax.jit(jax.vmap(env.step))
         return model, frames, reset, step, lambda keys: jax.vmap(jax.random.PRNGKey)(keys)
     base, _, variant = name.partition("-")
-    if variant == "box_walls":
+    if not variant:
+        env = registry.make(name)
+    elif variant == "box_walls":
         env = _with_box_walls(base)
     else:
-        env = _without_pairs(base, DROPPED_PAIRS[variant]) if variant else registry.make(name)
+        env = _without_pairs(base, DROPPED_PAIRS[variant])
     return (env.mjx_model, env.n_frames, jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step)),
             lambda keys: jax.vmap(jax.random.key)(keys))
 
