@@ -117,6 +117,13 @@ class HIROConfig:
     # steps of 0.02 s: 12.5 a second against its 10), 10 keeps the high level at its rate
     # too. 1: both levels at every step.
     high_update_period: int = 10
+    # Not the paper's method: the composite low level's executed weights follow its own by an
+    # exponential average with this time constant in seconds, w_t = (1 - a) w_(t-1) + a w*,
+    # a = step / constant (``policies.smoothed_composite``; HIRO carries w_(t-1) and the low
+    # level sees it). Per-step switching throws the ant; routed weights smoothed over ~1 s
+    # reach Ant Maze's goal 0.81 of the time against 0.31 (results/oracle_weights.md).
+    # None: the paper's weights, chosen afresh every step.
+    weight_time_constant: Optional[float] = None
 
 
 @dataclass(frozen=True)
@@ -293,6 +300,15 @@ def validate(config: Config) -> Config:
     if config.sac.fused_policy_pass and config.sac.value_network:
         raise ConfigError("sac.fused_policy_pass fuses the actor's pass with the twin-Q target's at s'; "
                           "with sac.value_network=true the target reads V, so set one of them false")
+    if h.weight_time_constant is not None:
+        if not h.weight_time_constant > 0:
+            raise ConfigError(f"hiro.weight_time_constant must be > 0 seconds (or None: off), got {h.weight_time_constant}")
+        if config.learner != "hiro" or config.policy != "composite" or c.variant != "paper" \
+                or c.architecture not in WEIGHTED_ARCHITECTURES:
+            raise ConfigError("hiro.weight_time_constant smooths the composite's skill weights: it needs learner=hiro, "
+                              "policy=composite, composite.variant=paper and a weighting composite.architecture "
+                              f"({', '.join(WEIGHTED_ARCHITECTURES)}), got learner={config.learner}, "
+                              f"policy={config.policy}, variant={c.variant}, architecture={c.architecture}")
     if config.learner == "hiro" and t.devices > 1:
         raise ConfigError("learner hiro runs on one device (train.devices=1): its goal relabelling reads "
                           "whole c-step segments of the replay, which data parallelism splits by env")
@@ -377,6 +393,7 @@ FIXED_ON_RESUME = {
     "learner": "the learner and its state",
     "td3.hidden": "the networks' shapes",
     "hiro.goal_space": "the goals' shape",
+    "hiro.weight_time_constant": "the low level's observation and policy",
     "composite.architecture": "the networks' shapes",
     "composite.variant": "the policy",
     "composite.lstm_units": "the networks' shapes",

@@ -199,3 +199,54 @@ def composite_policy(skills: SkillSet, skill_obs_size: int, config: CompositeCon
 
     noisy = weighted and not released  # only the paper variant's weights carry noise
     return Policy(init, sample, mode, features, goal_free_context, weight_noise if noisy else None)
+
+
+def smoothed_weights(previous: jax.Array, proposed: jax.Array, smoothing: float) -> jax.Array:
+    """w_t = (1 - s) w_(t-1) + s w*: the executed skill weights following the proposed ones by
+    an exponential average (rows still sum to 1). A row of ``previous`` that is all zeros has
+    no weights yet (an episode's first step) and takes ``proposed`` as they are."""
+    started = jnp.sum(previous, axis=-1, keepdims=True) > 0
+    return jnp.where(started, (1.0 - smoothing) * previous + smoothing * proposed, proposed)
+
+
+def smoothed_composite(policy: Policy, num_skills: int, smoothing: float) -> Policy:
+    """The paper variant's composite (a weighting architecture) whose executed weights are
+    ``smoothed_weights`` of its own: abrupt switches between skills throw the ant
+    (``results/oracle_weights.md``), and weights that change over about a second keep it up.
+
+    Its observation is the composite's followed by the weights executed at the previous step
+    (``num_skills`` values; zeros at an episode's start), so a critic reading it stays Markov
+    and the replay holds what each step executed. ``mode`` computes the composite's weights
+    w* from the observation without that tail, executes w = smoothed_weights(w_prev, w*) and
+    returns tanh(sum_i w_i mu_i) with ``info["weights"]`` = w (the carrier's next w_prev) and
+    ``info["proposed_weights"]`` = w*. The gradient reaches the network through w*, scaled
+    by ``smoothing``. Only ``mode`` (TD3's deterministic actor, HIRO's low level) is defined."""
+    if not 0.0 < smoothing <= 1.0:
+        raise ValueError(f"smoothing must be in (0, 1] (1: none), got {smoothing}")
+    if policy.context is None:
+        raise ValueError("smoothed_composite needs the composite policy (a flat policy has no skill weights)")
+
+    def inner(obs):
+        return obs[..., :-num_skills]
+
+    def init(key, obs):
+        return policy.init(key, inner(obs))
+
+    def sample(params, obs, key, cached=None, weight_noise=None):
+        raise NotImplementedError("smoothed weights are defined for the deterministic actor only (learner td3/hiro)")
+
+    def context(params, obs, cached=None):
+        # the composite's context reads only the skill part, which leads the observation
+        return policy.context(params, obs, cached)
+
+    def mode(params, obs, cached=None, context=None):
+        if context is None:
+            context = policy.context(params, obs, cached)
+        _, info = policy.mode(params, inner(obs), None, context)
+        if "weights" not in info or "means" not in context or "encodings" in context:
+            raise ValueError("smoothed_composite needs the paper variant with a weighting architecture")
+        weights = smoothed_weights(obs[..., -num_skills:], info["weights"], smoothing)
+        mean, _ = D.weighted_gaussian_sum(weights, context["means"], context["log_stds"])
+        return jnp.tanh(mean), {"weights": weights, "proposed_weights": info["weights"]}
+
+    return Policy(init, sample, mode, policy.features, context)

@@ -14,7 +14,9 @@ composite's; the others change only what the method changes):
   says 4M). HIRO has no other task to pretrain on, so this is the low-torque run trained on
   for those extra steps: one run gives both rows (the low-torque row at the budget, the
   pretrained one at budget + extra), and the pretrained curve is drawn shifted left by the
-  extra steps.
+  extra steps;
+* not the paper's method, an extra row: composite HIRO whose executed skill weights follow
+  the composite's by an exponential average over 1 s (``hiro.weight_time_constant``).
 
 On the point-mass maze (the CPU stand-in) the methods are composite and flat HIRO, and flat
 HIRO pretrained by the point-mass skills' steps.
@@ -55,7 +57,11 @@ def methods(scene: str) -> list[Method]:
     return [Method("composite HIRO, 150-torque ant", "composite", ()),
             Method("HIRO, 150-torque ant", "flat", ("policy=flat",)),
             Method("HIRO, low-torque ant", "flat-low-torque", ("policy=flat", f"env={scene}_low_torque"),
-                   pretrained_label="HIRO, low-torque ant, pretrained")]
+                   pretrained_label="HIRO, low-torque ant, pretrained"),
+            # not the paper's method, an extra row: the composite's weights averaged over ~1 s
+            # (results/oracle_weights.md: abrupt skill switches throw the ant)
+            Method("composite HIRO, weights smoothed over 1 s", "composite-smoothed",
+                   ("hiro.weight_time_constant=1.0",))]
 
 
 def skill_training_steps(scene: str) -> int:

@@ -154,8 +154,12 @@ def test_hiros_sittings_are_planned_from_the_same_method_on_the_other_scenes(tmp
     cells = {(scene, method): rest for scene, method, *rest in table}
     overhead = gpu_plan.SITTING_OVERHEAD_S
     low = f"{labels['flat-low-torque']} (and HIRO, low-torque ant, pretrained)"
+    smoothed = labels["composite-smoothed"]
     assert set(cells) == {("ant_push", labels["flat"]), ("ant_push", low),
-                          ("ant_fall", labels["composite"]), ("ant_fall", labels["flat"]), ("ant_fall", low)}
+                          ("ant_fall", labels["composite"]), ("ant_fall", labels["flat"]), ("ant_fall", low),
+                          ("ant_maze", smoothed), ("ant_push", smoothed), ("ant_fall", smoothed)}
+    # a method no scene has measured yet has no estimate and counts for nothing in the total
+    assert cells[("ant_maze", smoothed)] == ["not run", "—", "not measured on any scene"]
     assert cells[("ant_push", labels["flat"])] == ["3 of 10 epochs, on the host that trained them only",
                                                    f"{200 + overhead:.0f}",
                                                    f"`hiro ant_push flat {200 + overhead:.0f} --tag 1m train.epochs=10`"]

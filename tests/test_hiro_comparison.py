@@ -15,15 +15,17 @@ from experiments import reproduce
 from experiments.configs import EXPERIMENTS
 
 
-def test_the_ant_scenes_compare_the_papers_four_methods():
+def test_the_ant_scenes_compare_the_papers_four_methods_and_the_smoothed_composite():
     rows = [m.label for m in H.methods("ant_push")] + [m.pretrained_label for m in H.methods("ant_push")
                                                         if m.pretrained_label]
     assert rows == ["composite HIRO, 150-torque ant", "HIRO, 150-torque ant", "HIRO, low-torque ant",
-                    "HIRO, low-torque ant, pretrained"]
-    configs = {m.slug: C.apply_overrides(EXPERIMENTS["ant_push"], list(m.overrides)) for m in H.methods("ant_push")}
-    assert {s: (c.policy, c.env) for s, c in configs.items()} == {
-        "composite": ("composite", "ant_push"), "flat": ("flat", "ant_push"),
-        "flat-low-torque": ("flat", "ant_push_low_torque")}
+                    "composite HIRO, weights smoothed over 1 s", "HIRO, low-torque ant, pretrained"]
+    configs = {m.slug: C.validate(C.apply_overrides(EXPERIMENTS["ant_push"], list(m.overrides)))
+               for m in H.methods("ant_push")}
+    assert {s: (c.policy, c.env, c.hiro.weight_time_constant) for s, c in configs.items()} == {
+        "composite": ("composite", "ant_push", None), "flat": ("flat", "ant_push", None),
+        "flat-low-torque": ("flat", "ant_push_low_torque", None),
+        "composite-smoothed": ("composite", "ant_push", 1.0)}
     # one goal per second of simulated time on either ant: 50 steps of 0.02 s, 10 of 0.1 s
     assert steps_per_goal(registry.make("ant_push"), configs["composite"].hiro.high_level_seconds) == 50
     assert steps_per_goal(registry.make("ant_push_low_torque"), configs["flat-low-torque"].hiro.high_level_seconds) == 10

@@ -29,7 +29,7 @@ import jax.numpy as jnp
 from composer import replay, td3
 from composer.config import Config
 from composer.hiro import goals as G
-from composer.policies import Policy, flat_policy
+from composer.policies import Policy, flat_policy, smoothed_composite
 from composer.td3.networks import deterministic_action
 from composer.types import Learner, Memory, PeriodicUpdate, Transition
 
@@ -43,6 +43,9 @@ class GoalMemory(NamedTuple):
     goal: jax.Array  # (envs, d): the goal pursued now
     position: jax.Array  # (envs, d): where the agent was at the last step
     step: jax.Array  # (envs,): steps since the high level set the goal; 0: it sets one now
+    # (envs, K): the composite's skill weights executed at the last step, with
+    # hiro.weight_time_constant (zeros at an episode's start); (envs, 0) without
+    weights: jax.Array
 
 
 class HIROParts(NamedTuple):
@@ -52,7 +55,7 @@ class HIROParts(NamedTuple):
     low: Learner  # TD3 of the low level
     high: Learner  # TD3 of the high level
     c: int  # steps per goal
-    low_obs: Any  # (obs, goal) -> the low level's observation
+    low_obs: Any  # (obs, goal, weights=None) -> the low level's observation
     low_transitions: Any  # replayed steps -> the low level's batch
     high_transitions: Any  # (low params, windows, written, key) -> (batch, weights, kept original)
 
@@ -77,13 +80,22 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
     else:  # the agent's xy
         position, bound = env.path_xy, jnp.full(2, h.goal_range, jnp.float32)
     dims = bound.shape[0]
+    carried = 0  # skill weights the low level carries and sees (hiro.weight_time_constant)
+    if h.weight_time_constant is not None:
+        # the number of skills, from the shape of the composite's skill outputs
+        carried = jax.eval_shape(low_policy.features, jnp.zeros((1, env.observation_size)))[0].shape[-2]
+        low_policy = smoothed_composite(low_policy, carried, min(1.0, env.dt / h.weight_time_constant))
 
-    def low_obs(obs, goal):
-        """What the low level sees: the skill state and the goal, scaled to about [-1, 1]."""
+    def low_obs(obs, goal, weights=None):
+        """What the low level sees: the skill state, the goal scaled to about [-1, 1] and,
+        with carried weights, those executed at the step before."""
         obs = jnp.broadcast_to(obs, goal.shape[:-1] + obs.shape[-1:])
-        return jnp.concatenate([obs[..., :skill], goal / bound], axis=-1)
+        parts = [obs[..., :skill], goal / bound]
+        if carried:
+            parts.append(jnp.broadcast_to(weights, goal.shape[:-1] + (carried,)))
+        return jnp.concatenate(parts, axis=-1)
 
-    low = td3.make_learner(low_policy, skill + dims, env.action_size, cfg, axis_name)
+    low = td3.make_learner(low_policy, skill + dims + carried, env.action_size, cfg, axis_name)
     # The high level's actions are goals / range in [-1, 1]; its noises are set in xy goal
     # units and are the same fraction of every dimension's range.
     in_range = lambda goal_units, fraction: fraction if goal_units is None else goal_units / h.goal_range  # noqa: E731
@@ -97,7 +109,8 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
         return HIROState(low.init(k_low), high.init(k_high))
 
     def start(num_envs: int) -> GoalMemory:
-        return GoalMemory(jnp.zeros((num_envs, dims)), jnp.zeros((num_envs, dims)), jnp.zeros(num_envs, jnp.int32))
+        return GoalMemory(jnp.zeros((num_envs, dims)), jnp.zeros((num_envs, dims)), jnp.zeros(num_envs, jnp.int32),
+                          jnp.zeros((num_envs, carried)))
 
     def next_goal(memory: GoalMemory, proposed, here):
         decide = (memory.step == 0)[:, None]
@@ -107,15 +120,20 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
         k_high, k_low = jnp.moveaxis(jax.vmap(jax.random.split)(keys), 1, 0)
         here = position(obs)
         goal = next_goal(memory, bound * high.act(state.high, obs, k_high), here)
-        action = low.act(state.low, low_obs(obs, goal), k_low, features)
+        action, info = td3.noisy_action(low_policy, state.low.policy_params, low_obs(obs, goal, memory.weights), k_low,
+                                        cfg.exploration_noise, features)
+        weights = info["weights"] if carried else memory.weights
         extras = {"goal": goal, "step": memory.step}
-        return action, GoalMemory(goal, here, (memory.step + 1) % c), extras
+        if carried:  # the weights before and after the step: the low level's observation at s and at s'
+            extras.update(prior_weights=memory.weights, weights=weights)
+        return action, GoalMemory(goal, here, (memory.step + 1) % c, weights), extras
 
     def act_deterministic(state: HIROState, obs, memory: GoalMemory):
         here = position(obs)
         goal = next_goal(memory, bound * high.act_deterministic(state.high, obs)[0], here)
-        action, info = low.act_deterministic(state.low, low_obs(obs, goal))
-        return action, {**info, "goal": goal}, GoalMemory(goal, here, (memory.step + 1) % c)
+        action, info = low.act_deterministic(state.low, low_obs(obs, goal, memory.weights))
+        weights = info["weights"] if carried else memory.weights
+        return action, {**info, "goal": goal}, GoalMemory(goal, here, (memory.step + 1) % c, weights)
 
     def sample_segments(buffer: replay.ReplayBuffer, key, batch_size: int) -> dict:
         """The high level's batch: the segments of uniformly drawn steps (each step's segment
@@ -129,8 +147,9 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
     def low_transitions(batch: Transition) -> Transition:
         here, there, goal = position(batch.obs), position(batch.next_obs), batch.extras["goal"]
         return Transition(
-            obs=low_obs(batch.obs, goal), action=batch.action, reward=G.intrinsic_reward(here, goal, there),
-            discount=batch.discount, next_obs=low_obs(batch.next_obs, G.carry_goal(here, goal, there)),
+            obs=low_obs(batch.obs, goal, batch.extras.get("prior_weights")), action=batch.action,
+            reward=G.intrinsic_reward(here, goal, there), discount=batch.discount,
+            next_obs=low_obs(batch.next_obs, G.carry_goal(here, goal, there), batch.extras.get("weights")),
             obs_features=batch.obs_features, next_obs_features=batch.next_obs_features)
 
     def high_transitions(low_params, segment: Transition, written, key):
@@ -150,6 +169,9 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
             features = low_policy.features(obs)  # the skills once per step, not once per candidate
         per_candidate = lambda tree: jax.tree.map(  # noqa: E731
             lambda x: jnp.broadcast_to(x[:, None], (x.shape[0], candidates.shape[1]) + x.shape[1:]), tree)
+        # carried weights: each step predicted from the weights it was taken after, as stored
+        # (under another goal they would have drifted apart a little: an approximation)
+        prior = segment.extras["prior_weights"][:, :c] if carried else None
         if low_policy.context is None:
             predict = lambda pursued: deterministic_action(  # noqa: E731
                 low_policy, low_params, low_obs(obs[:, None], pursued), per_candidate(features))
@@ -159,9 +181,11 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
             # per candidate (B x K x c: 64,000 rows at batch 128, K = 10, c = 50), with only
             # the decoder run per candidate. Any goal will do for the context; the stored one.
             cached = features if jax.tree.leaves(features) else None
-            context = per_candidate(low_policy.context(low_params, low_obs(obs, segment.extras["goal"][:, :c]), cached))
+            context = per_candidate(low_policy.context(low_params, low_obs(obs, segment.extras["goal"][:, :c], prior),
+                                                       cached))
             predict = lambda pursued: deterministic_action(  # noqa: E731
-                low_policy, low_params, low_obs(obs[:, None], pursued), context=context)
+                low_policy, low_params, low_obs(obs[:, None], pursued, None if prior is None else prior[:, None]),
+                context=context)
         goal, best = G.choose_goal(candidates, positions, segment.action[:, :c], inside, predict)
         batch = Transition(obs=segment.obs[:, 0], action=jnp.clip(goal / bound, -1.0, 1.0),
                            reward=h.high_reward_scale * jnp.sum(inside * segment.reward[:, :c], axis=1),

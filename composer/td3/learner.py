@@ -23,7 +23,7 @@ from composer.config import TD3Config
 from composer.networks import polyak
 from composer.policies import Policy
 from composer.td3 import losses
-from composer.td3.networks import deterministic_action, make_networks
+from composer.td3.networks import make_networks
 from composer.types import Learner, Transition
 
 
@@ -35,6 +35,15 @@ class TD3State(NamedTuple):
     policy_opt: Any
     q_opt: Any
     steps: jax.Array  # critic updates so far
+
+
+def noisy_action(policy: Policy, params, obs, keys, noise: float, features=None):
+    """Collecting: μ(s) plus N(0, noise²) per row (one key per row), clipped to the action
+    range; with the policy's info (the composite's executed weights, which HIRO carries)."""
+    cached = None if features is None or not jax.tree.leaves(features) else features
+    action, info = policy.mode(params, obs, cached)
+    eps = jax.vmap(lambda k: jax.random.normal(k, action.shape[-1:]))(keys)
+    return jnp.clip(action + noise * eps, -1.0, 1.0), info
 
 
 def make_learner(policy: Policy, obs_size: int, action_size: int, config: TD3Config,
@@ -53,10 +62,7 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: TD3Con
                         q_opt=critic_opt.init(q_params), steps=jnp.zeros((), jnp.int32))
 
     def explore(state: TD3State, obs, keys, features=None):
-        """μ(s) plus N(0, exploration_noise²) per row, clipped to the action range."""
-        action = deterministic_action(policy, state.policy_params, obs, () if features is None else features)
-        eps = jax.vmap(lambda k: jax.random.normal(k, (action_size,)))(keys)
-        return jnp.clip(action + config.exploration_noise * eps, -1.0, 1.0)
+        return noisy_action(policy, state.policy_params, obs, keys, config.exploration_noise, features)[0]
 
     def act_deterministic(state: TD3State, obs):
         return policy.mode(state.policy_params, obs)
