@@ -59,7 +59,7 @@ class Method:
 
 # Fields added after rows were measured whose None keeps the behaviour from before them: left
 # out of the hash while None, so the runs of those rows keep their names.
-ADDED_LATER = (("hiro", "goal_target_noise"), ("hiro", "goal_target_noise_clip"))
+ADDED_LATER = (("hiro", "goal_target_noise"), ("hiro", "goal_target_noise_clip"), ("hiro", "weight_time_constant"))
 
 
 def config_hash(config: C.Config, settings: dict | None = None, *, before_scene: bool = False) -> str:

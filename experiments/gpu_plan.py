@@ -192,6 +192,9 @@ def plan(results: pathlib.Path, paper_budget: bool = False) -> str:
 
 
 HIRO_ANT_SCENES = tuple(s for s in hiro_comparison.HIRO_SCENES if s != "pointmass_maze")
+# Methods that cost about what another does a sitting (the same networks, steps and batches),
+# estimated by that method's sittings on every scene until they have their own.
+HIRO_COSTS_LIKE = {"composite-smoothed": "composite"}
 
 
 def hiro_plan(results: pathlib.Path, tag: str) -> str:
@@ -221,6 +224,9 @@ def hiro_plan(results: pathlib.Path, tag: str) -> str:
                      if begun else "not run")
             elsewhere = [by_slug[method.slug] for other, by_slug in seconds.items()
                          if other != scene and method.slug in by_slug]
+            like = HIRO_COSTS_LIKE.get(method.slug)
+            if not elsewhere and like:
+                elsewhere = [by_slug[like] for by_slug in seconds.values() if like in by_slug]
             if elsewhere:
                 estimate = statistics.median(elsewhere) + SITTING_OVERHEAD_S
                 total += estimate

@@ -158,15 +158,16 @@ def test_hiros_sittings_are_planned_from_the_same_method_on_the_other_scenes(tmp
     assert set(cells) == {("ant_push", labels["flat"]), ("ant_push", low),
                           ("ant_fall", labels["composite"]), ("ant_fall", labels["flat"]), ("ant_fall", low),
                           ("ant_maze", smoothed), ("ant_push", smoothed), ("ant_fall", smoothed)}
-    # a method no scene has measured yet has no estimate and counts for nothing in the total
-    assert cells[("ant_maze", smoothed)] == ["not run", "—", "not measured on any scene"]
+    # the smoothed composite, measured nowhere yet, costs what the composite does on every scene
+    # (Maze's 300 s and Push's 100 s: 200)
+    assert {cells[(scene, smoothed)][1] for scene in ("ant_maze", "ant_push", "ant_fall")} == {f"{200 + overhead:.0f}"}
     assert cells[("ant_push", labels["flat"])] == ["3 of 10 epochs, on the host that trained them only",
                                                    f"{200 + overhead:.0f}",
                                                    f"`hiro ant_push flat {200 + overhead:.0f} --tag 1m train.epochs=10`"]
     assert cells[("ant_push", low)][1] == f"{290 + overhead:.0f}"  # Maze's whole run, the pretrained row's seconds
     # Fall (no file yet): the median of Maze's 300 s and Push's 100 s
     assert cells[("ant_fall", labels["composite"])][:2] == ["not run", f"{200 + overhead:.0f}"]
-    assert lines[-1].startswith(f"Estimated in all: {200 + 290 + 200 + 200 + 290 + 5 * overhead:.0f} s")
+    assert lines[-1].startswith(f"Estimated in all: {200 + 290 + 200 + 200 + 290 + 3 * 200 + 8 * overhead:.0f} s")
     # no file at the tag: one line, exit 2
     with pytest.raises(SystemExit) as exit_info:
         gpu_plan.main(["--results", str(tmp_path), "--hiro", "3m"])

@@ -126,3 +126,16 @@ def test_the_table_says_how_many_evaluation_episodes_ended_fallen():
         assert f"{row['method']} {fallen['mean']:.2f} ± {fallen['std']:.2f}" in line
     # the point-mass stand-in has no fallen figure, and no such line
     assert "fallen" not in H.table(json.loads((H.RESULTS / "hiro_pointmass_maze.json").read_text()))
+
+
+@pytest.mark.parametrize("path", sorted(H.RESULTS.glob("hiro_*.json")), ids=lambda p: p.stem)
+def test_every_measured_row_of_a_committed_hiro_file_is_still_named_by_the_code(path):
+    # A row measured on a GPU host long gone is kept by its run's name, a hash of the method's
+    # config: a new config field renames every run unless it is left out while unset
+    # (comparison.ADDED_LATER), and the next sitting would refuse to drop those rows. --check
+    # makes that refusal (exit 2) without training anything.
+    result = json.loads(path.read_text())
+    scene = result["env"]
+    tag = path.stem[len(H.prefix(scene)) + 1:] or None
+    argv = ["--env", scene, "--check", "--out", str(path.parent)] + (["--tag", tag] if tag else [])
+    assert H.main(argv + list(result.get("overrides", []))) == 0
