@@ -51,6 +51,9 @@ def _mean_tree(tree):
     return jax.tree.map(lambda x: jnp.mean(x, axis=0), tree)
 
 
+SATURATED = 0.99  # |a| above this counts as at the action's bound (eval_action_saturation)
+
+
 def make_evaluation(eval_env, learner: Learner, episode_length: int, eval_episodes: int,
                     dp: DataParallel = DataParallel()):
     """``(rollout_from, evaluate)`` of deterministic episodes of ``learner.act_deterministic``
@@ -62,6 +65,7 @@ def make_evaluation(eval_env, learner: Learner, episode_length: int, eval_episod
       parallel; a finished episode's state is frozen (``traj``: per step, leading axis time)
     - ``evaluate(learner_state, key) -> dict``: means over ``eval_episodes`` episodes
       (``eval_return``, ``eval_<metric>`` at the episode's end, ``eval_mean_<metric>``,
+      ``eval_action_saturation``, the share of action components beyond ±``SATURATED``,
       ``eval_normalized_distance`` where the scene has an ``initial_distance``; where it has a
       fixed set of goals, ``env.goals``, each goal's share of the episodes and its success and
       normalized distance, ``eval_goal<i>_*``)
@@ -94,6 +98,11 @@ def make_evaluation(eval_env, learner: Learner, episode_length: int, eval_episod
         steps = jnp.maximum(jnp.sum(traj["alive"], axis=0), 1.0)
         out["eval_episode_length"] = jnp.mean(steps)  # steps until the episode ended (or the limit)
         out["eval_episode_fraction"] = jnp.mean(steps) / episode_length  # of the limit, for checks across scenes
+        # the share of action components at their bound over the live steps: a deterministic
+        # actor that saturates its tanh acts near bang-bang, and random bang-bang actions
+        # throw the ant in most 50 s episodes (uniform ones seldom, on the low-torque ant)
+        at_bound = jnp.mean((jnp.abs(traj["action"]) > SATURATED).astype(jnp.float32), axis=-1)
+        out["eval_action_saturation"] = jnp.mean(jnp.sum(at_bound * traj["alive"], axis=0) / steps)
         for name, value in final.metrics.items():
             out[f"eval_{name}"] = jnp.mean(value)  # at the episode's end
             per_step = jnp.sum(traj["metrics"][name] * traj["alive"], axis=0) / steps

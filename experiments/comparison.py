@@ -104,7 +104,7 @@ def train_in_runner(config: C.Config, run_dir: pathlib.Path, epochs: int, time_l
 # Figures a row keeps beside the shown ones where its scene has them (and per goal, where the
 # scene has a set of goals): the share of evaluation episodes that end with the ant fallen
 # (the ant goal tasks go on after a fall), which says why episodes failed.
-DIAGNOSTICS = ("eval_fallen",)
+DIAGNOSTICS = ("eval_fallen", "eval_action_saturation")
 
 
 def kept_in_final(figure: str, shown: Sequence[str]) -> bool:
@@ -200,13 +200,23 @@ def markdown_rows(rows: list[dict], shown: Sequence[str], device: str | None = N
 def fallen_line(rows: list[dict]) -> list[str]:
     """Where rows carry ``eval_fallen``: one line of each row's share of evaluation episodes
     that ended with the ant fallen, mean ± std over seeds."""
-    measured = [r for r in rows if r["complete"] and "eval_fallen" in r["final"]]
+    return _figure_line(rows, "eval_fallen", "Evaluation episodes that ended with the ant fallen (it cannot reach "
+                                             "the goal then)")
+
+
+def saturation_line(rows: list[dict]) -> list[str]:
+    """Where rows carry ``eval_action_saturation``: one line of each row's share of evaluation
+    action components at their bound, mean ± std over seeds."""
+    return _figure_line(rows, "eval_action_saturation", "Evaluation action components at their bound (|a| > 0.99; "
+                                                        "near bang-bang actions throw the ant)")
+
+
+def _figure_line(rows: list[dict], figure: str, sentence: str) -> list[str]:
+    measured = [r for r in rows if r["complete"] and figure in r["final"]]
     if not measured:
         return []
-    parts = [f"{r['method']} {r['final']['eval_fallen']['mean']:.2f} ± {r['final']['eval_fallen']['std']:.2f}"
-             for r in measured]
-    return ["Evaluation episodes that ended with the ant fallen (it cannot reach the goal then): "
-            + "; ".join(parts) + "."]
+    parts = [f"{r['method']} {r['final'][figure]['mean']:.2f} ± {r['final'][figure]['std']:.2f}" for r in measured]
+    return [f"{sentence}: " + "; ".join(parts) + "."]
 
 
 def goal_rows(rows: list[dict], goals: Sequence[Sequence[float]]) -> list[str]:

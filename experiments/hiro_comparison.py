@@ -40,7 +40,8 @@ import sys
 from composer import config as C
 from envs_mjx import registry
 from experiments.comparison import (Comparison, Method, add_tag_argument, argument_parser, choose_methods,  # noqa: F401
-                                    fallen_line, markdown_rows, refuse_bad_tag, refuse_dropping_rows, rows_of)
+                                    fallen_line, markdown_rows, refuse_bad_tag, refuse_dropping_rows, rows_of,
+                                    saturation_line)
 from experiments.configs import EXPERIMENTS, SKILLS
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -83,8 +84,9 @@ def table(result: dict) -> str:
              + f"Commit {result['commit']}. Training s: the epochs' own seconds (the first epoch's include its "
              f"compile; evaluation not included).", ""]
     lines += markdown_rows(result["rows"], SHOWN, result.get("device"))
-    fallen = fallen_line(result["rows"])  # (an ant that has fallen cannot reach the goal: why success is low)
-    return "\n".join(lines + ([""] + fallen if fallen else [])) + "\n"
+    # (an ant that has fallen cannot reach the goal: why success is low; and how near bang-bang it acts)
+    notes = fallen_line(result["rows"]) + saturation_line(result["rows"])
+    return "\n".join(lines + ([""] + notes if notes else [])) + "\n"
 
 
 def prefix(scene: str, tag: str | None = None) -> str:

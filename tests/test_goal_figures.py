@@ -64,7 +64,7 @@ def test_the_registry_names_the_goals_of_every_scene_that_has_a_fixed_set_and_no
 
 
 def test_the_table_shows_each_goal_of_the_rows_that_carry_them():
-    from experiments.comparison import fallen_line, goal_rows
+    from experiments.comparison import fallen_line, goal_rows, saturation_line
 
     def figure(mean, std=0.0):
         return {"mean": mean, "std": std}
@@ -89,6 +89,10 @@ def test_the_table_shows_each_goal_of_the_rows_that_carry_them():
     assert fallen_line(rows) == ["Evaluation episodes that ended with the ant fallen (it cannot reach the goal "
                                  "then): composite SAC (ours) 0.08 ± 0.02."]
     assert fallen_line(rows[1:]) == []
+    final.update(eval_action_saturation=figure(0.31, 0.04))
+    assert saturation_line(rows) == ["Evaluation action components at their bound (|a| > 0.99; near bang-bang "
+                                     "actions throw the ant): composite SAC (ours) 0.31 ± 0.04."]
+    assert saturation_line(rows[1:]) == []
 
 
 def test_an_ant_goal_task_names_fallen_for_its_episodes_and_evaluation_reports_it_per_goal():
@@ -110,4 +114,22 @@ def test_an_ant_goal_task_names_fallen_for_its_episodes_and_evaluation_reports_i
     for i in range(3):  # standing still, no ant falls in two steps, at any goal
         assert float(figures[f"eval_goal{i}_fallen"]) == 0.0
     assert float(figures["eval_fallen"]) == 0.0
+    assert float(figures["eval_action_saturation"]) == 0.0  # zeros are nowhere near the bound
     assert not hasattr(registry.make_evaluation("pusher"), "episode_metrics")
+
+
+def test_evaluation_reports_the_share_of_actions_at_their_bound():
+    """eval_action_saturation: the share of action components beyond ±0.99, over live steps."""
+    from composer.training import make_evaluation
+    from composer.types import Learner
+    from envs_mjx import registry
+
+    scene = registry.make_evaluation("pointmass")  # two action components
+    assert scene.action_size == 2
+    half = Learner(init=None, act=None, update=None,
+                   act_deterministic=lambda state, obs: (jnp.tile(jnp.array([1.0, -0.5]), (obs.shape[0], 1)), {}))
+    _, evaluate = make_evaluation(scene, half, episode_length=3, eval_episodes=4)
+    np.testing.assert_allclose(jax.jit(evaluate)((), jax.random.key(0))["eval_action_saturation"], 0.5, rtol=1e-6)
+    both = half._replace(act_deterministic=lambda state, obs: (jnp.tile(jnp.array([-1.0, 0.995]), (obs.shape[0], 1)), {}))
+    _, evaluate = make_evaluation(scene, both, episode_length=3, eval_episodes=4)
+    np.testing.assert_allclose(jax.jit(evaluate)((), jax.random.key(0))["eval_action_saturation"], 1.0, rtol=1e-6)
