@@ -189,7 +189,9 @@ def test_page_renders_in_chromium(run_dir, page, tmp_path):
     pixels = np.asarray(image).astype(int)
     assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 500  # text, tables and a plot, not a blank page
     # the learning curves: matplotlib's blue lines, spread over a plot-sized region of the page
-    blue = np.abs(pixels - CURVE_BLUE).sum(axis=-1) < 40
+    # (a tolerance of 60: the scaled image's thin lines blend with white by how the page's rows
+    # above it fall on the pixel grid; at 40 one more table row took the count from 776 to 500)
+    blue = np.abs(pixels - CURVE_BLUE).sum(axis=-1) < 60
     assert blue.sum() > 500
     ys, xs = np.nonzero(blue)
     assert xs.max() - xs.min() > 600 and ys.max() - ys.min() > 100

@@ -17,7 +17,7 @@ from conftest import TINY_FLAT, run_log
 
 EXPECTED_EVAL = {"eval_return", "eval_success", "eval_distance", "eval_normalized_distance", "eval_invalid_action",
                  "eval_mean_success", "eval_mean_distance", "eval_mean_invalid_action", "eval_episode_length",
-                 "eval_episode_fraction"}
+                 "eval_episode_fraction", "eval_action_saturation"}
 # the point mass has a fixed set of four goals: each one's share of the episodes and figures
 EXPECTED_EVAL |= {f"eval_goal{i}_{name}" for i in range(4) for name in ("fraction", "success", "normalized_distance")}
 
