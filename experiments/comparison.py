@@ -103,7 +103,8 @@ def train_in_runner(config: C.Config, run_dir: pathlib.Path, epochs: int, time_l
 
 # Figures a row keeps beside the shown ones where its scene has them (and per goal, where the
 # scene has a set of goals): the share of evaluation episodes that end with the ant fallen
-# (the ant goal tasks go on after a fall), which says why episodes failed.
+# (the ant goal tasks go on after a fall), which says why episodes failed, and the share of
+# action components at their bound (how near bang-bang the policy acts).
 DIAGNOSTICS = ("eval_fallen", "eval_action_saturation")
 
 
@@ -207,8 +208,8 @@ def fallen_line(rows: list[dict]) -> list[str]:
 def saturation_line(rows: list[dict]) -> list[str]:
     """Where rows carry ``eval_action_saturation``: one line of each row's share of evaluation
     action components at their bound, mean ± std over seeds."""
-    return _figure_line(rows, "eval_action_saturation", "Evaluation action components at their bound (|a| > 0.99; "
-                                                        "near bang-bang actions throw the ant)")
+    return _figure_line(rows, "eval_action_saturation", "Evaluation action components at their bound (|a| > 0.99: "
+                                                        "how near bang-bang the policy acts)")
 
 
 def _figure_line(rows: list[dict], figure: str, sentence: str) -> list[str]:

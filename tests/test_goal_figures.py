@@ -90,8 +90,8 @@ def test_the_table_shows_each_goal_of_the_rows_that_carry_them():
                                  "then): composite SAC (ours) 0.08 ± 0.02."]
     assert fallen_line(rows[1:]) == []
     final.update(eval_action_saturation=figure(0.31, 0.04))
-    assert saturation_line(rows) == ["Evaluation action components at their bound (|a| > 0.99; near bang-bang "
-                                     "actions throw the ant): composite SAC (ours) 0.31 ± 0.04."]
+    assert saturation_line(rows) == ["Evaluation action components at their bound (|a| > 0.99: how near "
+                                     "bang-bang the policy acts): composite SAC (ours) 0.31 ± 0.04."]
     assert saturation_line(rows[1:]) == []
 
 
