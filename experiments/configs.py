@@ -112,7 +112,7 @@ POINTMASS_MAZE = Config(
     # level trains at every update: at HIRO's once per 10 it gets 0.25 updates per decision
     # here (the ant's config: 1.25, HIRO's reference 1), and composite HIRO ended its 32k
     # steps at success 0.00 +- 0.00, normalized distance 0.795 +- 0.017 (3 seeds, 2-core CPU,
-    # commit 97c47a0), against 1.00 and 0.215 at every update (then; at 26ba141 0.53 +- 0.41 and
+    # commit 97c47a0), against 1.00 and 0.215 at every update (then; at 26ba141 and 6cd552f 0.53 +- 0.41 and
     # 0.278 +- 0.070, results/hiro_pointmass_maze.md).
     hiro=HIROConfig(high_level_seconds=2.5, goal_range=2.5, goal_noise=0.5, high_update_period=1),
     train=TrainConfig(num_envs=16, epochs=20, steps_per_epoch=1600, updates_per_step=4, buffer_size=100_000,
