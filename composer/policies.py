@@ -235,10 +235,6 @@ def smoothed_composite(policy: Policy, num_skills: int, smoothing: float) -> Pol
     def sample(params, obs, key, cached=None, weight_noise=None):
         raise NotImplementedError("smoothed weights are defined for the deterministic actor only (learner td3/hiro)")
 
-    def context(params, obs, cached=None):
-        # the composite's context reads only the skill part, which leads the observation
-        return policy.context(params, obs, cached)
-
     def mode(params, obs, cached=None, context=None):
         if context is None:
             context = policy.context(params, obs, cached)
@@ -249,4 +245,5 @@ def smoothed_composite(policy: Policy, num_skills: int, smoothing: float) -> Pol
         mean, _ = D.weighted_gaussian_sum(weights, context["means"], context["log_stds"])
         return jnp.tanh(mean), {"weights": weights, "proposed_weights": info["weights"]}
 
-    return Policy(init, sample, mode, policy.features, context)
+    # the composite's features and context read only the skill part, which leads the observation
+    return Policy(init, sample, mode, policy.features, policy.context)
