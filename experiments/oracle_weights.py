@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from composer import skills as skill_files
+from composer.policies import smoothed_weights
 from envs_mjx import ant, registry
 
 SHARPNESS = 8.0
@@ -116,12 +117,6 @@ def _exploration_weights(mode: str, count: int):
     return weights
 
 
-def smoothed(previous, weights, t, smoothing: float):
-    """The exponential average of the weights at step ``t``: the step's own at t = 0, else
-    (1 - smoothing) previous + smoothing weights (still summing to 1)."""
-    return jnp.where(t == 0, weights, (1.0 - smoothing) * previous + smoothing * weights)
-
-
 def run(scene_name: str, episodes: int, weights: str = "pointing", sharpness: float = SHARPNESS,
         smoothing: float = 1.0) -> dict:
     """``smoothing`` < 1 follows the weights by an exponential average, w_t = (1 - s) w_(t-1) +
@@ -154,7 +149,7 @@ def run(scene_name: str, episodes: int, weights: str = "pointing", sharpness: fl
     def act(obs, key, episode_keys, t, previous):
         means, _ = skill_set.distributions(obs[..., : scene.split.skill])
         w = weigh(scene, obs, key, episode_keys, t)
-        w = smoothed(previous, w, t, smoothing)
+        w = smoothed_weights(previous, w, smoothing)  # previous: zeros at t = 0, so the step's own
         return jnp.tanh(jnp.sum(w[..., None] * means, axis=-2)), w
 
     @jax.jit

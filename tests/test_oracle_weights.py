@@ -6,6 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from composer.policies import smoothed_weights
 from experiments import oracle_weights
 
 GOAL = jnp.array([0.0, 16.0])
@@ -47,11 +48,10 @@ def test_smoothed_weights_are_the_exponential_average_from_the_first_steps():
     steps = jnp.array([[1.0, 0.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0]])  # one skill, then the other
 
     def follow(smoothing):
-        def step(previous, x):
-            t, w = x
-            now = oracle_weights.smoothed(previous, w, t, smoothing)
+        def step(previous, w):  # as oracle_weights.run follows them, from no weights at t = 0
+            now = smoothed_weights(previous, w, smoothing)
             return now, now
-        return jax.lax.scan(step, jnp.zeros(2), (jnp.arange(4), steps))[1]
+        return jax.lax.scan(step, jnp.zeros(2), steps)[1]
 
     got = jax.jit(jax.vmap(follow))(jnp.array([1.0, 0.5]))
     np.testing.assert_allclose(got[0], steps)  # 1: no smoothing
