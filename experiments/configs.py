@@ -113,7 +113,9 @@ POINTMASS_MAZE = Config(
     # here (the ant's config: 1.25, HIRO's reference 1), and composite HIRO ended its 32k
     # steps at success 0.00 +- 0.00, normalized distance 0.795 +- 0.017 (3 seeds, 2-core CPU,
     # commit 97c47a0), against 1.00 and 0.215 at every update (then; at 26ba141 and 6cd552f 0.53 +- 0.41 and
-    # 0.278 +- 0.070, results/hiro_pointmass_maze.md).
+    # 0.278 +- 0.070, results/hiro_pointmass_maze.md; 164d403 on another host 0.67 +- 0.47 and
+    # 0.207 +- 0.081: a seed's success flips between 0 and 1 from epoch to epoch, so three
+    # seeds do not tell commits apart, results/cpu/hiro_pointmass_maze_rerun_164d403.md).
     hiro=HIROConfig(high_level_seconds=2.5, goal_range=2.5, goal_noise=0.5, high_update_period=1),
     train=TrainConfig(num_envs=16, epochs=20, steps_per_epoch=1600, updates_per_step=4, buffer_size=100_000,
                       warmup_steps=1600, eval_episodes=32, seeds=3),
