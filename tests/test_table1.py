@@ -205,22 +205,34 @@ def test_brax_ppo_trains_our_scene_reports_our_evaluation_and_goes_on_from_its_s
     assert (run_dir / "log.jsonl").read_text() == before
 
 
+def _learnt(path):
+    """A brax PPO seed's records without what says when or beside what it trained."""
+    return [{k: v for k, v in json.loads(line).items() if k not in ("seconds", "ended_at", "seeds_at_once")}
+            for line in path.read_text().splitlines()]
+
+
+def _tiny_brax_ppo(seeds: int):
+    config = C.apply_overrides(EXPERIMENTS["pointmass"], TINY + [f"train.seeds={seeds}", "policy=flat"])
+    return config, brax_ppo.PPOConfig(num_envs=4, batch_size=4, num_minibatches=2, unroll_length=2, hidden=(8, 8))
+
+
 def test_brax_ppo_seeds_side_by_side_learn_what_they_learn_one_at_a_time(tmp_path):
-    """Threads or processes change when seeds train, not what: each seed's records equal its
-    records trained alone (a seed's training does not depend on how many there are). A sitting
-    with no time left still trains its first seeds at once, then no more."""
-    config = C.apply_overrides(EXPERIMENTS["pointmass"], TINY + ["train.seeds=3", "policy=flat"])
-    ppo = brax_ppo.PPOConfig(num_envs=4, batch_size=4, num_minibatches=2, unroll_length=2, hidden=(8, 8))
+    """Threads change when seeds train, not what: each seed's records equal its records
+    trained alone (a seed's training does not depend on how many there are). A sitting with
+    no time left still trains its first seeds at once, then no more. (Processes: the slow
+    test below; make test keeps their time-limit test above.)"""
+    config, ppo = _tiny_brax_ppo(3)
+    two, _ = _tiny_brax_ppo(2)
     alone, together = tmp_path / "alone", tmp_path / "together"
-    two = dataclasses.replace(config, train=dataclasses.replace(config.train, seeds=2))
     assert brax_ppo.train_ppo(two, ppo, alone, 2, None, log=lambda *_: None)
     side_by_side = dataclasses.replace(ppo, seeds_at_once=2)
     assert not brax_ppo.train_ppo(config, side_by_side, together, 2, 0.0, log=lambda *_: None)
     assert sorted(p.name for p in together.glob("seed_*.jsonl")) == ["seed_0.jsonl", "seed_1.jsonl"]
-    learnt = lambda path: [{k: v for k, v in json.loads(line).items() if k not in ("seconds", "ended_at", "seeds_at_once")}  # noqa: E731
-                           for line in path.read_text().splitlines()]
     for seed in range(2):
-        assert learnt(together / f"seed_{seed}.jsonl") == learnt(alone / f"seed_{seed}.jsonl")
+        assert _learnt(together / f"seed_{seed}.jsonl") == _learnt(alone / f"seed_{seed}.jsonl")
+    # records say how many seeds their sitting trained at once
+    assert {r["seeds_at_once"] for r in runlog.read(together / "seed_0.jsonl")[0]} == {2}
+    assert {r["seeds_at_once"] for r in runlog.read(alone / "seed_0.jsonl")[0]} == {1}
     # a seed, the sitting's first too, starts only if one as long as the quickest finished
     # fits: here the finished one says it took 10^6 s, so none starts within 1,000 s
     log = together / "seed_0.jsonl"
@@ -231,23 +243,31 @@ def test_brax_ppo_seeds_side_by_side_learn_what_they_learn_one_at_a_time(tmp_pat
     # the run's folder is named by what it learns: seeds_at_once is not part of it
     assert brax_ppo.run_settings(side_by_side) == brax_ppo.run_settings(ppo)
     assert "seeds_at_once" not in brax_ppo.run_settings(ppo)
-    # side_by_side="processes": each seed in a process that reads the run folder's config.json
-    # learns what it learns alone too, in the same run folder
-    in_processes = dataclasses.replace(side_by_side, side_by_side="processes")
-    assert brax_ppo.train_ppo(two, in_processes, tmp_path / "processes", 2, None, log=lambda *_: None)
-    for seed in range(2):
-        assert learnt(tmp_path / "processes" / f"seed_{seed}.jsonl") == learnt(alone / f"seed_{seed}.jsonl")
-    assert brax_ppo.run_settings(in_processes) == brax_ppo.run_settings(ppo)
-    # records say how many seeds their sitting trained at once: the two above 2, and a third
-    # seed left alone in a later sitting 1, whatever the setting (a plan reads batches by it)
-    assert {r["seeds_at_once"] for r in runlog.read(tmp_path / "processes" / "seed_0.jsonl")[0]} == {2}
-    assert brax_ppo.train_ppo(config, in_processes, tmp_path / "processes", 2, None, log=lambda *_: None)
-    assert {r["seeds_at_once"] for r in runlog.read(tmp_path / "processes" / "seed_2.jsonl")[0]} == {1}
-    # a seed's process that fails is named with its last line; a mode not known is refused
-    with pytest.raises(RuntimeError, match=r"seed 7 in its own process exited with status 2: error: --seed must lie"):
-        brax_ppo._train_seed_in_process(tmp_path / "processes", 7)
     with pytest.raises(ValueError, match="ppo.side_by_side must be one of threads, processes, got 'fork'"):
         brax_ppo.check(dataclasses.replace(ppo, side_by_side="fork"))
+
+
+@pytest.mark.slow  # make test-all only; make test keeps the processes' time-limit test above
+def test_brax_ppo_seeds_in_processes_learn_what_they_learn_one_at_a_time(tmp_path):
+    """side_by_side="processes": each seed in a process that reads the run folder's
+    config.json learns what it learns alone, in the same run folder; a seed left for a later
+    sitting says it trained alone; a seed's process that fails is named with its last line."""
+    config, ppo = _tiny_brax_ppo(3)
+    two, _ = _tiny_brax_ppo(2)
+    alone, in_processes_dir = tmp_path / "alone", tmp_path / "processes"
+    assert brax_ppo.train_ppo(two, ppo, alone, 2, None, log=lambda *_: None)
+    in_processes = dataclasses.replace(ppo, seeds_at_once=2, side_by_side="processes")
+    assert brax_ppo.train_ppo(two, in_processes, in_processes_dir, 2, None, log=lambda *_: None)
+    for seed in range(2):
+        assert _learnt(in_processes_dir / f"seed_{seed}.jsonl") == _learnt(alone / f"seed_{seed}.jsonl")
+    assert brax_ppo.run_settings(in_processes) == brax_ppo.run_settings(ppo)
+    # the two above trained 2 at once, and a third seed left alone in a later sitting 1,
+    # whatever the setting (a plan reads batches by it)
+    assert {r["seeds_at_once"] for r in runlog.read(in_processes_dir / "seed_0.jsonl")[0]} == {2}
+    assert brax_ppo.train_ppo(config, in_processes, in_processes_dir, 2, None, log=lambda *_: None)
+    assert {r["seeds_at_once"] for r in runlog.read(in_processes_dir / "seed_2.jsonl")[0]} == {1}
+    with pytest.raises(RuntimeError, match=r"seed 7 in its own process exited with status 2: error: --seed must lie"):
+        brax_ppo._train_seed_in_process(in_processes_dir, 7)
 
 
 def test_a_brax_ppo_seed_that_would_end_past_its_deadline_says_so_from_its_steady_epochs():
