@@ -211,9 +211,12 @@ def _learnt(path):
             for line in path.read_text().splitlines()]
 
 
-def _tiny_brax_ppo(seeds: int):
-    config = C.apply_overrides(EXPERIMENTS["pointmass"], TINY + [f"train.seeds={seeds}", "policy=flat"])
-    return config, brax_ppo.PPOConfig(num_envs=4, batch_size=4, num_minibatches=2, unroll_length=2, hidden=(8, 8))
+# brax's PPO at TINY_PPO's settings, called directly rather than through the command line
+TINY_BRAX_PPO = brax_ppo.PPOConfig(num_envs=4, batch_size=4, num_minibatches=2, unroll_length=2, hidden=(8, 8))
+
+
+def _tiny_pointmass(seeds: int):
+    return C.apply_overrides(EXPERIMENTS["pointmass"], TINY + [f"train.seeds={seeds}", "policy=flat"])
 
 
 def test_brax_ppo_seeds_side_by_side_learn_what_they_learn_one_at_a_time(tmp_path):
@@ -221,8 +224,7 @@ def test_brax_ppo_seeds_side_by_side_learn_what_they_learn_one_at_a_time(tmp_pat
     trained alone (a seed's training does not depend on how many there are). A sitting with
     no time left still trains its first seeds at once, then no more. (Processes: the slow
     test below; make test keeps their time-limit test above.)"""
-    config, ppo = _tiny_brax_ppo(3)
-    two, _ = _tiny_brax_ppo(2)
+    config, two, ppo = _tiny_pointmass(3), _tiny_pointmass(2), TINY_BRAX_PPO
     alone, together = tmp_path / "alone", tmp_path / "together"
     assert brax_ppo.train_ppo(two, ppo, alone, 2, None, log=lambda *_: None)
     side_by_side = dataclasses.replace(ppo, seeds_at_once=2)
@@ -252,8 +254,7 @@ def test_brax_ppo_seeds_in_processes_learn_what_they_learn_one_at_a_time(tmp_pat
     """side_by_side="processes": each seed in a process that reads the run folder's
     config.json learns what it learns alone, in the same run folder; a seed left for a later
     sitting says it trained alone; a seed's process that fails is named with its last line."""
-    config, ppo = _tiny_brax_ppo(3)
-    two, _ = _tiny_brax_ppo(2)
+    config, two, ppo = _tiny_pointmass(3), _tiny_pointmass(2), TINY_BRAX_PPO
     alone, in_processes_dir = tmp_path / "alone", tmp_path / "processes"
     assert brax_ppo.train_ppo(two, ppo, alone, 2, None, log=lambda *_: None)
     in_processes = dataclasses.replace(ppo, seeds_at_once=2, side_by_side="processes")
@@ -287,9 +288,8 @@ def test_brax_ppo_seeds_begun_stop_when_they_would_end_past_the_limit(tmp_path, 
     """A sitting out of time still starts its first seeds (none finished says how long one
     takes), but each stops after its third epoch, its rate then known, writing no log: the
     sitting ends within its call rather than being killed with every seed in it."""
-    config = C.apply_overrides(EXPERIMENTS["pointmass"], TINY + ["train.seeds=2", "policy=flat"])
-    ppo = brax_ppo.PPOConfig(num_envs=4, batch_size=4, num_minibatches=2, unroll_length=2, hidden=(8, 8),
-                             seeds_at_once=2, side_by_side=side_by_side)
+    config = _tiny_pointmass(2)
+    ppo = dataclasses.replace(TINY_BRAX_PPO, seeds_at_once=2, side_by_side=side_by_side)
     lines = []
     assert not brax_ppo.train_ppo(config, ppo, tmp_path / "run", 4, 0.0, log=lines.append)
     assert list((tmp_path / "run").glob("seed_*.jsonl")) == []
