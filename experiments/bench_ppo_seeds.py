@@ -24,7 +24,7 @@ import time
 from composer import config as C
 from composer import runner
 from experiments import brax_ppo, table1
-from experiments.comparison import commit
+from experiments.comparison import commit, use_persistent_compile_cache
 from experiments.configs import EXPERIMENTS
 
 
@@ -45,7 +45,7 @@ def main(argv=None) -> int:
         config = C.validate(C.apply_overrides(EXPERIMENTS[args.env], list(method.overrides) + list(args.overrides)))
     except ValueError as err:
         parser.exit(2, f"error: {err}\n")
-    table1.use_persistent_compile_cache()
+    use_persistent_compile_cache()
     timings = {}
     with tempfile.TemporaryDirectory() as runs:
         runs = pathlib.Path(runs)

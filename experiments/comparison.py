@@ -32,6 +32,7 @@ import tempfile
 import time
 from typing import Callable, Sequence
 
+import jax
 import numpy as np
 
 from composer import config as C
@@ -458,6 +459,20 @@ class Comparison:
         if not finished:
             print("stopped by the time limit: run the same command again to go on")
         return result
+
+
+def use_persistent_compile_cache() -> None:
+    """A sitting's programs go into jax's persistent cache (unless the caller set one), every
+    one however quick to compile. brax builds PPO's programs afresh for each seed: of the 110
+    a brax PPO seed compiled (Pusher, CPU probe), all but 5 compiled under jax's default
+    threshold of 1 s and were compiled again for every seed (at threshold 0 a second seed
+    found all 109 it missed in the cache). A run continued in a later sitting on the same
+    host compiles the same programs again: HIRO's composite on Ant Push spent 95 s on its
+    first epoch against 27 s on each later one, and 118 s on the first epoch of the sitting
+    that went on (H200, 4cd10c8)."""
+    if jax.config.jax_compilation_cache_dir is None:
+        jax.config.update("jax_compilation_cache_dir", str(pathlib.Path.home() / ".cache" / "composer" / "jax"))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
 def _figures_of(record: dict, shown: Sequence[str], final: bool = False) -> dict:

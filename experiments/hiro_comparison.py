@@ -41,7 +41,7 @@ from composer import config as C
 from envs_mjx import registry
 from experiments.comparison import (Comparison, Method, add_tag_argument, argument_parser, choose_methods,  # noqa: F401
                                     fallen_line, markdown_rows, refuse_bad_tag, refuse_dropping_rows, rows_of,
-                                    saturation_line)
+                                    saturation_line, use_persistent_compile_cache)
 from experiments.configs import EXPERIMENTS, SKILLS
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -138,6 +138,7 @@ def main(argv=None) -> int:
     refuse_dropping_rows(parser, comparison, "give --tag NAME (results to hiro_<scene>_<NAME>.*) or another --out")
     if args.check:
         return 0
+    use_persistent_compile_cache()  # a sitting that goes on compiles its run's programs again
     comparison.run_and_print(args.time_limit)
     return 0
 

@@ -37,8 +37,6 @@ import pathlib
 import sys
 from typing import Sequence
 
-import jax
-
 from composer import config as C
 from composer import ppo as composer_ppo
 from envs_mjx import registry
@@ -47,7 +45,7 @@ from composer.trpo import check as trpo_check
 from experiments import brax_ppo, onpolicy_method
 from experiments.comparison import (Comparison, Method, add_tag_argument, argument_parser, choose_methods,
                                     fallen_line, goal_rows, markdown_rows, measured_elsewhere, refuse_bad_tag,
-                                    refuse_dropping_rows)
+                                    refuse_dropping_rows, use_persistent_compile_cache)
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -407,17 +405,6 @@ def main(argv=None) -> int:
     if scene in TABLE1_SCENES and args.tag is None:  # (a variant is not the paper config's table)
         (out / "table1.md").write_text(gather(out))
     return 0
-
-
-def use_persistent_compile_cache() -> None:
-    """brax builds PPO's programs afresh for each seed: jax's persistent cache (unless one is
-    set already) compiles them once. Every program, however quick to compile: of the 110 a
-    brax PPO seed compiled (Pusher, CPU probe), all but 5 compiled under jax's default
-    threshold of 1 s and were compiled again for every seed (at threshold 0 a second seed
-    found all 109 it missed in the cache). What that saves a GPU seed is not yet timed."""
-    if jax.config.jax_compilation_cache_dir is None:
-        jax.config.update("jax_compilation_cache_dir", str(pathlib.Path.home() / ".cache" / "composer" / "jax"))
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
 
 def _settings(defaults, flag: str, pairs: list[str]):

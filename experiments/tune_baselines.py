@@ -37,7 +37,7 @@ from composer.trpo import TRPOConfig
 from envs_mjx import registry
 from experiments import brax_ppo, table1
 from experiments.comparison import (Comparison, add_tag_argument, argument_parser, markdown_rows, refuse_bad_tag,
-                                    refuse_dropping_rows)
+                                    refuse_dropping_rows, use_persistent_compile_cache)
 from experiments.configs import EXPERIMENTS
 
 BASELINES = ("flat", "ppo", "composer-ppo", "trpo")
@@ -170,7 +170,7 @@ def main(argv=None) -> int:
                                              "overrides that include them")
     if args.check:
         return 0
-    table1.use_persistent_compile_cache()
+    use_persistent_compile_cache()
     comparison.run_and_print(args.time_limit)
     return 0
 

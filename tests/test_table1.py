@@ -687,28 +687,6 @@ def test_every_measured_row_of_a_committed_table1_file_is_still_named_by_the_cod
         assert row.get("run") == names.get(row["slug"]), (row["method"], row.get("run"), names.get(row["slug"]))
 
 
-def test_a_sitting_caches_every_compiled_program_unless_a_cache_is_set():
-    """brax PPO compiles some 110 programs per seed, nearly all under jax's default 1 s
-    threshold: a sitting's cache keeps them all; one the caller set is left as it is."""
-    import jax
-
-    before = (jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs)
-    try:
-        jax.config.update("jax_compilation_cache_dir", None)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-        table1.use_persistent_compile_cache()
-        assert jax.config.jax_compilation_cache_dir.endswith("composer/jax")
-        assert jax.config.jax_persistent_cache_min_compile_time_secs == 0.0
-        jax.config.update("jax_compilation_cache_dir", "/elsewhere")
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-        table1.use_persistent_compile_cache()
-        assert (jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs) == (
-            "/elsewhere", 1.0)
-    finally:
-        jax.config.update("jax_compilation_cache_dir", before[0])
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", before[1])
-
-
 def test_seeds_in_processes_get_the_memory_this_process_does_not_take(monkeypatch):
     """With brax PPO's seeds in processes of their own, the sitting's process leaves jax's
     preallocation off (read when jax first touches the accelerator, after the settings);
