@@ -230,12 +230,16 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     epoch_fn = jax.jit(trials.epoch, donate_argnums=0)  # the replay is updated in place, not copied
     eval_fn = jax.jit(trials.evaluate)
 
-    ts = init(keys, params)
     history, start = [], 0
+    checkpointer = Checkpointer(run_dir / "checkpoints") if resume is not None else None
+    if checkpointer is not None and checkpointer.steps():
+        # Shapes only: the state comes from the checkpoint, so init's warm-up (and, without a
+        # compile cache, its compile) is not spent on a state that would be thrown away.
+        ts, meta, step = checkpointer.restore_newest(jax.eval_shape(init, keys, params), log)
+    else:
+        ts = init(keys, params)
     if resume is not None:
-        checkpointer = Checkpointer(run_dir / "checkpoints")
         if checkpointer.steps():
-            ts, meta, step = checkpointer.restore_newest(ts, log)
             for damaged in [s for s in checkpointer.steps() if s > step]:
                 log(f"set aside the damaged checkpoint {damaged} as "
                     f"{checkpointer.set_aside(damaged, run_dir / 'damaged_checkpoints')}")
