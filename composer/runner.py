@@ -206,8 +206,10 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     ``seeds`` trials of each task of one scene family in the same program, task-major:
     trial ``i`` is task ``i // seeds``. ``time_limit_s`` stops before an epoch that would end
     past it (``composer.time_limit``; the summary says so), for jobs that must fit a time slot;
-    a run so stopped draws no attention picture until it finishes.
+    a run so stopped draws no attention picture until it finishes. The limit counts from this
+    call: building, compiling and restoring are part of what it bounds.
     """
+    entered = time.time()  # (a resumed GPU sitting spends a minute or more before its first epoch)
     saved = None
     if resume is not None:  # nothing in the run folder is written until its checkpoint has restored
         run_dir = pathlib.Path(resume)
@@ -297,7 +299,7 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
             board.write(record)
         epoch_seconds.append(seconds)
         out_of_time = e + 1 < t.epochs and not time_limit.next_fits(
-            time_limit_s, time.time() - started + save_seconds, epoch_seconds)
+            time_limit_s, time.time() - entered + save_seconds, epoch_seconds)
         if out_of_time or (e + 1) % t.checkpoint_every == 0 or e + 1 == t.epochs:
             # A periodic save is written while the next epochs train; the sitting's first save
             # waits, so its time is what a stop (which waits for its save) is known to cost.
@@ -318,7 +320,7 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
                 f"(trial(s) {trials})")
         if out_of_time:
             log(f"time limit of {time_limit_s:.0f} s: another epoch (about {min(epoch_seconds):.0f} s, and "
-                f"{save_seconds:.0f} s to save it) would end past it after {time.time() - started:.0f} s; "
+                f"{save_seconds:.0f} s to save it) would end past it after {time.time() - entered:.0f} s; "
                 f"stopping after epoch {e + 1} of {t.epochs}")
             break
     checkpointer.close()

@@ -58,6 +58,33 @@ def test_time_limit_stops_after_an_epoch(first_run, tmp_path):
     assert summary["epochs"] == 1 and summary["stopped_by_time_limit"]
 
 
+def test_the_limit_counts_from_the_call_building_and_restoring_included(first_run, tmp_path, monkeypatch):
+    """The caller's limit is what is left of its own slot, so the time the run spends before
+    its first epoch (building, compiling the init, restoring) is part of what it bounds."""
+    import time
+
+    from composer import time_limit
+
+    asked, next_fits = [], time_limit.next_fits
+
+    def recording(limit, elapsed, seen):
+        asked.append((elapsed, time.time() - called, list(seen)))
+        return next_fits(limit, elapsed, seen)
+
+    def slow_build(*args, **kwargs):
+        time.sleep(1.5)
+        return build(*args, **kwargs)
+
+    build = runner.build
+    monkeypatch.setattr(time_limit, "next_fits", recording)
+    monkeypatch.setattr(runner, "build", slow_build)
+    cfg = dataclasses.replace(TINY_FLAT, runs_dir=str(tmp_path), train=dataclasses.replace(TINY_FLAT.train, epochs=2))
+    called = time.time()
+    runner.run(cfg, progress=False, log=lambda *_: None, time_limit_s=1e6)
+    ((elapsed, since_call, (epoch_seconds,)),) = asked
+    assert 1.5 + epoch_seconds <= elapsed <= since_call  # the slow build, then the epoch
+
+
 def test_the_limit_takes_earlier_sittings_epochs_and_the_save_into_account(first_run, tmp_path, monkeypatch):
     """The next epoch is judged by the quickest epoch seen, the run's earlier sittings' (from
     its log) included: a resumed sitting's first epoch carries its compile. To the time spent
