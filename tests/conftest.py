@@ -65,6 +65,18 @@ def _xla_optimizations(request):
         jax.config.update("jax_disable_most_optimizations", before)
 
 
+@pytest.fixture
+def jax_cache_settings():
+    """jax's persistent-cache settings, as they were before the test, put back after it (a
+    test of the sittings' cache setup changes them process-wide)."""
+    import jax
+
+    before = (jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs)
+    yield jax.config
+    jax.config.update("jax_compilation_cache_dir", before[0])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", before[1])
+
+
 def types_of(tree):
     """A state's structure and each leaf's (shape, dtype, weak type): a jitted loop whose step
     returns the types it takes never recompiles. The structure compares MJX's static arrays by

@@ -321,24 +321,17 @@ def test_a_field_added_later_enters_the_hash_only_once_set():
         assert config_hash(CONFIG) not in set_to and set_to[0] != set_to[1]
 
 
-def test_a_sitting_caches_every_compiled_program_unless_a_cache_is_set():
+def test_a_sitting_caches_every_compiled_program_unless_a_cache_is_set(jax_cache_settings):
     """brax PPO compiles some 110 programs per seed, nearly all under jax's default 1 s
     threshold, and a run that goes on in a later sitting compiles its programs again: a
     sitting's cache keeps them all; one the caller set is left as it is."""
-    import jax
-
-    before = (jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs)
-    try:
-        jax.config.update("jax_compilation_cache_dir", None)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-        use_persistent_compile_cache()
-        assert jax.config.jax_compilation_cache_dir.endswith("composer/jax")
-        assert jax.config.jax_persistent_cache_min_compile_time_secs == 0.0
-        jax.config.update("jax_compilation_cache_dir", "/elsewhere")
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
-        use_persistent_compile_cache()
-        assert (jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs) == (
-            "/elsewhere", 1.0)
-    finally:
-        jax.config.update("jax_compilation_cache_dir", before[0])
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", before[1])
+    config = jax_cache_settings
+    config.update("jax_compilation_cache_dir", None)
+    config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    use_persistent_compile_cache()
+    assert config.jax_compilation_cache_dir.endswith("composer/jax")
+    assert config.jax_persistent_cache_min_compile_time_secs == 0.0
+    config.update("jax_compilation_cache_dir", "/elsewhere")
+    config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    use_persistent_compile_cache()
+    assert (config.jax_compilation_cache_dir, config.jax_persistent_cache_min_compile_time_secs) == ("/elsewhere", 1.0)

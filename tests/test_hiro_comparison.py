@@ -58,23 +58,15 @@ TINY = ["train.num_envs=4", "train.steps_per_epoch=200", "train.epochs=1", "trai
         "train.seeds=2", "train.eval_episodes=4", "train.updates_per_step=1"]
 
 
-def test_a_sitting_trains_with_the_persistent_compile_cache(tmp_path, monkeypatch):
+def test_a_sitting_trains_with_the_persistent_compile_cache(tmp_path, monkeypatch, jax_cache_settings):
     """A run continued in a later sitting (same host) finds its programs compiled: the
     sitting turns jax's persistent cache on before it trains."""
-    import jax
-
-    seen = []
-    monkeypatch.setattr(H.Comparison, "run_and_print",
-                        lambda self, limit: seen.append(jax.config.jax_compilation_cache_dir))
-    before = (jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs)
-    try:
-        jax.config.update("jax_compilation_cache_dir", None)
-        argv = ["--env", "pointmass_maze", "--methods", "flat", "--out", str(tmp_path / "results"),
-                "--runs", str(tmp_path / "runs"), *TINY]
-        assert H.main(argv) == 0
-    finally:
-        jax.config.update("jax_compilation_cache_dir", before[0])
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", before[1])
+    config, seen = jax_cache_settings, []
+    monkeypatch.setattr(H.Comparison, "run_and_print", lambda self, limit: seen.append(config.jax_compilation_cache_dir))
+    config.update("jax_compilation_cache_dir", None)
+    argv = ["--env", "pointmass_maze", "--methods", "flat", "--out", str(tmp_path / "results"),
+            "--runs", str(tmp_path / "runs"), *TINY]
+    assert H.main(argv) == 0
     assert len(seen) == 1 and seen[0].endswith("composer/jax")
 
 
