@@ -62,7 +62,8 @@ def test_a_sitting_trains_with_the_persistent_compile_cache(tmp_path, monkeypatc
     """A run continued in a later sitting (same host) finds its programs compiled: the
     sitting turns jax's persistent cache on before it trains."""
     config, seen = jax_cache_settings, []
-    monkeypatch.setattr(H.Comparison, "run_and_print", lambda self, limit: seen.append(config.jax_compilation_cache_dir))
+    monkeypatch.setattr(H.Comparison, "run_and_print",
+                        lambda self, limit: seen.append(config.jax_compilation_cache_dir))
     config.update("jax_compilation_cache_dir", None)
     argv = ["--env", "pointmass_maze", "--methods", "flat", "--out", str(tmp_path / "results"),
             "--runs", str(tmp_path / "runs"), *TINY]
