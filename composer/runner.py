@@ -233,25 +233,25 @@ def run(config: C.Config, resume: str | None = None, overwrite: bool = False, sc
     eval_fn = jax.jit(trials.evaluate)
 
     history, start = [], 0
-    checkpointer = Checkpointer(run_dir / "checkpoints") if resume is not None else None
-    if checkpointer is not None and checkpointer.steps():
-        # Shapes only: the state comes from the checkpoint, so init's warm-up (and, without a
-        # compile cache, its compile) is not spent on a state that would be thrown away.
-        ts, meta, step = checkpointer.restore_newest(jax.eval_shape(init, keys, params), log)
-    else:
-        ts = init(keys, params)
     if resume is not None:
+        checkpointer = Checkpointer(run_dir / "checkpoints")
         if checkpointer.steps():
+            # Shapes only: the state comes from the checkpoint, so init's warm-up (and, without a
+            # compile cache, its compile) is not spent on a state that would be thrown away.
+            ts, meta, step = checkpointer.restore_newest(jax.eval_shape(init, keys, params), log)
             for damaged in [s for s in checkpointer.steps() if s > step]:
                 log(f"set aside the damaged checkpoint {damaged} as "
                     f"{checkpointer.set_aside(damaged, run_dir / 'damaged_checkpoints')}")
             start = int(meta["epoch"])
             history = _read_log(run_dir / "log.jsonl", start, log)
+        else:
+            ts = init(keys, params)
         if config != saved:  # recorded only once the new config has built and the state restored
             _write_atomic(run_dir / "config.json", C.dumps(config) + "\n")
             log(f"resuming with changed config: {' '.join(overrides)}")
         log(f"resumed from epoch {start}")
     else:  # an --overwrite replaces the old folder only once the new run has built and started
+        ts = init(keys, params)
         run_dir = _new_run_dir(config, overwrite)
         checkpointer = Checkpointer(run_dir / "checkpoints")
         if tasks is not None:
