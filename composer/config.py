@@ -111,6 +111,13 @@ class HIROConfig:
     # Off-policy correction: relabel each replayed goal with the most likely of this many
     # candidates (the original, the achieved displacement, and draws around it); 1 turns it off.
     correction_candidates: int = 10
+    # Score the candidates on one action per this many seconds of a segment (the first
+    # included), not on every action. None: every action, as HIRO's reference does at its
+    # 10 actions a second. The scoring is most of a HIRO update's arithmetic (the low level
+    # run for every candidate at every step: 128 x 10 x 50 rows a high-level step on the
+    # paper's ant); 0.1 scores the paper's ant (0.02 s a step) on every 5th action, HIRO's
+    # 10 a second, and leaves the low-torque ant (0.1 s) as it is.
+    correction_step_seconds: Optional[float] = None
     # Low-level gradient steps per high-level one. HIRO's reference trains the low level
     # every env step and the high level every 10 (train_uvf.num_collect_per_meta_update);
     # with the low level at about its rate per simulated second (the ant's 1 update per 4
@@ -300,6 +307,9 @@ def validate(config: Config) -> Config:
     if config.sac.fused_policy_pass and config.sac.value_network:
         raise ConfigError("sac.fused_policy_pass fuses the actor's pass with the twin-Q target's at s'; "
                           "with sac.value_network=true the target reads V, so set one of them false")
+    if h.correction_step_seconds is not None and not h.correction_step_seconds > 0:
+        raise ConfigError(f"hiro.correction_step_seconds must be > 0 seconds (or None: every action), "
+                          f"got {h.correction_step_seconds}")
     if h.weight_time_constant is not None:
         if not h.weight_time_constant > 0:
             raise ConfigError(f"hiro.weight_time_constant must be > 0 seconds (or None: off), got {h.weight_time_constant}")

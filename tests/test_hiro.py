@@ -262,6 +262,37 @@ def test_high_level_batch_sums_its_segments_rewards_and_ends_where_they_end():
     assert np.all(np.abs(np.asarray(high.action)) <= 1.0)
 
 
+def test_a_strided_correction_scores_only_every_kth_step_of_a_segment():
+    """hiro.correction_step_seconds: the candidates are scored on steps 0, k, 2k, ... only, so
+    the actions between them do not move the relabelled goals (they do when every step
+    counts); the segment's reward, end and weight are the whole segment's either way."""
+    ts, _ = trained_state()
+    env, p = parts()  # c = 4 steps of 0.25 s
+    every_2nd = hiro.make_parts(env, flat_policy(env.action_size, CONFIG.td3.hidden), dataclasses.replace(
+        CONFIG, hiro=dataclasses.replace(CONFIG.hiro, correction_step_seconds=0.5)))
+    every_step = hiro.make_parts(env, flat_policy(env.action_size, CONFIG.td3.hidden), dataclasses.replace(
+        CONFIG, hiro=dataclasses.replace(CONFIG.hiro, correction_step_seconds=0.25)))
+    batch = p.learner.periodic.sample(jax.tree.map(jnp.asarray, ts.buffer), jax.random.key(2), 64)
+    segment, low_params = batch["segment"], ts.learner.low.policy_params
+    flipped = lambda steps: segment._replace(action=segment.action.at[:, steps].multiply(-1.0))  # noqa: E731
+
+    def relabel(parts, seg):
+        return jax.device_get(jax.jit(parts.high_transitions)(low_params, seg, batch["written"], jax.random.key(3)))
+
+    (high, usable, _), (high_odd, _, _) = relabel(every_2nd, segment), relabel(every_2nd, flipped(slice(1, None, 2)))
+    np.testing.assert_array_equal(high.action, high_odd.action)
+    assert not np.array_equal(high.action, relabel(every_2nd, flipped(slice(2, None, 2)))[0].action)
+    assert not np.array_equal(relabel(p, segment)[0].action, relabel(p, flipped(slice(1, None, 2)))[0].action)
+    whole, whole_usable, _ = relabel(p, segment)
+    for field in ("obs", "reward", "discount", "next_obs"):
+        np.testing.assert_array_equal(getattr(high, field), getattr(whole, field))
+    np.testing.assert_array_equal(usable, whole_usable)
+    # a step's worth of seconds is every step: the default's relabelling, bit for bit
+    np.testing.assert_array_equal(relabel(every_step, segment)[0].action, whole.action)
+    with pytest.raises(C.ConfigError, match="hiro.correction_step_seconds must be > 0 seconds"):
+        C.validate(C.apply_overrides(CONFIG, ["hiro.correction_step_seconds=0"]))
+
+
 def test_make_train_env_antpush_is_composite_hiro_on_ant_push_and_bad_learners_are_refused():
     from composer.cli import _experiment
     from experiments.configs import EXPERIMENTS
@@ -287,13 +318,15 @@ def test_evaluation_reuses_the_training_scene_unless_the_task_is_evaluated_other
     assert maze.goals_mode == "test"
 
 
-def test_relabelling_with_a_composite_low_level_is_the_same_with_its_context(composite_factory):
+@pytest.mark.parametrize("step_seconds", [None, 0.5])  # every step; every 2nd (the context strided too)
+def test_relabelling_with_a_composite_low_level_is_the_same_with_its_context(composite_factory, step_seconds):
     """The composite's goal-free context, once per step, relabels as its full mode per candidate."""
     ts, _ = trained_state()
     env, _ = parts()
     policy, _ = composite_factory("attention", "paper")
-    with_context = hiro.make_parts(env, policy, CONFIG)
-    without = hiro.make_parts(env, policy._replace(context=None), CONFIG)
+    config = dataclasses.replace(CONFIG, hiro=dataclasses.replace(CONFIG.hiro, correction_step_seconds=step_seconds))
+    with_context = hiro.make_parts(env, policy, config)
+    without = hiro.make_parts(env, policy._replace(context=None), config)
     batch = with_context.learner.periodic.sample(jax.tree.map(jnp.asarray, ts.buffer), jax.random.key(2), 64)
     low_params = with_context.learner.init(jax.random.key(4)).low.policy_params
 

@@ -73,6 +73,8 @@ def make_learner(env, low_policy: Policy, config: Config, axis_name: str | None 
 def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = None) -> HIROParts:
     h, cfg = config.hiro, config.td3
     c = steps_per_goal(env, h.high_level_seconds)
+    # the off-policy correction scores every ``scored``-th step of a segment (1: every step)
+    scored = 1 if h.correction_step_seconds is None else min(c, steps_per_goal(env, h.correction_step_seconds))
     skill = env.split.skill
     if h.goal_space == "full":  # the scene's full state, each dimension within its own limit
         position = env.goal_state
@@ -159,19 +161,21 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
         last = jnp.maximum(jnp.sum(inside, axis=1) - 1, 0)
         at_last = lambda x: jnp.take_along_axis(x, last.reshape((-1, 1) + (1,) * (x.ndim - 2)), axis=1)[:, 0]  # noqa: E731
         obs, next_obs = segment.obs[:, :c], at_last(segment.next_obs)
-        positions = position(obs)  # (B, c, d)
         original = segment.extras["goal"][:, 0]
         keys = jax.random.split(key, original.shape[0])
         candidates = jax.vmap(lambda k, g, a: G.candidate_goals(k, g, a, h.correction_candidates, bound))(
-            keys, original, position(next_obs) - positions[:, 0])  # (B, K, d)
-        features = jax.tree.map(lambda x: x[:, :c], segment.obs_features)
+            keys, original, position(next_obs) - position(obs[:, 0]))  # (B, K, d)
+        # the steps the candidates are scored on: every ``scored``-th from the first
+        obs, actions, inside_scored = obs[:, ::scored], segment.action[:, :c:scored], inside[:, ::scored]
+        positions = position(obs)  # (B, scored steps, d)
+        features = jax.tree.map(lambda x: x[:, :c:scored], segment.obs_features)
         if not jax.tree.leaves(features) and low_policy.features is not None:
             features = low_policy.features(obs)  # the skills once per step, not once per candidate
         per_candidate = lambda tree: jax.tree.map(  # noqa: E731
             lambda x: jnp.broadcast_to(x[:, None], (x.shape[0], candidates.shape[1]) + x.shape[1:]), tree)
         # carried weights: each step predicted from the weights it was taken after, as stored
         # (under another goal they would have drifted apart a little: an approximation)
-        prior = segment.extras["prior_weights"][:, :c] if carried else None
+        prior = segment.extras["prior_weights"][:, :c:scored] if carried else None
         if low_policy.context is None:
             predict = lambda pursued: deterministic_action(  # noqa: E731
                 low_policy, low_params, low_obs(obs[:, None], pursued), per_candidate(features))
@@ -181,12 +185,12 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
             # per candidate (B x K x c: 64,000 rows at batch 128, K = 10, c = 50), with only
             # the decoder run per candidate. Any goal will do for the context; the stored one.
             cached = features if jax.tree.leaves(features) else None
-            context = per_candidate(low_policy.context(low_params, low_obs(obs, segment.extras["goal"][:, :c], prior),
+            context = per_candidate(low_policy.context(low_params, low_obs(obs, segment.extras["goal"][:, :c:scored], prior),
                                                        cached))
             predict = lambda pursued: deterministic_action(  # noqa: E731
                 low_policy, low_params, low_obs(obs[:, None], pursued, None if prior is None else prior[:, None]),
                 context=context)
-        goal, best = G.choose_goal(candidates, positions, segment.action[:, :c], inside, predict)
+        goal, best = G.choose_goal(candidates, positions, actions, inside_scored, predict)
         batch = Transition(obs=segment.obs[:, 0], action=jnp.clip(goal / bound, -1.0, 1.0),
                            reward=h.high_reward_scale * jnp.sum(inside * segment.reward[:, :c], axis=1),
                            discount=at_last(segment.discount), next_obs=next_obs)
