@@ -31,6 +31,7 @@ import jax.numpy as jnp
 
 from composer import config as C
 from composer import replay, runner
+from experiments.comparison import commit
 from experiments.configs import EXPERIMENTS
 
 HIRO_SCENES = ("ant_maze", "ant_push", "ant_fall")
@@ -82,6 +83,8 @@ def main(argv=None) -> int:
     parser.add_argument("overrides", nargs="*", help="config overrides for every row, e.g. hiro.correction_step_seconds=0.1")
     args = parser.parse_args(argv)
     policies = args.policies.split(",")
+    if args.out and not pathlib.Path(args.out).parent.is_dir():
+        parser.exit(2, f"error: --out's folder {pathlib.Path(args.out).parent} does not exist\n")
     bad = [p for p in policies if p not in ("composite", "flat")]
     if bad:
         parser.exit(2, f"error: --policies takes composite and/or flat, got {','.join(bad)}\n")
@@ -90,7 +93,7 @@ def main(argv=None) -> int:
     except C.ConfigError as err:
         parser.exit(2, f"error: {err}\n")
     result = {"scene": args.scene, "overrides": args.overrides, "backend": jax.default_backend(),
-              "jax": jax.__version__, "batch_size": C.batch_size(base), "rows": {}}
+              "jax": jax.__version__, "commit": commit(), "batch_size": C.batch_size(base), "rows": {}}
     for policy in policies:
         row = measure(dataclasses.replace(base, policy=policy))
         result["rows"][policy] = row

@@ -374,3 +374,20 @@ def test_full_state_goals_are_refused_where_a_scene_has_none():
         runner.build(config)
     with pytest.raises(C.ConfigError, match="is not one of: xy, full"):
         C.validate(C.apply_overrides(C.Config(learner="hiro"), ["hiro.goal_space=joints"]))
+
+
+def test_a_strided_correction_cuts_the_high_steps_arithmetic_and_nothing_else():
+    """experiments.hiro_cost on the point-mass stand-in (c = 10): scoring every 2nd step
+    roughly halves the high level's flops (its correction is most of them); the low level's
+    step and acting are untouched."""
+    from experiments import hiro_cost
+
+    base = dataclasses.replace(EXPERIMENTS["pointmass_maze"], td3=dataclasses.replace(
+        EXPERIMENTS["pointmass_maze"].td3, batch_size=16))
+    every = hiro_cost.measure(base)
+    strided = hiro_cost.measure(C.apply_overrides(base, ["hiro.correction_step_seconds=0.5"]))
+    for piece in ("low_step_without_actor", "low_step_with_actor", "act_per_env"):
+        assert strided[piece]["flops"] == every[piece]["flops"]
+    ratio = strided["high_step"]["flops"] / every["high_step"]["flops"]
+    assert 0.4 < ratio < 0.75, ratio
+    assert every["high_share_of_flops"] > strided["high_share_of_flops"]
