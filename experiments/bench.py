@@ -238,7 +238,7 @@ def main(argv=None) -> int:
                         help="compile this many of our consecutive rows side by side (threads) before timing "
                              "them one at a time; their compile times are then each under that contention")
     parser.add_argument("--variant", action="append", default=[],
-                        help="NAME=override[,override]: also time our composite (SAC's or HIRO's) with these config overrides")
+                        help="NAME=override[,override]: also time our composite SAC and HIRO (either low level) with these config overrides")
     parser.add_argument("--vec-steps", type=int, default=50, help="vectorised env steps per timed epoch")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--time-limit", type=float, default=float("inf"),
@@ -291,7 +291,9 @@ def main(argv=None) -> int:
                 continue
             jobs.append(((our_label(policy, label=args.label), scene, num_envs, updates),
                          ("ours", policy, scene, num_envs, updates, "", ())))
-            if policy.endswith("composite"):  # SAC's or HIRO's
+            # variants time our composite SAC, and HIRO with either low level (an option of
+            # HIRO's own, such as its correction's, applies to both)
+            if policy.endswith("composite") or policy.startswith("hiro"):
                 for name, overrides in variants:
                     jobs.append(((our_label(policy, name, args.label), scene, num_envs, updates),
                                  ("ours", policy, scene, num_envs, updates, name, tuple(overrides))))

@@ -158,3 +158,26 @@ def test_the_time_limit_times_every_row_of_a_compiled_group_and_starts_no_later_
     rows = json.loads((tmp_path / "bench_train.json").read_text())["calls"][-1]["rows"]
     assert [(r["trainer"], r["num_envs"]) for r in rows] == [("composer SAC (composite)", 16),
                                                           ("composer SAC (flat)", 16)]
+
+
+def test_variants_time_composite_sac_and_both_hiro_rows_but_not_flat_sac(tmp_path, monkeypatch):
+    class FakePrepared:
+        def compile(self):
+            return self
+
+    timed = []
+    monkeypatch.setattr(bench, "prepare_ours", lambda *a, **k: FakePrepared())
+    monkeypatch.setattr(bench, "Prepared", FakePrepared)
+
+    def fake_time_ours(policy, scene, num_envs, updates, vec_steps, repeats, variant="", overrides=(), *rest, **kw):
+        timed.append((policy, variant, tuple(overrides)))
+        return _row(bench.our_label(policy, variant), num_envs, updates, 1000.0)
+
+    monkeypatch.setattr(bench, "time_ours", fake_time_ours)
+    bench.main(["--settings", "16x1", "--trainers", "composite:ant_random_goal,flat:ant_random_goal,"
+                "hiro-composite:ant_maze,hiro-flat:ant_maze", "--variant", "c01=hiro.correction_step_seconds=0.1",
+                "--out", str(tmp_path)])
+    c01 = ("hiro.correction_step_seconds=0.1",)
+    assert timed == [("composite", "", ()), ("composite", "c01", c01), ("flat", "", ()),
+                     ("hiro-composite", "", ()), ("hiro-composite", "c01", c01),
+                     ("hiro-flat", "", ()), ("hiro-flat", "c01", c01)]
