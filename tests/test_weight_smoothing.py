@@ -5,6 +5,8 @@ the replay and into the low level's observations at s and s'."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -128,3 +130,10 @@ def test_a_smoothed_epoch_trains_and_its_low_batch_reads_the_stored_weights(comp
     relabelled, usable, _ = jax.jit(p.high_transitions)(ts.learner.low.policy_params, high_batch["segment"],
                                                          high_batch["written"], jax.random.key(6))
     assert np.all(np.isfinite(np.asarray(relabelled.action))) and float(np.sum(usable)) > 0
+    # strided (hiro.correction_step_seconds), the stored weights are taken at the scored steps
+    strided = hiro.make_parts(env, composite, dataclasses.replace(
+        SMOOTHED, hiro=dataclasses.replace(SMOOTHED.hiro, correction_step_seconds=2 * env.dt)))
+    relabelled_2, usable_2, _ = jax.jit(strided.high_transitions)(
+        ts.learner.low.policy_params, high_batch["segment"], high_batch["written"], jax.random.key(6))
+    assert np.all(np.isfinite(np.asarray(relabelled_2.action)))
+    np.testing.assert_array_equal(usable_2, usable)
