@@ -238,7 +238,8 @@ def main(argv=None) -> int:
                         help="compile this many of our consecutive rows side by side (threads) before timing "
                              "them one at a time; their compile times are then each under that contention")
     parser.add_argument("--variant", action="append", default=[],
-                        help="NAME=override[,override]: also time our composite SAC and HIRO (either low level) with these config overrides")
+                        help="NAME=override[,override]: also time our composite SAC and HIRO (either low level) "
+                             "with these config overrides")
     parser.add_argument("--vec-steps", type=int, default=50, help="vectorised env steps per timed epoch")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--time-limit", type=float, default=float("inf"),

@@ -80,7 +80,8 @@ def main(argv=None) -> int:
     parser.add_argument("--scene", default="ant_maze", choices=HIRO_SCENES)
     parser.add_argument("--policies", default="composite,flat")
     parser.add_argument("--out", default=None, help="write the figures here as JSON (default: print only)")
-    parser.add_argument("overrides", nargs="*", help="config overrides for every row, e.g. hiro.correction_step_seconds=0.1")
+    parser.add_argument("overrides", nargs="*",
+                        help="config overrides for every row, e.g. hiro.correction_step_seconds=0.1")
     args = parser.parse_args(argv)
     policies = args.policies.split(",")
     if args.out and not pathlib.Path(args.out).parent.is_dir():

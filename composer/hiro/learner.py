@@ -185,8 +185,8 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
             # per candidate (B x K x c: 64,000 rows at batch 128, K = 10, c = 50), with only
             # the decoder run per candidate. Any goal will do for the context; the stored one.
             cached = features if jax.tree.leaves(features) else None
-            context = per_candidate(low_policy.context(low_params, low_obs(obs, segment.extras["goal"][:, :c:scored], prior),
-                                                       cached))
+            stored_goals = segment.extras["goal"][:, :c:scored]
+            context = per_candidate(low_policy.context(low_params, low_obs(obs, stored_goals, prior), cached))
             predict = lambda pursued: deterministic_action(  # noqa: E731
                 low_policy, low_params, low_obs(obs[:, None], pursued, None if prior is None else prior[:, None]),
                 context=context)
