@@ -60,7 +60,8 @@ class Method:
 
 # Fields added after rows were measured whose None keeps the behaviour from before them: left
 # out of the hash while None, so the runs of those rows keep their names.
-ADDED_LATER = (("hiro", "goal_target_noise"), ("hiro", "goal_target_noise_clip"), ("hiro", "weight_time_constant"))
+ADDED_LATER = (("hiro", "goal_target_noise"), ("hiro", "goal_target_noise_clip"), ("hiro", "weight_time_constant"),
+               ("hiro", "correction_step_seconds"))
 
 
 def config_hash(config: C.Config, settings: dict | None = None, *, before_scene: bool = False) -> str:

@@ -12,7 +12,9 @@ floating-point operations and bytes that XLA's cost analysis gives for
 and their mix per low-level step (the two low halves averaged, the high step divided by its
 period). Overrides (``hiro.correction_step_seconds=0.1`` ...) apply to every row.
 
-    python -m experiments.hiro_cost --scene ant_maze [overrides] [--out results/hiro_cost_ant_maze.json]
+    python -m experiments.hiro_cost --scene ant_maze [overrides] [--out results/cost_hiro_ant_maze.json]
+
+(Not ``results/hiro_*.json``: those names are the HIRO comparisons' result files.)
 
 Bytes are the compiled program's accesses on this machine's backend; the CPU's fusions are
 not the GPU's, so only the flops carry over.
