@@ -57,7 +57,7 @@ def small(config: C.Config) -> C.Config:
 
 
 def measure(config: C.Config) -> dict:
-    env, _, learner, trainer = runner.build(small(config))
+    _, _, learner, trainer = runner.build(small(config))
     state = jax.jit(trainer.init)(jax.random.key(0))
     batch_size = C.batch_size(config)
     key = jax.random.key(1)

@@ -160,14 +160,14 @@ def make_parts(env, low_policy: Policy, config: Config, axis_name: str | None = 
         inside, usable = G.segment_mask(segment.extras["step"], written, c)
         last = jnp.maximum(jnp.sum(inside, axis=1) - 1, 0)
         at_last = lambda x: jnp.take_along_axis(x, last.reshape((-1, 1) + (1,) * (x.ndim - 2)), axis=1)[:, 0]  # noqa: E731
-        obs, next_obs = segment.obs[:, :c], at_last(segment.next_obs)
+        next_obs = at_last(segment.next_obs)
+        # the steps the candidates are scored on: every ``scored``-th from the first
+        obs, actions, inside_scored = segment.obs[:, :c:scored], segment.action[:, :c:scored], inside[:, ::scored]
+        positions = position(obs)  # (B, scored steps, d)
         original = segment.extras["goal"][:, 0]
         keys = jax.random.split(key, original.shape[0])
         candidates = jax.vmap(lambda k, g, a: G.candidate_goals(k, g, a, h.correction_candidates, bound))(
-            keys, original, position(next_obs) - position(obs[:, 0]))  # (B, K, d)
-        # the steps the candidates are scored on: every ``scored``-th from the first
-        obs, actions, inside_scored = obs[:, ::scored], segment.action[:, :c:scored], inside[:, ::scored]
-        positions = position(obs)  # (B, scored steps, d)
+            keys, original, position(next_obs) - positions[:, 0])  # (B, K, d)
         features = jax.tree.map(lambda x: x[:, :c:scored], segment.obs_features)
         if not jax.tree.leaves(features) and low_policy.features is not None:
             features = low_policy.features(obs)  # the skills once per step, not once per candidate
