@@ -87,17 +87,20 @@ def test_a_wrong_comparison_is_refused_in_one_line(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("method, picture", [("composite", "pointmass_attention.png"),
-                                             ("no-brnn", "pointmass_no-brnn_attention.png")])
-def test_a_composite_calls_picture_is_the_one_its_run_drew(method, picture, tmp_path):
+@pytest.mark.parametrize("method, tag, picture", [("composite", [], "pointmass_attention.png"),
+                                                  ("no-brnn", [], "pointmass_no-brnn_attention.png"),
+                                                  ("composite", ["--tag", "c01"], "pointmass_c01_attention.png"),
+                                                  ("no-brnn", ["--tag", "c01"], "pointmass_c01_no-brnn_attention.png")])
+def test_a_composite_calls_picture_is_the_one_its_run_drew(method, tag, picture, tmp_path):
     # drawing it afresh restores the whole checkpoint and compiles a rollout: on Cross Maze that
     # outlasted a call; the run's own picture, drawn as it finished, is the same policy's. The
-    # scene's picture is the paper variant's: an ablation's is named by its method, not over it.
+    # scene's picture is the paper variant's: an ablation's is named by its method, not over it,
+    # and a tagged variant's by its tag (one tagged Push run once overwrote the untagged picture).
     out, runs = tmp_path / "out", tmp_path / "runs"
     out.mkdir()
     tiny_sac = ["train.num_envs=4", "train.seeds=1", "train.epochs=1", "train.steps_per_epoch=32",
                 "train.warmup_steps=32", "train.eval_episodes=2", "train.episode_length=16", "sac.batch_size=16"]
-    done = _run(["table1", "pointmass", method, "60", "--runs", str(runs), *tiny_sac], out)
+    done = _run(["table1", "pointmass", method, "60", "--runs", str(runs), *tag, *tiny_sac], out)
     assert done.returncode == 0, done.stderr
     (run_dir,) = runs.iterdir()
     assert (out / picture).read_bytes() == (run_dir / "attention.png").read_bytes()
