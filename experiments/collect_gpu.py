@@ -3,7 +3,8 @@
 sittings' archives of an ``experiments/gpu_queue.sh`` call, in the order they ran (a later
 sitting's file on the same scene holds the earlier one's rows too: they shared the host's
 run folders). The call's own records (card, logs, the per-epoch log of its first method)
-stay where they are; ``results/table1.md`` is gathered again from every scene's file here,
+stay where they are; ``results/table1.md`` (and, after a HIRO ant scene's file,
+``results/hiro.md`` and ``hiro_curves.png``) is gathered again from every scene's file here,
 as the call's own copy saw only its scene.
 
     python -m experiments.collect_gpu /work/.device/3 [--results results]
@@ -19,10 +20,10 @@ import sys
 import tarfile
 import tempfile
 
-from experiments import table1
+from experiments import hiro_comparison, table1
 
 # what a call brings back about itself rather than results
-RECORDS = {"card.txt", "comparison.log", "stdout.txt", "queue.log", "table1.md"}
+RECORDS = {"card.txt", "comparison.log", "stdout.txt", "queue.log", "table1.md", "hiro.md", "hiro_curves.png"}
 
 
 def _is_result(path: pathlib.Path) -> bool:
@@ -65,6 +66,10 @@ def collect(call: pathlib.Path, results: pathlib.Path, log=print) -> list[str]:
     if any(f"{table1.prefix(s, budget)}.json" in copied for s in table1.TABLE1_SCENES for budget in (False, True)):
         (results / "table1.md").write_text(table1.gather(results))
         log(f"{results / 'table1.md'} gathered again")
+    if any(name.startswith(tuple(f"{hiro_comparison.prefix(s)}" for s in hiro_comparison.ANT_SCENES))
+           and name.endswith(".json") for name in copied):
+        hiro_comparison.write_gathered(results)
+        log(f"{results / 'hiro.md'} and hiro_curves.png gathered again")
     return copied
 
 

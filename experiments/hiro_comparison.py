@@ -29,10 +29,18 @@ it, and run the same command again to go on; ``experiments/comparison.py``). The
 distance against env steps, mean and spread over seeds).
 
     python -m experiments.hiro_comparison --env antpush [--time-limit 540] [section.field=value ...]
+
+``--gather`` trains nothing: it writes ``results/hiro.md`` and ``results/hiro_curves.png``, the
+paper's Fig. 4 gathered from the three ant scenes' files (one table and one row of panels per
+tag, e.g. ``hiro_<scene>_1m.json``), with each figure's env steps and GPU minutes, and the
+issue's targets checked: composite HIRO ahead of every standard HIRO variant, and its success
+at or above what HIRO's own paper reports on its low-torque ant after 10M steps.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
 import pathlib
 import sys
@@ -89,6 +97,149 @@ def table(result: dict) -> str:
     return "\n".join(lines + ([""] + notes if notes else [])) + "\n"
 
 
+ANT_SCENES = HIRO_SCENES[:3]
+# HIRO's own paper, its low-torque ant after 10M env steps (FACTS.md): the success composite
+# HIRO on the 150-torque ant is to reach (issue 17's second target)
+HIRO_PAPER_SUCCESS = {"ant_maze": 0.99, "ant_push": 0.92, "ant_fall": 0.66}
+PAPER_METHODS = ("composite", "flat", "flat-low-torque")  # slugs of the paper's Fig. 4 (with the pretrained row)
+
+
+def _tagged_files(out: pathlib.Path) -> dict[str, dict[str, dict]]:
+    """{tag: {scene: result}} for every ``hiro_<ant scene>[_<tag>].json`` under ``out`` ('' for no tag)."""
+    found: dict[str, dict[str, dict]] = {}
+    for scene in ANT_SCENES:
+        for path in sorted(out.glob(f"{prefix(scene)}*.json")):
+            rest = path.stem[len(prefix(scene)):]
+            if rest and not rest.startswith("_"):
+                continue  # another scene's name that starts with this one's
+            found.setdefault(rest[1:], {})[scene] = json.loads(path.read_text())
+    return found
+
+
+def _complete(result: dict) -> list[dict]:
+    return [r for r in result["rows"] if r["complete"] and "eval_normalized_distance" in r["final"]]
+
+
+def _cell(row: dict | None, result: dict) -> str:
+    if row is None:
+        return "—"
+    f = row["final"]
+    return (f"{f['eval_normalized_distance']['mean']:.3f} ± {f['eval_normalized_distance']['std']:.3f}; "
+            f"success {f['eval_success']['mean']:.3f} ± {f['eval_success']['std']:.3f} "
+            f"({row['env_steps_per_seed'] / 1e6:.2f}M steps, {row['training_s'] / 60:.1f} min, "
+            f"{row.get('device', result['device'])})")
+
+
+def _verdicts(scene: str, result: dict) -> str | None:
+    """The issue's two targets on one scene, where the composite and every paper baseline are in:
+    where the composite stands against each baseline in distance and in success, each said
+    apart (a lead "clear" when it exceeds the sum of the two seed spreads)."""
+    rows = _complete(result)
+    composite = next((r for r in rows if r["slug"] == "composite"), None)
+    others = [r for r in rows if r["slug"] in PAPER_METHODS[1:]]
+    if composite is None or len(others) < 3:
+        return None
+
+    def standing(figure: str, better) -> str:
+        mine = composite["final"][figure]
+        parts = []
+        for r in others:
+            theirs = r["final"][figure]
+            lead = better(mine["mean"], theirs["mean"])
+            word = ("clear" if abs(mine["mean"] - theirs["mean"]) > mine["std"] + theirs["std"] else "within spread")
+            if mine["mean"] == theirs["mean"]:
+                parts.append(f"level with «{r['method']}» ({theirs['mean']:.3f})")
+            else:
+                parts.append(f"{'ahead of' if lead else 'behind'} «{r['method']}» ({theirs['mean']:.3f}, {word})")
+        return "; ".join(parts)
+
+    d, s = composite["final"]["eval_normalized_distance"], composite["final"]["eval_success"]
+    ahead_all = all(d["mean"] < r["final"]["eval_normalized_distance"]["mean"]
+                    and s["mean"] > r["final"]["eval_success"]["mean"] for r in others)
+    target = HIRO_PAPER_SUCCESS[scene]
+    return (f"- {scene} ({composite['env_steps_per_seed']:,} env steps per seed, "
+            f"{composite.get('device', result['device'])}): first target {'met' if ahead_all else 'not met'}. "
+            f"Distance {d['mean']:.3f}: {standing('eval_normalized_distance', lambda a, b: a < b)}. "
+            f"Success {s['mean']:.3f}: {standing('eval_success', lambda a, b: a > b)}. Second target "
+            + ("met" if s["mean"] >= target else f"not met: {s['mean']:.3f} against HIRO's paper's {target:.2f}")
+            + ".")
+
+
+def gather(out: pathlib.Path) -> str:
+    """``results/hiro.md``: the paper's Fig. 4 on the three ant scenes, one table per tag."""
+    lines = ["# HIRO's scenes: composite HIRO against standard HIRO (the paper's Fig. 4)", "",
+             "Gathered from `results/hiro_<scene>[_<tag>].json` by `python -m experiments.hiro_comparison "
+             "--gather`. Each cell: normalized final distance (lower is better) and success, mean ± std over "
+             "seeds, the env steps per seed the figure took (warm-up and a pretrained row's extra steps "
+             "included), the GPU minutes its seeds trained for together (the epochs' own seconds, first "
+             "compile included, evaluation not) and the card. The paper reports Fig. 4 after 10M steps; HIRO's "
+             "own paper success of about 0.99 (Maze), 0.92 (Push) and 0.66 (Fall) on its low-torque ant. "
+             "Curves: `results/hiro_curves.png`.", ""]
+    for tag, results in sorted(_tagged_files(out).items()):
+        overrides = sorted({" ".join(r.get("overrides", [])) for r in results.values()})
+        lines += [f"## {'tag ' + tag if tag else 'untagged'} (overrides: {'; '.join(f'`{o}`' for o in overrides if o) or 'none'})",
+                  "", "| method | " + " | ".join(s for s in ANT_SCENES) + " |", "|---|" + "---|" * len(ANT_SCENES)]
+        labels = []
+        for scene in ANT_SCENES:
+            labels += [r["method"] for r in results.get(scene, {"rows": []})["rows"] if r["method"] not in labels]
+        for label in labels:
+            cells = []
+            for scene in ANT_SCENES:
+                result = results.get(scene)
+                row = next((r for r in _complete(result) if r["method"] == label), None) if result else None
+                cells.append(_cell(row, result) if result else "—")
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        verdicts = [v for scene in ANT_SCENES if scene in results for v in [_verdicts(scene, results[scene])] if v]
+        if verdicts:
+            lines += ["", "Against the targets (issue 17): first, composite HIRO ahead of every standard HIRO variant "
+                      "in both success and normalized final distance; second, its success at or above what HIRO's "
+                      "own paper reports on its low-torque ant. A lead is clear when it exceeds the sum of the two "
+                      "seed spreads:", ""] + verdicts
+        lines.append("")
+    return "\n".join(lines)
+
+
+def gather_curves(out: pathlib.Path, path: pathlib.Path) -> None:
+    """``results/hiro_curves.png``: normalized distance against env steps per seed, a panel per
+    ant scene and a row of panels per tag, mean ± std over seeds (pretrained rows shifted left
+    by their extra steps, as the paper draws them)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    tagged = sorted(_tagged_files(out).items())
+    fig, axes = plt.subplots(max(len(tagged), 1), len(ANT_SCENES), figsize=(6 * len(ANT_SCENES), 4 * max(len(tagged), 1)),
+                             squeeze=False)
+    for (tag, results), panels in zip(tagged, axes):
+        for ax, scene in zip(panels, ANT_SCENES):
+            result = results.get(scene)
+            pretrained = {m.pretrained_label for m in methods(scene) if m.pretrained_label}
+            for k, row in enumerate(_complete(result) if result else []):
+                shift = result["pretrain_env_steps"] if row["method"] in pretrained else 0
+                part = [h for h in row.get("history", []) if h["env_steps"] <= row["env_steps_per_seed"]]
+                if not part:
+                    continue
+                steps = np.array([h["env_steps"] for h in part]) - shift
+                values = np.array([h["eval_normalized_distance"] for h in part])
+                mean, std = values.mean(axis=1), values.std(axis=1)
+                ax.plot(steps, mean, color=f"C{k % 10}", label=row["method"])
+                ax.fill_between(steps, mean - std, mean + std, color=f"C{k % 10}", alpha=0.2)
+            if not ax.lines:
+                ax.text(0.5, 0.5, "not run", ha="center", va="center", transform=ax.transAxes, color="grey")
+            ax.set_title(f"{scene}{', ' + tag if tag else ''}")
+            ax.set_xlabel("env steps per seed (pretrained: less its extra steps)")
+            ax.set_ylabel("normalized final distance")
+            ax.grid(alpha=0.3)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7)
+    fig.suptitle("composite HIRO against standard HIRO: mean ± std over seeds")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def prefix(scene: str, tag: str | None = None) -> str:
     """The stem of the scene's result files (``results/<stem>.json`` ...); a ``--tag``'s
     variant (a shorter budget, other overrides) has its own, ``<stem>_<tag>``."""
@@ -101,6 +252,10 @@ def run_prefix(scene: str) -> str:
 
 
 def main(argv=None) -> int:
+    if argv is None:
+        argv = sys.argv[1:]
+    if "--gather" in argv:
+        return _gather_main([a for a in argv if a != "--gather"])
     parser = argument_parser(__doc__, "ant_push", RESULTS, RUNS)
     parser.add_argument("--pretrain-steps", type=int, default=None,
                         help="extra env steps per seed of the pretrained row (default: the skills' training steps)")
@@ -141,6 +296,30 @@ def main(argv=None) -> int:
     use_persistent_compile_cache()  # a sitting that goes on compiles its run's programs again
     comparison.run_and_print(args.time_limit)
     return 0
+
+
+def _gather_main(argv: list[str]) -> int:
+    parser = argparse.ArgumentParser(prog="hiro_comparison --gather",
+                                     description="writes OUT/hiro.md and OUT/hiro_curves.png from OUT's HIRO files")
+    parser.add_argument("--out", default=str(RESULTS))
+    args = parser.parse_args(argv)
+    out = pathlib.Path(args.out)
+    if not _tagged_files(out):
+        parser.exit(2, f"error: no HIRO result files (hiro_ant_maze*.json, hiro_ant_push*.json, hiro_ant_fall*.json) in {out}\n")
+    write_gathered(out)
+    print(f"{out / 'hiro.md'}, {out / 'hiro_curves.png'}")
+    return 0
+
+
+def write_gathered(out: pathlib.Path) -> None:
+    """Writes ``hiro.md`` and ``hiro_curves.png`` under ``out``, each whole or not at all."""
+    text = gather(out)
+    tmp = out / "hiro.md.tmp"
+    tmp.write_text(text)
+    picture = out / "hiro_curves.tmp.png"
+    gather_curves(out, picture)
+    picture.replace(out / "hiro_curves.png")
+    tmp.replace(out / "hiro.md")
 
 
 if __name__ == "__main__":

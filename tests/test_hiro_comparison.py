@@ -152,3 +152,94 @@ def test_every_measured_row_of_a_committed_hiro_file_is_still_named_by_the_code(
     tag = path.stem[len(H.prefix(scene)) + 1:] or None
     argv = ["--env", scene, "--check", "--out", str(path.parent)] + (["--tag", tag] if tag else [])
     assert H.main(argv + list(result.get("overrides", []))) == 0
+
+
+def _figure(mean, std):
+    return {"mean": mean, "std": std, "per_seed": [mean - std, mean + std]}
+
+
+def _row(method, slug, distance, success, steps=1_000, seconds=120.0):
+    history = [{"env_steps": s, "seconds": 1.0, "eval_normalized_distance": [distance[0]] * 2,
+                "eval_success": [success[0]] * 2} for s in (500, steps)]
+    return {"method": method, "slug": slug, "complete": True, "env_steps_per_seed": steps, "training_s": seconds,
+            "final": {"eval_normalized_distance": _figure(*distance), "eval_success": _figure(*success)},
+            "history": history}
+
+
+def _scene_result(composite, low_torque, tag_overrides=("train.epochs=10",)):
+    """A HIRO result file's fields with the paper's four rows; the composite's and the plain
+    low-torque row's (distance, success) pairs of (mean, std) given."""
+    rows = [_row("composite HIRO, 150-torque ant", "composite", *composite),
+            _row("HIRO, 150-torque ant", "flat", (0.95, 0.02), (0.0, 0.0)),
+            _row("HIRO, low-torque ant", "flat-low-torque", *low_torque),
+            _row("HIRO, low-torque ant, pretrained", "flat-low-torque", (0.80, 0.01), (0.05, 0.01), steps=2_000,
+                 seconds=240.0),
+            {"method": "composite HIRO, weights smoothed over 1 s", "slug": "composite-smoothed", "complete": False,
+             "epochs_done": 0, "epochs": 10}]
+    return {"device": "card X", "budget_env_steps": 900, "pretrain_env_steps": 1_000,
+            "overrides": list(tag_overrides), "rows": rows}
+
+
+def test_the_gathered_figure_checks_both_targets_per_scene(tmp_path):
+    # Maze: the composite leads every variant in distance and success, and beats HIRO's paper's
+    # 0.99; Push: the plain low-torque ant is nearer the goal (by less than the spreads), so the
+    # first target fails there; Fall has no file and gets no verdict
+    (tmp_path / "hiro_ant_maze_1m.json").write_text(json.dumps(_scene_result(((0.10, 0.02), (0.995, 0.01)),
+                                                                             ((0.84, 0.01), (0.0, 0.0)))))
+    (tmp_path / "hiro_ant_push_1m.json").write_text(json.dumps(_scene_result(((0.50, 0.05), (0.30, 0.1)),
+                                                                             ((0.48, 0.05), (0.1, 0.1)))))
+    text = H.gather(tmp_path)
+    lines = text.splitlines()
+    assert "## tag 1m (overrides: `train.epochs=10`)" in lines
+    composite = next(x for x in lines if x.startswith("| composite HIRO, 150-torque ant |"))
+    assert composite.split(" | ")[1] == "0.100 ± 0.020; success 0.995 ± 0.010 (0.00M steps, 2.0 min, card X)"
+    assert composite.rstrip(" |").endswith("| —")  # no Fall file
+    pretrained = next(x for x in lines if x.startswith("| HIRO, low-torque ant, pretrained |"))
+    assert "(0.00M steps, 4.0 min, card X)" in pretrained
+    maze = next(x for x in lines if x.startswith("- ant_maze "))
+    assert "first target met" in maze and "Second target met" in maze
+    assert "ahead of «HIRO, low-torque ant» (0.840, clear)" in maze
+    push = next(x for x in lines if x.startswith("- ant_push "))
+    assert "first target not met" in push
+    assert "behind «HIRO, low-torque ant» (0.480, within spread)" in push
+    assert "Second target not met: 0.300 against HIRO's paper's 0.92" in push
+    assert not any(x.startswith("- ant_fall ") for x in lines)
+    # the smoothed row is not measured anywhere: its cells say so
+    smoothed = next(x for x in lines if x.startswith("| composite HIRO, weights smoothed over 1 s |"))
+    assert smoothed.count("—") == 3
+
+
+def test_gather_writes_the_table_and_the_curves_and_refuses_a_folder_without_files(tmp_path, capsys):
+    (tmp_path / "hiro_ant_fall_1m.json").write_text(json.dumps(_scene_result(((0.7, 0.1), (0.0, 0.0)),
+                                                                             ((0.6, 0.1), (0.0, 0.0)))))
+    assert H.main(["--gather", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "hiro_curves.png").stat().st_size > 10_000
+    assert (tmp_path / "hiro.md").read_text() == H.gather(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["hiro.md", "hiro_ant_fall_1m.json", "hiro_curves.png"]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(SystemExit) as stop:
+        H.main(["--gather", "--out", str(empty)])
+    assert stop.value.code == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        f"error: no HIRO result files (hiro_ant_maze*.json, hiro_ant_push*.json, hiro_ant_fall*.json) in {empty}"]
+    assert list(empty.iterdir()) == []
+
+
+def test_the_committed_gathered_figure_is_the_committed_files(tmp_path):
+    # results/hiro.md is regenerated whenever a scene's file changes (collect_gpu does it)
+    assert (H.RESULTS / "hiro.md").read_text() == H.gather(H.RESULTS)
+
+
+def test_collecting_a_hiro_file_gathers_the_figure_again(tmp_path):
+    from experiments import collect_gpu
+
+    call, results = tmp_path / "call", tmp_path / "results"
+    call.mkdir()
+    (call / "hiro_ant_push_1m.json").write_text((H.RESULTS / "hiro_ant_push_1m.json").read_text())
+    (call / "card.txt").write_text("card X\n")
+    lines = []
+    collect_gpu.collect(call, results, log=lines.append)
+    assert sorted(p.name for p in results.iterdir()) == ["hiro.md", "hiro_ant_push_1m.json", "hiro_curves.png"]
+    assert "0.468 ± 0.051" in (results / "hiro.md").read_text()
+    assert lines[-1].endswith("hiro.md and hiro_curves.png gathered again")
