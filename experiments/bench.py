@@ -1,7 +1,7 @@
 """Training throughput on the scenes that matter: our SAC (composite and flat) on Ant Random
 Goal and HalfCheetah Hurdle beside brax's own SAC on brax's ``ant``, side by side.
 
-Every trainer runs at the same settings (envs, batch 256, gradient updates per vectorised
+Every trainer runs at the same settings (envs, batch 256 (HIRO: its 128), gradient updates per vectorised
 env step) in one process, so the ratios hold even where absolute speeds drift between
 machines and calls. Figures are steady state: the epoch program is compiled (its compile
 time recorded), run once to warm up, then the median of ``--repeats`` epochs is reported.
@@ -186,14 +186,14 @@ def table(call: dict) -> str:
             for r in rows if r["trainer"].startswith("brax")}
     lines = [f"## {call['device']}, {call['started']} (jax {call['versions']['jax']}, brax {call['versions']['brax']}"
              f", commit {call.get('commit', '?')})", "",
-             "| trainer | scene | envs | updates / vec step | env steps/s | × brax | updates/s | compile | memory |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| trainer | scene | envs | updates / vec step | batch | env steps/s | × brax | updates/s | compile | memory |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: (r["num_envs"], r["updates_per_vec_step"], r["scene"], r["trainer"])):
         ref = brax.get((r["num_envs"], r["updates_per_vec_step"]))
         ratio = f"{r['env_steps_per_s'] / ref:.2f}×" if ref else "—"
         mem = f"{r['peak_memory_bytes'] / 2**30:.2f} GiB" if r.get("peak_memory_bytes") else "—"
         comp = f"{r['compile_s']:.1f} s" if r.get("compile_s") is not None else "—"
-        lines.append(f"| {r['trainer']} | {r['scene']} | {r['num_envs']:,} | {r['updates_per_vec_step']} | "
+        lines.append(f"| {r['trainer']} | {r['scene']} | {r['num_envs']:,} | {r['updates_per_vec_step']} | {r['batch']} | "
                      f"{r['env_steps_per_s']:,.0f} | {ratio} | {r['updates_per_s']:,.0f} | {comp} | {mem} |")
     if call.get("note"):
         lines += ["", call["note"]]
@@ -206,7 +206,7 @@ def write(calls: list[dict], out: pathlib.Path) -> None:
     tmp.write_text(text)
     tmp.replace(out.with_suffix(".json"))
     head = ["# Training throughput: composer SAC against brax's SAC", "",
-            "Steady state, batch 256, one trial. Ratios are within one call (same card, same process). Our "
+            "Steady state, one trial; batch 256 (HIRO's rows: its config's 128, each level). Ratios are within one call (same card, same process). Our "
             "compile is the epoch program's; our memory is XLA's figure for it. brax's rate is its "
             "`training/sps` (training epochs only). A variant that sets `train.seeds` (e.g. `seeds10`) trains "
             "that many seeds in one vmapped program, as `composer train` does; its rates are summed over them. "

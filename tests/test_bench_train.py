@@ -12,8 +12,8 @@ from experiments import bench, profile_update
 
 
 def _row(trainer, n, u, rate, **extra):
-    return {"trainer": trainer, "scene": "s", "num_envs": n, "updates_per_vec_step": u, "env_steps_per_s": rate,
-            "updates_per_s": rate / n * u, **extra}
+    return {"trainer": trainer, "scene": "s", "num_envs": n, "updates_per_vec_step": u, "batch": 256,
+            "env_steps_per_s": rate, "updates_per_s": rate / n * u, **extra}
 
 
 def _call(rows, **extra):
@@ -24,12 +24,14 @@ def _call(rows, **extra):
 def test_ratios_are_against_brax_at_the_same_setting_of_the_same_call():
     call = _call([_row("brax SAC (flat)", 128, 32, 20_000.0), _row("brax SAC (flat)", 4096, 1, 1e6),
                   _row("composer SAC (composite)", 128, 32, 10_000.0, compile_s=30.0, peak_memory_bytes=2**30),
-                  _row("composer SAC (composite)", 4096, 1, 3e6), _row("composer SAC (flat)", 1024, 1, 5e5)],
+                  _row("composer SAC (composite)", 4096, 1, 3e6), _row("composer SAC (flat)", 1024, 1, 5e5),
+                  _row("composer HIRO (flat)", 256, 64, 19_000.0, batch=128)],
                  note="a note")
     text = bench.table(call)
-    assert "| composer SAC (composite) | s | 128 | 32 | 10,000 | 0.50× | 2,500 | 30.0 s | 1.00 GiB |" in text
-    assert "| composer SAC (composite) | s | 4,096 | 1 | 3,000,000 | 3.00× |" in text
-    assert "| composer SAC (flat) | s | 1,024 | 1 | 500,000 | — |" in text  # no brax row at that setting
+    assert "| composer SAC (composite) | s | 128 | 32 | 256 | 10,000 | 0.50× | 2,500 | 30.0 s | 1.00 GiB |" in text
+    assert "| composer SAC (composite) | s | 4,096 | 1 | 256 | 3,000,000 | 3.00× |" in text
+    assert "| composer SAC (flat) | s | 1,024 | 1 | 256 | 500,000 | — |" in text  # no brax row at that setting
+    assert "| composer HIRO (flat) | s | 256 | 64 | 128 | 19,000 | — |" in text  # HIRO's own batch, said
     assert "test card" in text and text.rstrip().endswith("a note")
 
 
