@@ -6,7 +6,7 @@
 # comparison.log, the scene's results (.json, .md, _curves.png; Table 1 also table1.md), the
 # first method's per-epoch log (tune: the newest run of its one method) and, for a composite,
 # its attention picture (<scene>_attention.png the paper variant's, <scene>_<method>_attention.png
-# an ablation's; with --tag T, <scene>_T_attention.png and <scene>_T_<method>_attention.png).
+# an ablation's or HIRO's smoothed composite's; with --tag T, <scene>_T_attention.png and <scene>_T_<method>_attention.png).
 #
 #   experiments/gpu_comparison.sh table1|tune|hiro SCENE METHODS SECONDS [section.field=value ...]
 #   experiments/gpu_comparison.sh table1 ant_random_goal composite 450
@@ -62,11 +62,12 @@ if [ -n "$run" ]; then
   # a run draws its attention picture when it finishes, and only then: copied as it is (drawing
   # it here would restore the whole checkpoint, replay and all, and compile a rollout: on Cross
   # Maze that outlasted the call's margin); a run stopped by the time limit brings none back.
-  # <scene>_attention.png is the composite's; an ablation's picture is named by its method, a
-  # tagged call's by its tag too (<scene>_<tag>[_<method>]_attention.png), so that a variant's
-  # picture does not overwrite the one its scene's untagged or other-tagged rows drew.
+  # <scene>_attention.png is the composite's; an ablation's (or HIRO's smoothed composite's)
+  # picture is named by its method, a tagged call's by its tag too
+  # (<scene>_<tag>[_<method>]_attention.png), so that a variant's picture does not overwrite the
+  # one its scene's untagged or other-tagged rows drew.
   stem=$name${tag[1]+_${tag[1]}}
-  case $first in composite) picture=${stem}_attention.png ;; no-brnn|released) picture=${stem}_${first}_attention.png ;;
+  case $first in composite) picture=${stem}_attention.png ;; no-brnn|released|composite-smoothed) picture=${stem}_${first}_attention.png ;;
     *) picture= ;; esac
   [ -n "$picture" ] && [ -e "$run/attention.png" ] && cp "$run/attention.png" "$OUT/$picture"
 fi
