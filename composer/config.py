@@ -56,6 +56,12 @@ class SACConfig:
     # rounding, in fewer, larger kernels (the composite's update is latency-bound on a GPU,
     # results/PERF.md). Off until the bench shows it pays (`--variant fused=sac.fused_policy_pass=true`).
     fused_policy_pass: bool = False
+    # Adam on one flat vector per optimizer (optax.flatten) instead of leaf by leaf: the same
+    # arithmetic per element, in a few large kernels instead of a few per parameter array (the
+    # composite's update is latency-bound and its Adam took 35 us of 416 against flat SAC's 17,
+    # results/PERF.md's profile). Off until the bench shows it pays
+    # (`--variant flatopt=sac.flat_optimizer=true`).
+    flat_optimizer: bool = False
 
 
 @dataclass(frozen=True)

@@ -58,10 +58,11 @@ class Method:
     restore: Callable | None = None
 
 
-# Fields added after rows were measured whose None keeps the behaviour from before them: left
-# out of the hash while None, so the runs of those rows keep their names.
-ADDED_LATER = (("hiro", "goal_target_noise"), ("hiro", "goal_target_noise_clip"), ("hiro", "weight_time_constant"),
-               ("hiro", "correction_step_seconds"))
+# Fields added after rows were measured, each with the value that keeps the behaviour from
+# before it: left out of the hash while at that value, so the runs of those rows keep their names.
+ADDED_LATER = {("hiro", "goal_target_noise"): None, ("hiro", "goal_target_noise_clip"): None,
+               ("hiro", "weight_time_constant"): None, ("hiro", "correction_step_seconds"): None,
+               ("sac", "flat_optimizer"): False}
 
 
 def config_hash(config: C.Config, settings: dict | None = None, *, before_scene: bool = False) -> str:
@@ -70,8 +71,8 @@ def config_hash(config: C.Config, settings: dict | None = None, *, before_scene:
     section (22c6d1f), for a config that leaves the section unset (the same task then)."""
     described = C.to_dict(dataclasses.replace(config, run_name=None,
                                               train=dataclasses.replace(config.train, epochs=0)))
-    for section, field in ADDED_LATER:
-        if described[section][field] is None:
+    for (section, field), off in ADDED_LATER.items():
+        if described[section][field] == off and type(described[section][field]) is type(off):
             del described[section][field]
     if before_scene:
         del described["scene"]

@@ -309,16 +309,18 @@ def test_a_row_at_the_budget_is_written_while_its_pretrained_row_is_still_traini
 
 
 def test_a_field_added_later_enters_the_hash_only_once_set():
-    # While None, such a field leaves the hash of the rows measured before it existed: the
-    # committed Table 1 rows, all measured before these fields, check that against their runs'
-    # names (test_table1's test_every_measured_row_of_a_committed_table1_file_is_still_named_by_the_code).
+    # While at its default (the behaviour from before it), such a field leaves the hash of the
+    # rows measured before it existed: the committed Table 1 rows, all measured before these
+    # fields, check that against their runs' names (test_table1's
+    # test_every_measured_row_of_a_committed_table1_file_is_still_named_by_the_code).
     # Set, it names another run (another behaviour), and each value its own.
     from experiments.comparison import ADDED_LATER, config_hash
 
-    for section, field in ADDED_LATER:
-        assert getattr(getattr(CONFIG, section), field) is None
-        set_to = [config_hash(C.apply_overrides(CONFIG, [f"{section}.{field}={v}"])) for v in (0.2, 0.3)]
-        assert config_hash(CONFIG) not in set_to and set_to[0] != set_to[1]
+    for (section, field), off in ADDED_LATER.items():
+        assert getattr(getattr(CONFIG, section), field) == off
+        values = ("true",) if isinstance(off, bool) else (0.2, 0.3)
+        set_to = [config_hash(C.apply_overrides(CONFIG, [f"{section}.{field}={v}"])) for v in values]
+        assert config_hash(CONFIG) not in set_to and len(set(set_to)) == len(values)
 
 
 def test_a_sitting_caches_every_compiled_program_unless_a_cache_is_set(jax_cache_settings):

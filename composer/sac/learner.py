@@ -45,7 +45,11 @@ def target_entropy(config: SACConfig, action_size: int) -> float:
 def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACConfig,
                  axis_name: str | None = None) -> Learner:
     nets = make_networks(policy, config.hidden, config.value_network)
-    optimizer = optax.adam(config.learning_rate)
+    adam = optax.adam(config.learning_rate)
+    # sac.flat_optimizer: Adam over each parameter tree raveled into one vector (the same
+    # per-element arithmetic); an empty tree (no value network) keeps the plain one, as
+    # there is nothing to ravel.
+    optimizer = optax.flatten(adam) if config.flat_optimizer else adam
     entropy_target = target_entropy(config, action_size)
     # sac.fused_policy_pass: the actor's pass at s and the critic target's at s' as one batch
     # (both read the same, not yet updated, policy parameters); config.validate refuses it
@@ -69,7 +73,7 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
             log_alpha=log_alpha,
             policy_opt=optimizer.init(policy_params),
             q_opt=optimizer.init(q_params),
-            v_opt=optimizer.init(v_params),
+            v_opt=optimizer.init(v_params) if nets.value is not None else adam.init(v_params),
             alpha_opt=optimizer.init(log_alpha),
             steps=jnp.zeros((), jnp.int32),
         )
