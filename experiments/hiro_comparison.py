@@ -178,7 +178,7 @@ def gather(out: pathlib.Path) -> str:
     for tag, results in sorted(_tagged_files(out).items()):
         overrides = sorted({" ".join(r.get("overrides", [])) for r in results.values()})
         lines += [f"## {'tag ' + tag if tag else 'untagged'} (overrides: {'; '.join(f'`{o}`' for o in overrides if o) or 'none'})",
-                  "", "| method | " + " | ".join(s for s in ANT_SCENES) + " |", "|---|" + "---|" * len(ANT_SCENES)]
+                  "", "| method | " + " | ".join(ANT_SCENES) + " |", "|---|" + "---|" * len(ANT_SCENES)]
         labels = []
         for scene in ANT_SCENES:
             labels += [r["method"] for r in results.get(scene, {"rows": []})["rows"] if r["method"] not in labels]
@@ -313,12 +313,15 @@ def _gather_main(argv: list[str]) -> int:
 
 def write_gathered(out: pathlib.Path) -> None:
     """Writes ``hiro.md`` and ``hiro_curves.png`` under ``out``, each whole or not at all."""
-    text = gather(out)
+    text, picture = gather(out), out / "hiro_curves.tmp.png"
+    try:
+        gather_curves(out, picture)
+    except BaseException:
+        picture.unlink(missing_ok=True)  # no half-drawn picture left behind
+        raise
+    picture.replace(out / "hiro_curves.png")
     tmp = out / "hiro.md.tmp"
     tmp.write_text(text)
-    picture = out / "hiro_curves.tmp.png"
-    gather_curves(out, picture)
-    picture.replace(out / "hiro_curves.png")
     tmp.replace(out / "hiro.md")
 
 
