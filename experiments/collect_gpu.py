@@ -66,7 +66,7 @@ def collect(call: pathlib.Path, results: pathlib.Path, log=print) -> list[str]:
     if any(f"{table1.prefix(s, budget)}.json" in copied for s in table1.TABLE1_SCENES for budget in (False, True)):
         (results / "table1.md").write_text(table1.gather(results))
         log(f"{results / 'table1.md'} gathered again")
-    if any(name.startswith(tuple(f"{hiro_comparison.prefix(s)}" for s in hiro_comparison.ANT_SCENES))
+    if any(name.startswith(tuple(hiro_comparison.prefix(s) for s in hiro_comparison.ANT_SCENES))
            and name.endswith(".json") for name in copied):
         hiro_comparison.write_gathered(results)
         log(f"{results / 'hiro.md'} and hiro_curves.png gathered again")
