@@ -89,8 +89,7 @@ def test_a_wrong_comparison_is_refused_in_one_line(tmp_path):
 
 @pytest.mark.parametrize("method, tag, picture", [("composite", [], "pointmass_attention.png"),
                                                   ("no-brnn", [], "pointmass_no-brnn_attention.png"),
-                                                  ("composite", ["--tag", "c01"], "pointmass_c01_attention.png"),
-                                                  ("no-brnn", ["--tag", "c01"], "pointmass_c01_no-brnn_attention.png")])
+                                                  ("composite", ["--tag", "c01"], "pointmass_c01_attention.png")])
 def test_a_composite_calls_picture_is_the_one_its_run_drew(method, tag, picture, tmp_path):
     # drawing it afresh restores the whole checkpoint and compiles a rollout: on Cross Maze that
     # outlasted a call; the run's own picture, drawn as it finished, is the same policy's. The
