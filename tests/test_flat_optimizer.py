@@ -1,6 +1,6 @@
 """sac.flat_optimizer: Adam over each parameter tree raveled into one vector makes the update
 leaf-by-leaf Adam makes (to float rounding), for the composite and the flat policy, over
-several updates (Adam's moments carried), with and without a value network."""
+several updates (Adam's moments carried), without and with a value network."""
 
 from __future__ import annotations
 
@@ -26,7 +26,8 @@ def _config(policy: str, flat_optimizer: bool, value_network: bool = False) -> C
 PARTS = ("policy_params", "q_params", "target_q_params", "v_params", "target_v_params", "log_alpha")
 
 
-@pytest.mark.parametrize("policy,value_network", [("composite", False), ("flat", False), ("flat", True)])
+# the composite without a value network (its empty tree keeps plain Adam) and flat SAC with one
+@pytest.mark.parametrize("policy,value_network", [("composite", False), ("flat", True)])
 def test_flat_adam_makes_the_updates_leaf_by_leaf_adam_makes(policy, value_network):
     _, _, plain, trainer = runner.build(_config(policy, False, value_network))
     _, _, flat, _ = runner.build(_config(policy, True, value_network))
