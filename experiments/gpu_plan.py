@@ -19,7 +19,13 @@ further on), each estimated by the median of the same method's sitting on the ot
 rows' training seconds, the pretrained row's where it has one) plus ``SITTING_OVERHEAD_S``, and
 given as the ``gpu_queue.sh`` sitting that runs it with the measured scenes' overrides.
 
-    python -m experiments.gpu_plan [--results results] [--paper-budget | --hiro TAG]
+With ``--bench`` it lists what ``make bench``'s training sweep (``experiments/bench.py``) still
+lacks on a GPU: each of our trainers at each setting of the sweep, measured where a GPU call
+holds its row beside brax's SAC at the same setting (the ratio the targets are of), and each
+speed option that is off until the bench shows it pays, measured where a GPU call holds a row
+with it; then the ``gpu_bench.sh`` calls that would measure the rest, one per setting.
+
+    python -m experiments.gpu_plan [--results results] [--paper-budget | --hiro TAG | --bench]
 """
 
 from __future__ import annotations
@@ -243,15 +249,98 @@ def hiro_plan(results: pathlib.Path, tag: str) -> str:
                               "Maze's, results/PERF.md)."]) + "\n"
 
 
+# speed options off by default until the GPU bench shows they pay (composer/config.py): the
+# variant name the plan's calls give them, and the override
+SPEED_OPTIONS = {"fused": "sac.fused_policy_pass=true", "flatopt": "sac.flat_optimizer=true"}
+# the setting the options are timed at: the composite's worst against brax's (results/PERF.md)
+OPTIONS_SETTING = (128, 8)
+# the issue's sweep is Ant Random Goal's; the Hurdle's rows are asked for at the setting
+# Table 1 trains at (128 envs x 32 updates, one update per 4 env steps)
+REQUIRED_SETTINGS = {"ant_random_goal": None, "halfcheetah_hurdle": ((128, 32),)}  # None: every setting
+
+
+def bench_plan(results: pathlib.Path) -> str:
+    """``--bench``: the sweep's cells and the speed options, measured on a GPU or not."""
+    from experiments import bench
+
+    path = results / "bench_train.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{path} does not exist (make bench writes it)")
+    gpu_calls = [c for c in json.loads(path.read_text())["calls"] if not c["device"].startswith("CPU")]
+
+    def rows_at(call, setting):
+        return [r for r in call["rows"] if (r["num_envs"], r["updates_per_vec_step"]) == setting]
+
+    def brax_rate(call, setting):
+        return next((r["env_steps_per_s"] for r in rows_at(call, setting) if r["trainer"].startswith("brax")), None)
+
+    ours = [t for t in bench.TRAINERS if not t.startswith("brax:")]
+    lines = ["# What `make bench`'s training sweep lacks on a GPU", "",
+             f"From `{path.name}`'s GPU calls ({len(gpu_calls)}). A cell is measured where one call holds our row "
+             "and brax's SAC at the same setting; its figure is the newest such call's ratio. The sweep is Ant "
+             "Random Goal's; the Hurdle's rows are asked for at Table 1's setting (128 × 32).", "",
+             "| envs × updates | " + " | ".join(ours) + " |", "|---|" + "---|" * len(ours)]
+    missing: dict[tuple[int, int], list[str]] = {}
+    for setting in bench.SWEEP:
+        cells = []
+        for trainer in ours:
+            policy, scene = trainer.split(":")
+            name = bench.our_label(policy)
+            found = [(c, r) for c in gpu_calls for r in rows_at(c, setting)
+                     if r["trainer"] == name and r["scene"] == scene and brax_rate(c, setting)]
+            required = REQUIRED_SETTINGS.get(scene)
+            if found:
+                call, row = found[-1]
+                cells.append(f"{row['env_steps_per_s'] / brax_rate(call, setting):.2f}× ({call['device']}, "
+                             f"{call['started']})")
+            elif required is None or setting in required:
+                cells.append("**not measured**")
+                missing.setdefault(setting, []).append(trainer)
+            else:
+                cells.append("— (not asked for)")
+        lines.append(f"| {setting[0]:,} × {setting[1]} | " + " | ".join(cells) + " |")
+    lines += ["", "Speed options (off until the bench shows they pay), timed on our composite SAC:", ""]
+    untimed = []
+    for variant, override in SPEED_OPTIONS.items():
+        timed = [(c, r) for c in gpu_calls for r in c["rows"] if override in r.get("overrides", [])]
+        if timed:
+            call, row = timed[-1]
+            lines.append(f"- `{override}`: timed ({row['trainer']}, {row['scene']}, {row['num_envs']:,} × "
+                         f"{row['updates_per_vec_step']}, {call['device']}, {call['started']})")
+        else:
+            lines.append(f"- `{override}`: **not timed on a GPU**")
+            untimed.append(variant)
+    calls = []
+    for setting, trainers in missing.items():
+        variants = untimed if setting == OPTIONS_SETTING else []
+        if setting == OPTIONS_SETTING and untimed and "composite:ant_random_goal" not in trainers:
+            trainers = ["composite:ant_random_goal"] + trainers
+        calls.append((setting, trainers, variants))
+    if untimed and OPTIONS_SETTING not in missing:
+        calls.append((OPTIONS_SETTING, ["composite:ant_random_goal"], untimed))
+    if calls:
+        lines += ["", "Calls that would measure the rest (each its own table: brax's row first, about 225 s; "
+                  "ours compiled two at a time; `--time-limit` keeps a call under the device's 10 minutes, and "
+                  "`--resume` on the same warm host continues a cut one):", ""]
+        for (envs, updates), trainers, variants in calls:
+            options = "".join(f" --variant {v}={SPEED_OPTIONS[v]}" for v in variants)
+            lines.append(f"- `experiments/gpu_bench.sh bench --append --trainers brax:ant,{','.join(trainers)} "
+                         f"--settings {envs}x{updates}{options} --compile-workers 2 --time-limit 400`")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--results", default=str(table1.RESULTS))
     which = parser.add_mutually_exclusive_group()
     which.add_argument("--paper-budget", action="store_true", help="the <scene>_3M files' rows")
     which.add_argument("--hiro", metavar="TAG", help="HIRO's comparison at --tag TAG (hiro_<scene>_<TAG>.json)")
+    which.add_argument("--bench", action="store_true", help="make bench's training sweep and speed options")
     args = parser.parse_args(argv)
     try:
-        if args.hiro is not None:
+        if args.bench:
+            print(bench_plan(pathlib.Path(args.results)), end="")
+        elif args.hiro is not None:
             print(hiro_plan(pathlib.Path(args.results), args.hiro), end="")
         else:
             print(plan(pathlib.Path(args.results), args.paper_budget), end="")

@@ -173,3 +173,56 @@ def test_hiros_sittings_are_planned_from_the_same_method_on_the_other_scenes(tmp
         gpu_plan.main(["--results", str(tmp_path), "--hiro", "3m"])
     assert exit_info.value.code == 2
     assert capsys.readouterr().err.strip() == f"error: no hiro_<scene>_3m.json in {tmp_path}"
+
+
+def _bench_row(trainer, scene, setting, rate, overrides=()):
+    return {"trainer": trainer, "scene": scene, "num_envs": setting[0], "updates_per_vec_step": setting[1],
+            "env_steps_per_s": rate, "overrides": list(overrides)}
+
+
+def test_the_bench_plan_marks_each_sweep_cell_and_option_and_gives_the_calls_left(tmp_path):
+    brax, composite, flat = "brax SAC (flat)", "composer SAC (composite)", "composer SAC (flat)"
+    calls = [
+        # a GPU call with brax at 128 x 1: both of Ant Random Goal's rows count there; the
+        # Hurdle's composite at 128 x 32 has no brax row in its call, so it does not count
+        {"device": "card A", "started": "day 1", "rows": [
+            _bench_row(brax, "brax ant (mjx)", (128, 1), 1000.0),
+            _bench_row(composite, "ant_random_goal", (128, 1), 2000.0),
+            _bench_row(flat, "ant_random_goal", (128, 1), 3000.0),
+            _bench_row(composite, "halfcheetah_hurdle", (128, 32), 500.0)]},
+        # a CPU call counts for nothing, its fused row included
+        {"device": "CPU: 2 cores", "started": "day 2", "rows": [
+            _bench_row(brax, "brax ant (mjx)", (128, 8), 10.0),
+            _bench_row("composer SAC (composite, fused)", "ant_random_goal", (128, 8), 20.0,
+                       ["sac.fused_policy_pass=true"])]},
+        # a later GPU call: the flat optimizer timed (the fused pass only on the CPU above)
+        {"device": "card B", "started": "day 3", "rows": [
+            _bench_row("composer SAC (composite, flatopt)", "ant_random_goal", (128, 8), 900.0,
+                       ["sac.flat_optimizer=true"])]},
+    ]
+    (tmp_path / "bench_train.json").write_text(json.dumps({"calls": calls}))
+    text = gpu_plan.bench_plan(tmp_path)
+    lines = text.splitlines()
+    first = next(x for x in lines if x.startswith("| 128 × 1 |")).split(" | ")
+    assert first[1:3] == ["2.00× (card A, day 1)", "3.00× (card A, day 1)"]
+    assert first[3].startswith("— (not asked for)")  # the Hurdle only at Table 1's 128 x 32
+    hurdle = next(x for x in lines if x.startswith("| 128 × 32 |")).split(" | ")
+    assert hurdle[3] == "**not measured**"  # measured, but with no brax row beside it
+    assert "- `sac.fused_policy_pass=true`: **not timed on a GPU**" in lines
+    assert "- `sac.flat_optimizer=true`: timed (composer SAC (composite, flatopt), ant_random_goal, 128 × 8, card B, day 3)" in lines
+    commands = [x for x in lines if x.startswith("- `experiments/gpu_bench.sh")]
+    # one call per setting with a cell left; the untimed option at 128 x 8 beside the plain composite
+    assert ("- `experiments/gpu_bench.sh bench --append --trainers brax:ant,composite:ant_random_goal,"
+            "flat:ant_random_goal --settings 128x8 --variant fused=sac.fused_policy_pass=true --compile-workers 2 "
+            "--time-limit 400`") in commands
+    assert ("- `experiments/gpu_bench.sh bench --append --trainers brax:ant,composite:ant_random_goal,"
+            "flat:ant_random_goal,composite:halfcheetah_hurdle,flat:halfcheetah_hurdle --settings 128x32 "
+            "--compile-workers 2 --time-limit 400`") in commands
+    assert not any("--settings 128x1 " in c for c in commands) and len(commands) == 7  # every setting but 128 x 1
+
+
+def test_the_bench_plan_without_a_bench_file_is_refused_in_one_line(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        gpu_plan.main(["--bench", "--results", str(tmp_path)])
+    assert exit_.value.code == 2
+    assert capsys.readouterr().err == f"error: {tmp_path / 'bench_train.json'} does not exist (make bench writes it)\n"
