@@ -159,9 +159,7 @@ def curves(runs: list[tuple[Method, list[dict], int]], extra_steps: int, path: p
                 if key not in part[0]:
                     continue
                 values = np.array([h[key] for h in part])  # (epochs, seeds)
-                mean, std = values.mean(axis=1), values.std(axis=1)
-                ax.plot(steps, mean, color=f"C{color % 10}", label=f"{label} ({values.shape[1]} seeds)")
-                ax.fill_between(steps, mean - std, mean + std, color=f"C{color % 10}", alpha=0.2)
+                mean_band(ax, steps, values, f"C{color % 10}", f"{label} ({values.shape[1]} seeds)")
             color += 1
     for ax, key in zip(axes[0], shown):
         ax.set_xlabel("env steps per seed" + (" (pretrained: less its extra steps)" if extra_steps else ""))
@@ -173,6 +171,18 @@ def curves(runs: list[tuple[Method, list[dict], int]], extra_steps: int, path: p
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def has_final_distance(row: dict) -> bool:
+    """Whether a result row is complete with a normalized final distance."""
+    return bool(row["complete"]) and "eval_normalized_distance" in row["final"]
+
+
+def mean_band(ax, steps, values, color: str, label: str) -> None:
+    """One line of the mean over seeds of ``values`` (epochs, seeds) and its ± std band."""
+    mean, std = values.mean(axis=1), values.std(axis=1)
+    ax.plot(steps, mean, color=color, label=label)
+    ax.fill_between(steps, mean - std, mean + std, color=color, alpha=0.2)
 
 
 def measured_elsewhere(row: dict, device: str | None = None) -> bool:

@@ -197,7 +197,6 @@ def plan(results: pathlib.Path, paper_budget: bool = False) -> str:
     return "\n".join(lines + ["", f"Estimated in all: {total:.0f} s, rows without an estimate aside."]) + "\n"
 
 
-HIRO_ANT_SCENES = tuple(s for s in hiro_comparison.HIRO_SCENES if s != "pointmass_maze")
 # Methods that cost about what another does a sitting (the same networks, steps and batches),
 # estimated by that method's sittings on every scene until they have their own.
 HIRO_COSTS_LIKE = {"composite-smoothed": "composite"}
@@ -205,14 +204,14 @@ HIRO_COSTS_LIKE = {"composite-smoothed": "composite"}
 
 def hiro_plan(results: pathlib.Path, tag: str) -> str:
     found = {}
-    for scene in HIRO_ANT_SCENES:
+    for scene in hiro_comparison.ANT_SCENES:
         path = results / f"{hiro_comparison.prefix(scene, tag)}.json"
         found[scene] = json.loads(path.read_text()) if path.exists() else None
     measured = [r for r in found.values() if r]
     if not measured:
         raise FileNotFoundError(f"no hiro_<scene>_{tag}.json in {results}")
     overrides = " ".join(measured[0].get("overrides", []))
-    rows = {scene: {} for scene in HIRO_ANT_SCENES}  # scene -> slug -> its rows
+    rows = {scene: {} for scene in hiro_comparison.ANT_SCENES}  # scene -> slug -> its rows
     for scene, result in found.items():
         for row in (result or {}).get("rows", []):
             rows[scene].setdefault(row["slug"], []).append(row)
@@ -221,7 +220,7 @@ def hiro_plan(results: pathlib.Path, tag: str) -> str:
                        if all(r["complete"] for r in rs)} for scene, by_slug in rows.items()}
     lines = ["| scene | method | state | sitting s (estimate) | gpu_queue.sh sitting |", "|---|---|---|---|---|"]
     total = 0.0
-    for scene in HIRO_ANT_SCENES:
+    for scene in hiro_comparison.ANT_SCENES:
         for method in hiro_comparison.methods(scene):
             if method.slug in seconds[scene]:
                 continue
@@ -254,6 +253,7 @@ def hiro_plan(results: pathlib.Path, tag: str) -> str:
 SPEED_OPTIONS = {"fused": "sac.fused_policy_pass=true", "flatopt": "sac.flat_optimizer=true"}
 # the setting the options are timed at: the composite's worst against brax's (results/PERF.md)
 OPTIONS_SETTING = (128, 8)
+OPTIONS_TRAINER = "composite:ant_random_goal"
 # the sweep is Ant Random Goal's; the Hurdle's rows are asked for at the setting
 # Table 1 trains at (128 envs x 32 updates, one update per 4 env steps)
 REQUIRED_SETTINGS = {"ant_random_goal": None, "halfcheetah_hurdle": ((128, 32),)}  # None: every setting
@@ -313,11 +313,11 @@ def bench_plan(results: pathlib.Path) -> str:
     calls = []
     for setting, trainers in missing.items():
         variants = untimed if setting == OPTIONS_SETTING else []
-        if setting == OPTIONS_SETTING and untimed and "composite:ant_random_goal" not in trainers:
-            trainers = ["composite:ant_random_goal"] + trainers
+        if setting == OPTIONS_SETTING and untimed and OPTIONS_TRAINER not in trainers:
+            trainers = [OPTIONS_TRAINER] + trainers
         calls.append((setting, trainers, variants))
     if untimed and OPTIONS_SETTING not in missing:
-        calls.append((OPTIONS_SETTING, ["composite:ant_random_goal"], untimed))
+        calls.append((OPTIONS_SETTING, [OPTIONS_TRAINER], untimed))
     if calls:
         lines += ["", "Calls that would measure the rest (each its own table: brax's row first, about 225 s; "
                   "ours compiled two at a time; `--time-limit` keeps a call under the device's 10 minutes, and "

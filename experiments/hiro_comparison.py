@@ -48,8 +48,8 @@ import sys
 from composer import config as C
 from envs_mjx import registry
 from experiments.comparison import (Comparison, Method, add_tag_argument, argument_parser, choose_methods,  # noqa: F401
-                                    fallen_line, markdown_rows, refuse_bad_tag, refuse_dropping_rows, rows_of,
-                                    saturation_line, use_persistent_compile_cache)
+                                    fallen_line, has_final_distance, markdown_rows, mean_band, refuse_bad_tag,
+                                    refuse_dropping_rows, rows_of, saturation_line, use_persistent_compile_cache)
 from experiments.configs import EXPERIMENTS, SKILLS
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / "results"
@@ -97,7 +97,7 @@ def table(result: dict) -> str:
     return "\n".join(lines + ([""] + notes if notes else [])) + "\n"
 
 
-ANT_SCENES = HIRO_SCENES[:3]
+ANT_SCENES = tuple(s for s in HIRO_SCENES if s != "pointmass_maze")
 # HIRO's own paper, its low-torque ant after 10M env steps (FACTS.md): the success composite
 # HIRO on the 150-torque ant is to reach (issue 17's second target)
 HIRO_PAPER_SUCCESS = {"ant_maze": 0.99, "ant_push": 0.92, "ant_fall": 0.66}
@@ -117,7 +117,7 @@ def _tagged_files(out: pathlib.Path) -> dict[str, dict[str, dict]]:
 
 
 def _complete(result: dict) -> list[dict]:
-    return [r for r in result["rows"] if r["complete"] and "eval_normalized_distance" in r["final"]]
+    return [r for r in result["rows"] if has_final_distance(r)]
 
 
 def _cell(row: dict | None, result: dict) -> str:
@@ -222,10 +222,8 @@ def gather_curves(out: pathlib.Path, path: pathlib.Path) -> None:
                 if not part:
                     continue
                 steps = np.array([h["env_steps"] for h in part]) - shift
-                values = np.array([h["eval_normalized_distance"] for h in part])
-                mean, std = values.mean(axis=1), values.std(axis=1)
-                ax.plot(steps, mean, color=f"C{k % 10}", label=row["method"])
-                ax.fill_between(steps, mean - std, mean + std, color=f"C{k % 10}", alpha=0.2)
+                mean_band(ax, steps, np.array([h["eval_normalized_distance"] for h in part]), f"C{k % 10}",
+                          row["method"])
             if not ax.lines:
                 ax.text(0.5, 0.5, "not run", ha="center", va="center", transform=ax.transAxes, color="grey")
             ax.set_title(f"{scene}{', ' + tag if tag else ''}")

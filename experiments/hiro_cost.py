@@ -35,8 +35,7 @@ from composer import config as C
 from composer import replay, runner
 from experiments.comparison import commit
 from experiments.configs import EXPERIMENTS
-
-HIRO_SCENES = ("ant_maze", "ant_push", "ant_fall")
+from experiments.hiro_comparison import ANT_SCENES
 
 
 def cost(fn, *args) -> dict:
@@ -79,7 +78,7 @@ def measure(config: C.Config) -> dict:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--scene", default="ant_maze", choices=HIRO_SCENES)
+    parser.add_argument("--scene", default="ant_maze", choices=ANT_SCENES)
     parser.add_argument("--policies", default="composite,flat")
     parser.add_argument("--out", default=None, help="write the figures here as JSON (default: print only)")
     parser.add_argument("overrides", nargs="*",

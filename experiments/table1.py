@@ -44,7 +44,8 @@ from composer.trpo import TRPOConfig
 from composer.trpo import check as trpo_check
 from experiments import brax_ppo, onpolicy_method
 from experiments.comparison import (Comparison, Method, add_tag_argument, argument_parser, choose_methods,
-                                    fallen_line, goal_rows, markdown_rows, measured_elsewhere, refuse_bad_tag,
+                                    fallen_line, goal_rows, has_final_distance, markdown_rows, measured_elsewhere,
+                                    refuse_bad_tag,
                                     refuse_dropping_rows, use_persistent_compile_cache)
 from experiments.configs import EXPERIMENTS, TABLE1_SCENES
 
@@ -212,11 +213,6 @@ def _gathered(out: pathlib.Path, paper_budget: bool) -> list[str]:
         lines += ["", "Against the targets (issue 16): the composite's mean at or under the paper's, and ahead of flat "
                   "SAC by more than the seed spread (here the sum of the two standard deviations):", ""] + verdicts
     return lines
-
-
-def has_final_distance(row: dict) -> bool:
-    """Whether a result row is complete with a normalized final distance."""
-    return bool(row["complete"]) and "eval_normalized_distance" in row["final"]
 
 
 def _measured(result: dict, slug: str) -> dict | None:
