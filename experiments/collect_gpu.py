@@ -7,12 +7,19 @@ stay where they are; ``results/table1.md`` (and, after a HIRO ant scene's file,
 ``results/hiro.md`` and ``hiro_curves.png``) is gathered again from every scene's file here,
 as the call's own copy saw only its scene.
 
+An ``experiments/gpu_bench.sh`` call's ``bench_train.json`` is merged, not copied: each call
+of the device tool starts from the committed file, so two calls on one warm host each bring
+back the old calls plus only their own. The calls ``results/bench_train.json`` lacks are
+added after its own (a call it holds with fewer rows, cut and then resumed, is replaced by
+the longer one) and ``bench_train.md`` is written again from the merged file.
+
     python -m experiments.collect_gpu /work/.device/3 [--results results]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import pathlib
 import re
 import shutil
@@ -23,11 +30,48 @@ import tempfile
 from experiments import hiro_comparison, table1
 
 # what a call brings back about itself rather than results
-RECORDS = {"card.txt", "comparison.log", "stdout.txt", "queue.log", "table1.md", "hiro.md", "hiro_curves.png"}
+RECORDS = {"card.txt", "comparison.log", "command.log", "stdout.txt", "queue.log", "table1.md", "hiro.md",
+           "hiro_curves.png", "bench_train.md"}
+BENCH = "bench_train.json"  # merged into results' file (merge_bench), never copied over it
+
+
+def _bench_identity(call: dict) -> tuple:
+    return (call["device"], call["started"], call.get("commit"))
+
+
+def merge_bench(brought: pathlib.Path, results: pathlib.Path) -> list[str]:
+    """Adds the bench calls in ``brought`` that ``results/bench_train.json`` lacks (or holds
+    with fewer rows) and writes the table again; returns the added calls' names."""
+    from experiments import bench  # jax-heavy; only a bench call needs it
+
+    try:
+        new = json.loads(brought.read_text())["calls"]
+        ours = json.loads((results / BENCH).read_text())["calls"] if (results / BENCH).exists() else []
+        for call in new + ours:
+            _bench_identity(call), len(call["rows"])
+    except (json.JSONDecodeError, KeyError, TypeError) as err:
+        raise ValueError(f"{brought}: not a bench file ({{\"calls\": [...]}}): {err}") from None
+    where = {_bench_identity(c): i for i, c in enumerate(ours)}
+    added = []
+    for call in new:
+        i = where.get(_bench_identity(call))
+        if i is not None and len(call["rows"]) <= len(ours[i]["rows"]):
+            continue
+        if i is None:
+            where[_bench_identity(call)] = len(ours)
+            ours.append(call)
+        else:
+            ours[i] = call
+        added.append(f"{call['device']}, {call['started']}")
+    if added:
+        results.mkdir(parents=True, exist_ok=True)
+        bench.write(ours, results / BENCH)
+    return added
 
 
 def _is_result(path: pathlib.Path) -> bool:
-    return path.is_file() and path.name not in RECORDS and not path.name.endswith(("_log.jsonl", ".tar.gz"))
+    return (path.is_file() and path.name not in RECORDS | {BENCH}
+            and not path.name.endswith(("_log.jsonl", ".tar.gz")))
 
 
 def _outcome(folder: pathlib.Path) -> str:
@@ -48,11 +92,18 @@ def collect(call: pathlib.Path, results: pathlib.Path, log=print) -> list[str]:
     archives.sort(key=lambda p: int(p.name.split("-", 1)[0]))
     copied = []
     with tempfile.TemporaryDirectory() as unpacked:
+        bench_calls = merge_bench(call / BENCH, results) if (call / BENCH).exists() else []
+        if bench_calls:
+            log(f"{results / BENCH}: added {len(bench_calls)} call(s) ({'; '.join(bench_calls)}); bench_train.md written again")
+        elif (call / BENCH).exists():
+            log(f"{results / BENCH} already holds every call in {call / BENCH}")
         sittings = [call] if any(_is_result(p) for p in call.iterdir()) else []
         for archive in archives:
             with tarfile.open(archive) as tar:
                 tar.extractall(unpacked, filter="data")
             sittings.append(pathlib.Path(unpacked) / archive.name[: -len(".tar.gz")])
+        if not sittings and (call / BENCH).exists():
+            return bench_calls
         if not sittings:
             raise FileNotFoundError(f"{call} holds no result files and no sittings' archives")
         results.mkdir(parents=True, exist_ok=True)

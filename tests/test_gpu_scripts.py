@@ -226,3 +226,38 @@ def test_collect_takes_one_calls_files_and_leaves_its_records(tmp_path):
     with pytest.raises(ValueError, match="ant.tar.gz: not a queue sitting's archive"):
         collect_gpu.collect(call, results)
     assert not list(results.iterdir())
+
+
+def test_collect_merges_a_bench_call_into_the_committed_file_instead_of_copying_over_it(tmp_path):
+    from experiments import collect_gpu
+
+    def call(started, *trainers):
+        return {"device": "GPU", "started": started, "commit": "abc", "versions": {"jax": "0", "brax": "0"},
+                "rows": [{"trainer": t, "scene": "s", "num_envs": 128, "updates_per_vec_step": 8, "batch": 256,
+                          "env_steps_per_s": 100.0, "updates_per_s": 10.0} for t in trainers]}
+
+    old, cut = call("t0", "brax SAC (flat)"), call("t1", "brax SAC (flat)")
+    results, first, second = tmp_path / "results", tmp_path / "1", tmp_path / "2"
+    for folder, calls in ((results, [old, cut]), (first, [old, cut, call("t2", "composer SAC (flat)")]),
+                          # the second call began from the committed file, not from the first's
+                          (second, [old, {**cut, "rows": cut["rows"] * 2}, call("t3", "composer SAC (composite)")])):
+        folder.mkdir()
+        (folder / "bench_train.json").write_text(json.dumps({"calls": calls}))
+    (first / "card.txt").write_text("GPU\n")
+    (first / "command.log").write_text("rc=0\n")
+    (first / "bench_train.md").write_text("the call's own table\n")
+    lines = []
+    assert collect_gpu.collect(first, results, log=lines.append) == ["GPU, t2"]
+    assert collect_gpu.collect(second, results, log=lines.append) == ["GPU, t1", "GPU, t3"]
+    merged = json.loads((results / "bench_train.json").read_text())["calls"]
+    assert [(c["started"], len(c["rows"])) for c in merged] == [("t0", 1), ("t1", 2), ("t2", 1), ("t3", 1)]
+    table = (results / "bench_train.md").read_text()
+    assert table.index("GPU, t3") < table.index("GPU, t2") < table.index("GPU, t0")  # newest first
+    assert sorted(p.name for p in results.iterdir()) == ["bench_train.json", "bench_train.md"]  # no records
+    assert collect_gpu.collect(first, results, log=lines.append) == []  # again: nothing to add
+    assert lines[-1].endswith("already holds every call in " + str(first / "bench_train.json"))
+    (second / "bench_train.json").write_text('{"rows": []}')
+    before = (results / "bench_train.json").read_text()
+    with pytest.raises(SystemExit) as exit_info:
+        collect_gpu.main([str(second), "--results", str(results)])
+    assert exit_info.value.code == 2 and (results / "bench_train.json").read_text() == before
