@@ -54,13 +54,14 @@ class SACConfig:
     # Run the policy once over the batch's s and s' rows (2 x batch rows) instead of once for
     # the critic's target at s' and once for the actor at s: the same update to float
     # rounding, in fewer, larger kernels (the composite's update is latency-bound on a GPU,
-    # results/PERF.md). Off until the bench shows it pays (`--variant fused=sac.fused_policy_pass=true`).
+    # results/PERF.md). Off: on an H200 it made the composite 0.77x as fast at 128 envs x 8
+    # updates (the kernels it merges were latency-bound already; results/PERF.md).
     fused_policy_pass: bool = False
     # Adam on one flat vector per optimizer (optax.flatten) instead of leaf by leaf: the same
     # arithmetic per element, in a few large kernels instead of a few per parameter array (the
     # composite's update is latency-bound and its Adam took 35 us of 416 against flat SAC's 17,
-    # results/PERF.md's profile). Off until the bench shows it pays
-    # (`--variant flatopt=sac.flat_optimizer=true`).
+    # results/PERF.md's profile). Off: on an H200 it moved the composite's rate by -8% to +6%,
+    # with no consistent sign (results/PERF.md).
     flat_optimizer: bool = False
 
 
