@@ -3,6 +3,8 @@
 # offline GPU host (PYTHONPATH set as in ../shared/gpu/README.md). Results go to $OUT (at most
 # 4 files: card.txt, command.log, bench_train.{json,md} and profile_<scene>.json), and
 # results/bench_train.json is continued if it came along in the working tree (--resume).
+# Bring a call's file back with `python -m experiments.collect_gpu DIR`, which merges its new
+# calls into results/bench_train.json (two calls on one warm host each start from the committed one).
 #
 #   experiments/gpu_bench.sh profile ant_random_goal
 #   experiments/gpu_bench.sh bench --settings 128x32,4096x1 --time-limit 400 [--resume]
