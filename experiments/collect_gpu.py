@@ -47,7 +47,7 @@ def merge_bench(brought: pathlib.Path, results: pathlib.Path) -> list[str]:
     try:
         new = json.loads(brought.read_text())["calls"]
         ours = json.loads((results / BENCH).read_text())["calls"] if (results / BENCH).exists() else []
-        for call in new + ours:
+        for call in new + ours:  # each call names its card, start and rows, or nothing is written
             _bench_identity(call), len(call["rows"])
     except (json.JSONDecodeError, KeyError, TypeError) as err:
         raise ValueError(f"{brought}: not a bench file ({{\"calls\": [...]}}): {err}") from None
