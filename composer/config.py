@@ -51,18 +51,6 @@ class SACConfig:
     # carried the ant 1.4 m in 20 s (untrained scores, results/oracle_weights.md); held for
     # the episode, one skill carried it 25 m. The losses still draw fresh noise per sample.
     weight_noise_hold: int = 1
-    # Run the policy once over the batch's s and s' rows (2 x batch rows) instead of once for
-    # the critic's target at s' and once for the actor at s: the same update to float
-    # rounding, in fewer, larger kernels (the composite's update is latency-bound on a GPU,
-    # results/PERF.md). Off: on an H200 it made the composite 0.77x as fast at 128 envs x 8
-    # updates (the kernels it merges were latency-bound already; results/PERF.md).
-    fused_policy_pass: bool = False
-    # Adam on one flat vector per optimizer (optax.flatten) instead of leaf by leaf: the same
-    # arithmetic per element, in a few large kernels instead of a few per parameter array (the
-    # composite's update is latency-bound and its Adam took 35 us of 416 against flat SAC's 17,
-    # results/PERF.md's profile). Off: on an H200 it moved the composite's rate by -8% to +6%,
-    # with no consistent sign (results/PERF.md).
-    flat_optimizer: bool = False
 
 
 @dataclass(frozen=True)
@@ -311,9 +299,6 @@ def validate(config: Config) -> Config:
         raise ConfigError(f"td3.loss {d.loss!r} is not one of: {', '.join(TD3_LOSSES)}")
     if h.goal_space not in GOAL_SPACES:
         raise ConfigError(f"hiro.goal_space {h.goal_space!r} is not one of: {', '.join(GOAL_SPACES)}")
-    if config.sac.fused_policy_pass and config.sac.value_network:
-        raise ConfigError("sac.fused_policy_pass fuses the actor's pass with the twin-Q target's at s'; "
-                          "with sac.value_network=true the target reads V, so set one of them false")
     if h.correction_step_seconds is not None and not h.correction_step_seconds > 0:
         raise ConfigError(f"hiro.correction_step_seconds must be > 0 seconds (or None: every action), "
                           f"got {h.correction_step_seconds}")
@@ -497,6 +482,8 @@ def apply_overrides(config: Config, overrides: list[str]) -> Config:
 def _set(obj, parts, text, full):
     hints = typing.get_type_hints(type(obj))
     names = [f.name for f in dataclasses.fields(obj)]
+    if parts[0] in RETIRED.get(type(obj), {}):
+        raise ConfigError(f"{full!r} was removed: {RETIRED[type(obj)][parts[0]][1]}")
     if parts[0] not in names:
         raise ConfigError(f"unknown config field {full!r}; fields here: {', '.join(names)}")
     current = getattr(obj, parts[0])
@@ -509,6 +496,18 @@ def _set(obj, parts, text, full):
     return dataclasses.replace(obj, **{parts[0]: _set(current, parts[1:], text, full)})
 
 
+# Fields removed after runs were saved with them: the one value a saved config may still hold
+# (the behaviour that stayed, so from_dict drops it) and why the field went.
+RETIRED = {
+    SACConfig: {
+        "fused_policy_pass": (False, "one policy pass over s and s' made the composite's update 0.77x "
+                                     "as fast on an H200 (results/PERF.md)"),
+        "flat_optimizer": (False, "Adam over one raveled vector per tree gained nothing consistent "
+                                  "on an H200 (results/PERF.md)"),
+    },
+}
+
+
 def to_dict(config) -> dict:
     return dataclasses.asdict(config)
 
@@ -518,6 +517,12 @@ def from_dict(data: dict, cls=Config):
     if not isinstance(data, dict):
         raise ConfigError(f"expected a mapping of {cls.__name__} fields, got {type(data).__name__} {data!r}")
     hints = typing.get_type_hints(cls)
+    for name, (kept, why) in RETIRED.get(cls, {}).items():
+        if name in data:
+            if data[name] != kept or type(data[name]) is not type(kept):
+                raise ConfigError(f"{cls.__name__}.{name}={data[name]!r} can no longer be loaded: {why}; "
+                                  f"only {kept!r}, the behaviour kept, loads")
+            data = {k: v for k, v in data.items() if k != name}
     unknown = sorted(set(data) - {f.name for f in dataclasses.fields(cls)})
     if unknown:
         raise ConfigError(f"unknown {cls.__name__} field(s) {', '.join(unknown)}; "

@@ -10,7 +10,7 @@ evaluations), median over its epochs after the first.
 
     python -m experiments.bench                                  # the sweep below, results/bench_train.*
     python -m experiments.bench --settings 128x32,4096x1 --trainers composite:ant_random_goal,brax:ant
-    python -m experiments.bench --variant fused=sac.fused_policy_pass=true   # also time a config variant
+    python -m experiments.bench --variant seeds10=train.seeds=10       # also time a config variant
     python -m experiments.bench --trainers hiro-composite:ant_maze,hiro-flat:ant_maze --settings 256x64
     python -m experiments.bench --compile-workers 6              # compile rows six at a time
     python -m experiments.bench --quick                          # tiny, a CPU smoke run

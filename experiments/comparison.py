@@ -61,8 +61,11 @@ class Method:
 # Fields added after rows were measured, each with the value that keeps the behaviour from
 # before it: left out of the hash while at that value, so the runs of those rows keep their names.
 ADDED_LATER = {("hiro", "goal_target_noise"): None, ("hiro", "goal_target_noise_clip"): None,
-               ("hiro", "weight_time_constant"): None, ("hiro", "correction_step_seconds"): None,
-               ("sac", "flat_optimizer"): False}
+               ("hiro", "weight_time_constant"): None, ("hiro", "correction_step_seconds"): None}
+# Fields removed (composer.config.RETIRED) that the rows measured while they existed hashed, at
+# the value all those rows had: put back before hashing, so those runs keep their names too.
+# (sac.flat_optimizer, also removed, was in ADDED_LATER: left out of every hash at its False.)
+REMOVED_SINCE = {("sac", "fused_policy_pass"): False}
 
 
 def config_hash(config: C.Config, settings: dict | None = None, *, before_scene: bool = False) -> str:
@@ -74,6 +77,8 @@ def config_hash(config: C.Config, settings: dict | None = None, *, before_scene:
     for (section, field), off in ADDED_LATER.items():
         if described[section][field] == off and type(described[section][field]) is type(off):
             del described[section][field]
+    for (section, field), value in REMOVED_SINCE.items():
+        described[section][field] = value
     if before_scene:
         del described["scene"]
     if settings:

@@ -249,8 +249,9 @@ def hiro_plan(results: pathlib.Path, tag: str) -> str:
 
 
 # speed options off by default until the GPU bench shows they pay (composer/config.py): the
-# variant name the plan's calls give them, and the override
-SPEED_OPTIONS = {"fused": "sac.fused_policy_pass=true", "flatopt": "sac.flat_optimizer=true"}
+# variant name the plan's calls give them, and the override. None waits now: the fused policy
+# pass and the flat optimizer were timed and removed (composer.config.RETIRED, results/PERF.md).
+SPEED_OPTIONS: dict[str, str] = {}
 # the setting the options are timed at: the composite's worst against brax's (results/PERF.md)
 OPTIONS_SETTING = (128, 8)
 OPTIONS_TRAINER = "composite:ant_random_goal"
@@ -300,6 +301,8 @@ def bench_plan(results: pathlib.Path) -> str:
                 cells.append("— (not asked for)")
         lines.append(f"| {setting[0]:,} × {setting[1]} | " + " | ".join(cells) + " |")
     lines += ["", "Speed options (off until the bench shows they pay), timed on our composite SAC:", ""]
+    if not SPEED_OPTIONS:
+        lines.append("- none waits for a GPU timing (those timed and removed: results/PERF.md)")
     untimed = []
     for variant, override in SPEED_OPTIONS.items():
         timed = [(c, r) for c in gpu_calls for r in c["rows"] if override in r.get("overrides", [])]

@@ -138,6 +138,20 @@ def test_from_dict_refuses_unknown_keys():
         C.from_dict({"trian": {}})
 
 
+def test_a_removed_field_loads_only_at_the_behaviour_kept_and_cannot_be_set():
+    # runs saved while sac.fused_policy_pass and sac.flat_optimizer existed hold them at False
+    saved = json.loads(C.dumps(C.Config()))
+    saved["sac"].update(fused_policy_pass=False, flat_optimizer=False)
+    assert C.from_dict(saved) == C.Config()
+    assert saved["sac"]["fused_policy_pass"] is False  # the caller's dict is left as it was
+    saved["sac"]["flat_optimizer"] = True
+    with pytest.raises(C.ConfigError, match=r"^SACConfig.flat_optimizer=True can no longer be loaded: .*"
+                                            r"results/PERF.md\); only False, the behaviour kept, loads$"):
+        C.from_dict(saved)
+    with pytest.raises(C.ConfigError, match=r"^'sac.fused_policy_pass' was removed: one policy pass .*H200"):
+        C.apply_overrides(C.Config(), ["sac.fused_policy_pass=false"])
+
+
 # ---- the command line -----------------------------------------------------------------
 
 

@@ -180,7 +180,12 @@ def _bench_row(trainer, scene, setting, rate, overrides=()):
             "env_steps_per_s": rate, "overrides": list(overrides)}
 
 
-def test_the_bench_plan_marks_each_sweep_cell_and_option_and_gives_the_calls_left(tmp_path):
+def test_the_bench_plan_marks_each_sweep_cell_and_option_and_gives_the_calls_left(tmp_path, monkeypatch):
+    (tmp_path / "bench_train.json").write_text(json.dumps({"calls": []}))
+    assert "- none waits for a GPU timing" in gpu_plan.bench_plan(tmp_path)  # the options now (none)
+    # two options as they waited once (since timed and removed: composer.config.RETIRED)
+    monkeypatch.setattr(gpu_plan, "SPEED_OPTIONS", {"fused": "sac.fused_policy_pass=true",
+                                                    "flatopt": "sac.flat_optimizer=true"})
     brax, composite, flat = "brax SAC (flat)", "composer SAC (composite)", "composer SAC (flat)"
     calls = [
         # a GPU call with brax at 128 x 1: both of Ant Random Goal's rows count there; the

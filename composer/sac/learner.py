@@ -45,16 +45,8 @@ def target_entropy(config: SACConfig, action_size: int) -> float:
 def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACConfig,
                  axis_name: str | None = None) -> Learner:
     nets = make_networks(policy, config.hidden, config.value_network)
-    adam = optax.adam(config.learning_rate)
-    # sac.flat_optimizer: Adam over each parameter tree raveled into one vector (the same
-    # per-element arithmetic); an empty tree (no value network) keeps the plain one, as
-    # there is nothing to ravel.
-    optimizer = optax.flatten(adam) if config.flat_optimizer else adam
+    optimizer = optax.adam(config.learning_rate)
     entropy_target = target_entropy(config, action_size)
-    # sac.fused_policy_pass: the actor's pass at s and the critic target's at s' as one batch
-    # (both read the same, not yet updated, policy parameters); config.validate refuses it
-    # with a value network, whose target does not run the policy.
-    fused = config.fused_policy_pass and nets.value is None
 
     def init(key):
         kp, kq, kv = jax.random.split(key, 3)
@@ -73,7 +65,7 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
             log_alpha=log_alpha,
             policy_opt=optimizer.init(policy_params),
             q_opt=optimizer.init(q_params),
-            v_opt=optimizer.init(v_params) if nets.value is not None else adam.init(v_params),
+            v_opt=optimizer.init(v_params),
             alpha_opt=optimizer.init(log_alpha),
             steps=jnp.zeros((), jnp.int32),
         )
@@ -97,30 +89,12 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
         alpha = jnp.exp(state.log_alpha)
         metrics = {}
 
-        if fused:
-            # One pass of the policy over [s; s'] (keys as the unfused losses draw them) and
-            # its pullback: the critic's target reads the s' rows, the actor's gradient flows
-            # back from the s rows only (the s' rows get a zero cotangent).
-            with jax.named_scope("policy_pass"):
-                n = batch.obs.shape[0]
-                both = lambda a, b: jax.tree.map(lambda x, y: jnp.concatenate([x, y]), a, b)  # noqa: E731
-                (actions, log_probs), pull_back = jax.vjp(
-                    lambda p: sample_each(policy, p, both(batch.obs, batch.next_obs), both(k_actor, k_critic),
-                                          both(batch.obs_features, batch.next_obs_features))[:2],
-                    state.policy_params)
-
         # (the named scopes label the kernels in a profile: experiments/profile_update.py)
         with jax.named_scope("critic"):
-            if fused:
-                (q_loss, q_info), q_grads = jax.value_and_grad(losses.critic_loss_given_next, has_aux=True)(
-                    state.q_params, state.target_q_params, alpha, batch, actions[n:], log_probs[n:], nets,
-                    config.discount, config.reward_scale,
-                )
-            else:
-                (q_loss, q_info), q_grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
-                    state.q_params, state.target_q_params, state.policy_params, alpha, batch, k_critic, nets,
-                    config.discount, config.reward_scale, state.target_v_params,
-                )
+            (q_loss, q_info), q_grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
+                state.q_params, state.target_q_params, state.policy_params, alpha, batch, k_critic, nets,
+                config.discount, config.reward_scale, state.target_v_params,
+            )
         q_params, q_opt = step(state.q_params, state.q_opt, q_grads)
         metrics.update(q_loss=q_loss, **q_info)
 
@@ -134,16 +108,9 @@ def make_learner(policy: Policy, obs_size: int, action_size: int, config: SACCon
             metrics.update(v_loss=v_loss, **v_info)
 
         with jax.named_scope("actor"):
-            if fused:
-                (pi_loss, pi_info), (d_action, d_log_prob) = jax.value_and_grad(
-                    losses.actor_loss_given_sample, argnums=(0, 1), has_aux=True)(
-                    actions[:n], log_probs[:n], q_params, alpha, batch.obs, nets)
-                pad = lambda g: jnp.concatenate([g, jnp.zeros_like(g)])  # noqa: E731
-                (pi_grads,) = pull_back((pad(d_action), pad(d_log_prob)))
-            else:
-                (pi_loss, pi_info), pi_grads = jax.value_and_grad(losses.actor_loss, has_aux=True)(
-                    state.policy_params, q_params, alpha, batch, k_actor, nets
-                )
+            (pi_loss, pi_info), pi_grads = jax.value_and_grad(losses.actor_loss, has_aux=True)(
+                state.policy_params, q_params, alpha, batch, k_actor, nets
+            )
         policy_params, policy_opt = step(state.policy_params, state.policy_opt, pi_grads)
         metrics.update(policy_loss=pi_loss, **pi_info)
 

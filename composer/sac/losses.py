@@ -58,8 +58,7 @@ def actor_loss(policy_params, q_params, alpha, batch: Transition, keys, nets: SA
 
 
 def actor_loss_given_sample(action, log_prob, q_params, alpha, obs, nets: SACNetworks):
-    """The policy's loss as a function of its sample at s (its gradient w.r.t. the sample is
-    what ``sac.fused_policy_pass`` pulls back through the policy)."""
+    """The policy's loss as a function of its sample at s."""
     q = jnp.min(nets.critic.apply(q_params, obs, action), axis=0)
     loss = jnp.mean(alpha * log_prob - q)
     return loss, {"log_prob": jnp.mean(log_prob)}
