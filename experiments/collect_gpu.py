@@ -91,18 +91,18 @@ def collect(call: pathlib.Path, results: pathlib.Path, log=print) -> list[str]:
         raise ValueError(f"{', '.join(strangers)}: not a queue sitting's archive (<k>-<what>-<scene>.tar.gz)")
     archives.sort(key=lambda p: int(p.name.split("-", 1)[0]))
     copied = []
+    bench_calls = merge_bench(call / BENCH, results) if (call / BENCH).exists() else None
+    if bench_calls:
+        log(f"{results / BENCH}: added {len(bench_calls)} call(s) ({'; '.join(bench_calls)}); bench_train.md written again")
+    elif bench_calls is not None:
+        log(f"{results / BENCH} already holds every call in {call / BENCH}")
     with tempfile.TemporaryDirectory() as unpacked:
-        bench_calls = merge_bench(call / BENCH, results) if (call / BENCH).exists() else []
-        if bench_calls:
-            log(f"{results / BENCH}: added {len(bench_calls)} call(s) ({'; '.join(bench_calls)}); bench_train.md written again")
-        elif (call / BENCH).exists():
-            log(f"{results / BENCH} already holds every call in {call / BENCH}")
         sittings = [call] if any(_is_result(p) for p in call.iterdir()) else []
         for archive in archives:
             with tarfile.open(archive) as tar:
                 tar.extractall(unpacked, filter="data")
             sittings.append(pathlib.Path(unpacked) / archive.name[: -len(".tar.gz")])
-        if not sittings and (call / BENCH).exists():
+        if not sittings and bench_calls is not None:
             return bench_calls
         if not sittings:
             raise FileNotFoundError(f"{call} holds no result files and no sittings' archives")

@@ -324,7 +324,8 @@ def bench_plan(results: pathlib.Path) -> str:
     if calls:
         lines += ["", "Calls that would measure the rest (each its own table: brax's row first, about 225 s; "
                   "ours compiled two at a time; `--time-limit` keeps a call under the device's 10 minutes, and "
-                  "`--resume` on the same warm host continues a cut one):", ""]
+                  "`--resume` continues a cut one once `collect_gpu` has brought its file into results/, as each call "
+                  "sends the working tree again):", ""]
         for (envs, updates), trainers, variants in calls:
             options = "".join(f" --variant {v}={SPEED_OPTIONS[v]}" for v in variants)
             lines.append(f"- `experiments/gpu_bench.sh bench --append --trainers brax:ant,{','.join(trainers)} "
